@@ -1,0 +1,42 @@
+# One-command set-up on a fresh machine: `make demo` runs the main job, `make test` the suite.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test test-fast lint venv browser clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+# headless Chromium for the browser test of the HTML viewer (Debian's package)
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	  else sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; fi; }
+
+# The main job: the gymnast's handstand on the high bar, with every non-ideality of the
+# thesis's chapter 6, rendered to a video and an interactive 3D page.
+demo: $(STAMP)
+	MUJOCO_GL=egl $(BIN)/bioloid simulate handstand --scenario compensated-all --duration 10 \
+	  --plot handstand.png --video handstand.mp4 --html handstand.html
+
+test: $(STAMP) browser
+	MUJOCO_GL=egl $(BIN)/python -m pytest tests benchmarks -q
+
+# the fast set for development: no slow, no browser tests, no benchmarks
+test-fast: $(STAMP)
+	MUJOCO_GL=egl $(BIN)/python -m pytest tests -q -m "not slow and not browser"
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy
+
+clean:
+	rm -rf $(VENV) .pytest_cache .benchmarks

@@ -1,0 +1,1 @@
+"""The ``bioloid`` command line: a thin layer over the library."""

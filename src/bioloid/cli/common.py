@@ -1,0 +1,57 @@
+"""Shared helpers of the command line: JSON output and progress (atomic files: bioloid.io)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy arrays, complex numbers and dataclass-like values to JSON types.
+
+    Complex numbers with a zero imaginary part become floats; others become
+    ``{"real": re, "imag": im}``. Non-finite floats become ``null``.
+    """
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (complex, np.complexfloating)):
+        c = complex(obj)
+        if abs(c.imag) <= 1e-12 * max(1.0, abs(c.real)):
+            return to_jsonable(c.real)
+        return {"real": c.real, "imag": c.imag}
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def emit_json(obj: Any) -> None:
+    """Print ``obj`` as JSON on standard output."""
+    sys.stdout.write(json.dumps(to_jsonable(obj), indent=2) + "\n")
+    sys.stdout.flush()
+
+
+def progress_enabled() -> bool:
+    """Progress bars only on an interactive terminal, never in a pipe or under CI."""
+    return sys.stderr.isatty() and not os.environ.get("CI")

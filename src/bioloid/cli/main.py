@@ -1,0 +1,87 @@
+"""Entry point of the ``bioloid`` command line.
+
+Exit codes: 0 success, 1 the run failed (it ran but did not reach its goal, or a bus or
+simulation failure), 2 bad input (a value, a file, an option). Errors print one line.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+import typer
+
+from bioloid import __version__
+from bioloid.cli import analysis, model
+from bioloid.errors import BioloidError, InputError
+
+app = typer.Typer(
+    name="bioloid",
+    help="bioloid: the digital twin of the ROBOTIS Bioloid humanoid (servos, bus, body, control).",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"bioloid {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """bioloid: model, identify, simulate and control the Bioloid humanoid."""
+
+
+app.add_typer(model.app, name="model")
+app.command("linearize")(analysis.linearize_cmd)
+app.command("lqr")(analysis.lqr_cmd)
+
+# Subsystems register their own command groups here.
+for _name in ("bus", "identify", "experiment", "simulate", "report", "view", "robustness", "run"):
+    try:
+        _mod = __import__(f"bioloid.cli.{_name}_cmd", fromlist=["register"])
+    except ModuleNotFoundError as exc:  # a subsystem not installed in this build
+        if exc.name != f"bioloid.cli.{_name}_cmd":
+            raise
+        continue
+    _mod.register(app)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    command = typer.main.get_command(app)
+    try:
+        rv = command.main(args=argv, prog_name="bioloid", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code)
+    except click.ClickException as exc:
+        exc.show()
+        return 2
+    except click.exceptions.Abort:
+        print("aborted", file=sys.stderr)
+        return 130
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except BioloidError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return rv if isinstance(rv, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""``bioloid model``: show the robot data."""
+
+from __future__ import annotations
+
+import typer
+from rich.table import Table
+
+from bioloid.cli.common import console, emit_json
+from bioloid.robots import load_chain_robot, load_humanoid
+
+app = typer.Typer(help="Robot models: show the parameters, export MJCF/URDF.", no_args_is_help=True)
+
+
+@app.command("show")
+def show(
+    robot: str = typer.Argument(..., help="gymnast, humanoid, or the path of a chain TOML file"),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON (values with units)."),
+) -> None:
+    """Show a robot's parameters, with units.
+
+    Example: bioloid model show gymnast --json
+    """
+    if robot == "humanoid":
+        h = load_humanoid()
+        data = {
+            "name": h.name,
+            "description": h.description,
+            "total_mass": {"value": h.total_mass, "unit": "kg"},
+            "blocks": [
+                {
+                    "name": b.name,
+                    "parent": b.parent,
+                    "servo_id": b.servo_id,
+                    "position": {"value": b.position.tolist(), "unit": "m"},
+                    "mass": {"value": b.mass, "unit": "kg"},
+                    "inertia": {"value": b.inertia.tolist(), "unit": "kg*m^2"},
+                }
+                for b in h.blocks
+            ],
+        }
+        if json_out:
+            emit_json(data)
+            return
+        t = Table(title=f"{h.name}: {h.description}")
+        for col in ("block", "parent", "servo", "position (mm)", "mass (g)"):
+            t.add_column(col)
+        for b in h.blocks:
+            t.add_row(
+                b.name,
+                b.parent or "",
+                "" if b.servo_id is None else str(b.servo_id),
+                ", ".join(f"{1000 * v:.2f}" for v in b.position),
+                f"{1000 * b.mass:.1f}",
+            )
+        console.print(t)
+        return
+    r = load_chain_robot(robot)
+    if json_out:
+        emit_json(r.to_dict())
+        return
+    t = Table(title=f"{r.name}: {r.description}")
+    for col in ("link", "joint", "l (mm)", "lc (mm)", "γ (°)", "ε (°)", "m (g)", "Izz (g·cm²)"):
+        t.add_column(col, justify="right")
+    import math
+
+    for lk in r.links:
+        t.add_row(
+            lk.name,
+            lk.joint,
+            f"{1000 * lk.length:.1f}",
+            f"{1000 * lk.com_distance:.1f}",
+            f"{math.degrees(lk.gamma):.2f}",
+            f"{math.degrees(lk.epsilon):.2f}",
+            f"{1000 * lk.mass:.1f}",
+            f"{1e7 * lk.inertia[2, 2]:.1f}",
+        )
+    console.print(t)
+    j = Table(title="joints")
+    for col in ("joint", "actuated", "limits (°)", "friction (N·m·s/rad)", "servos"):
+        j.add_column(col)
+    for jt in r.joints:
+        j.add_row(
+            jt.name,
+            "yes" if jt.actuated else "no",
+            f"{math.degrees(jt.lower):.1f} … {math.degrees(jt.upper):.1f}",
+            f"{jt.friction:g}",
+            f"{jt.servos} {list(jt.servo_ids)}",
+        )
+    console.print(j)
+    console.print(f"gravity: {r.gravity} m/s²")

@@ -1,0 +1,119 @@
+"""Continuous and discrete linear-quadratic regulators (§6.1, §6.3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from bioloid.errors import InputError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LQRResult:
+    """Result of an LQR design for u = −K·x.
+
+    Attributes
+    ----------
+    K
+        State-feedback gain (l × m).
+    S
+        Solution of the (continuous or discrete) algebraic Riccati equation.
+    closed_loop_poles
+        Eigenvalues of A − B·K.
+    ts
+        Sample time for a discrete design, ``None`` for a continuous one.
+    """
+
+    K: FloatArray
+    S: FloatArray
+    closed_loop_poles: FloatArray
+    ts: float | None = None
+
+    def cost(self, x0: ArrayLike) -> float:
+        """Optimal cost from x0: x0ᵀ·S·x0 (for J = ∫ or Σ of xᵀQx + uᵀRu)."""
+        x = np.asarray(x0, dtype=float)
+        return float(x @ self.S @ x)
+
+
+def _weights(a: FloatArray, b: FloatArray, q: ArrayLike, r: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    m, l_in = b.shape
+    if a.shape != (m, m):
+        raise InputError(f"A must be square with {m} rows like B, got shape {a.shape}")
+    qm = np.atleast_2d(np.asarray(q, dtype=float))
+    rm = np.atleast_2d(np.asarray(r, dtype=float))
+    if qm.shape == (1, 1):
+        qm = qm[0, 0] * np.eye(m)
+    if rm.shape == (1, 1):
+        rm = rm[0, 0] * np.eye(l_in)
+    if qm.shape != (m, m):
+        raise InputError(f"Q must be {m}x{m} (or a scalar), got shape {qm.shape}")
+    if rm.shape != (l_in, l_in):
+        raise InputError(f"R must be {l_in}x{l_in} (or a scalar), got shape {rm.shape}")
+    if not (np.all(np.isfinite(qm)) and np.all(np.isfinite(rm))):
+        raise InputError("Q and R must be finite")
+    if not np.allclose(qm, qm.T):
+        raise InputError(f"Q must be symmetric, got {qm.tolist()}")
+    if not np.allclose(rm, rm.T):
+        raise InputError(f"R must be symmetric, got {rm.tolist()}")
+    qe = np.linalg.eigvalsh(qm)
+    if qe.min() < -1e-10 * max(1.0, np.abs(qe).max()):
+        raise InputError(
+            f"Q must be positive semi-definite, got eigenvalues {np.round(qe, 6).tolist()}"
+        )
+    re = np.linalg.eigvalsh(rm)
+    if re.min() <= 0:
+        raise InputError(f"R must be positive definite, got eigenvalues {np.round(re, 6).tolist()}")
+    return qm, rm
+
+
+def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
+    """Continuous LQR: minimise ∫ xᵀQx + uᵀRu; K = R⁻¹BᵀS (eqs. 6.2-6.4).
+
+    Parameters
+    ----------
+    A, B
+        Continuous state-space matrices.
+    Q, R
+        Weights: matrices, or scalars meaning Q·I and R·I.
+    """
+    a = np.asarray(A, dtype=float)
+    b = np.asarray(B, dtype=float)
+    qm, rm = _weights(a, b, Q, R)
+    try:
+        s = scipy.linalg.solve_continuous_are(a, b, qm, rm)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise InputError(f"no stabilising LQR solution for these A, B, Q, R: {exc}") from None
+    k = np.linalg.solve(rm, b.T @ s)
+    poles = np.linalg.eigvals(a - b @ k)
+    return LQRResult(K=k, S=s, closed_loop_poles=poles[np.argsort(poles.real)], ts=None)
+
+
+def dlqr(
+    Ad: ArrayLike, Bd: ArrayLike, Q: ArrayLike, R: ArrayLike, ts: float | None = None
+) -> LQRResult:
+    """Discrete LQR: minimise Σ xᵀQx + uᵀRu; K = (BᵀSB + R)⁻¹BᵀSA (eqs. 6.6-6.7).
+
+    Parameters
+    ----------
+    Ad, Bd
+        Discrete state-space matrices.
+    Q, R
+        Weights: matrices, or scalars meaning Q·I and R·I.
+    ts
+        The sample time, recorded in the result.
+    """
+    a = np.asarray(Ad, dtype=float)
+    b = np.asarray(Bd, dtype=float)
+    qm, rm = _weights(a, b, Q, R)
+    try:
+        s = scipy.linalg.solve_discrete_are(a, b, qm, rm)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise InputError(f"no stabilising DLQR solution for these A, B, Q, R: {exc}") from None
+    k = np.linalg.solve(b.T @ s @ b + rm, b.T @ s @ a)
+    poles = np.linalg.eigvals(a - b @ k)
+    return LQRResult(K=k, S=s, closed_loop_poles=poles[np.argsort(np.abs(poles))], ts=ts)

@@ -1,0 +1,88 @@
+"""The one exception tree of bioloid.
+
+Every error the package raises on purpose derives from :class:`BioloidError`,
+so a caller (and the command line) can catch them all in one place::
+
+    BioloidError
+    ├── InputError            bad input from a user: a value out of range, a malformed file
+    │   ├── ModelError        robot data that is not physical (negative mass, bad inertia, n = 0)
+    │   └── ConfigError       a malformed TOML configuration or an unknown option in it
+    ├── ProtocolError         bytes that are not a valid Dynamixel Protocol 1.0 packet
+    │   └── ChecksumError     a packet whose checksum does not match
+    ├── BusError              the bus failed to deliver a transaction
+    │   ├── BusTimeoutError   no (complete) status packet within the timeout
+    │   └── ServoError        a status packet came back with error bits set (``.error`` holds them)
+    ├── SimulationError       a simulation could not be carried out
+    │   └── DivergenceError   the state became NaN/inf or left the model's validity
+    └── RunFailed             a run ended without reaching its goal (exit code 1 on the CLI)
+
+``InputError`` maps to exit code 2 on the command line, everything else to exit code 1.
+"""
+
+from __future__ import annotations
+
+
+class BioloidError(Exception):
+    """Base class of every error bioloid raises on purpose."""
+
+
+class InputError(BioloidError, ValueError):
+    """A user-supplied value is invalid; the message names the value and what was expected."""
+
+
+class ModelError(InputError):
+    """Robot or chain data that is not physical or not consistent."""
+
+
+class ConfigError(InputError):
+    """A configuration file that cannot be read or that holds an unknown option."""
+
+
+class ProtocolError(BioloidError):
+    """Bytes that do not form a valid Dynamixel Protocol 1.0 packet."""
+
+
+class ChecksumError(ProtocolError):
+    """A packet whose checksum byte does not match its contents."""
+
+
+class BusError(BioloidError):
+    """A bus transaction could not be completed."""
+
+
+class BusTimeoutError(BusError, TimeoutError):
+    """No complete status packet arrived within the timeout."""
+
+
+class ServoError(BusError):
+    """A servo answered with error bits set.
+
+    Parameters
+    ----------
+    servo_id
+        The id of the servo that answered.
+    error
+        The raw error byte of the status packet.
+    message
+        Optional human-readable context.
+    """
+
+    def __init__(self, servo_id: int, error: int, message: str = "") -> None:
+        self.servo_id = servo_id
+        self.error = error
+        from bioloid.protocol.errors import describe_error  # local: protocol is below errors' users
+
+        text = f"servo {servo_id} reported error 0x{error:02X} ({describe_error(error)})"
+        super().__init__(f"{text}: {message}" if message else text)
+
+
+class SimulationError(BioloidError):
+    """A simulation could not be carried out."""
+
+
+class DivergenceError(SimulationError):
+    """The simulated state diverged (NaN, inf, or outside the model's validity)."""
+
+
+class RunFailed(BioloidError):
+    """A run finished but did not reach its goal."""

@@ -1,0 +1,31 @@
+"""Robot data (package data, SI) and the views generated from it.
+
+``load_chain_robot("gymnast")`` gives the gymnast; any TOML file with the same schema
+stands wherever ``"gymnast"`` does. ``load_humanoid()`` gives the 19-block walking humanoid.
+"""
+
+from __future__ import annotations
+
+from bioloid.robots.model import (
+    ChainParameters,
+    ChainRobot,
+    HumanoidBlock,
+    HumanoidRobot,
+    JointData,
+    LinkData,
+    load_chain_robot,
+    load_humanoid,
+    robot_names,
+)
+
+__all__ = [
+    "ChainParameters",
+    "ChainRobot",
+    "HumanoidBlock",
+    "HumanoidRobot",
+    "JointData",
+    "LinkData",
+    "load_chain_robot",
+    "load_humanoid",
+    "robot_names",
+]

@@ -1,0 +1,538 @@
+"""Loading and validating robot data; the planar-chain views generated from it.
+
+The data live once, in ``robots/data/*.toml`` (SI units). Every model the package uses (the
+planar chain of the controller, the "real" chain with CoG offsets, MJCF, URDF) is generated
+from these objects, never retyped.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bioloid.errors import ConfigError, ModelError
+
+FloatArray = NDArray[np.float64]
+ChainView = Literal["controller", "real"]
+
+_BUILTIN_CHAINS = ("gymnast",)
+_BUILTIN_HUMANOIDS = ("humanoid",)
+
+
+def robot_names() -> tuple[str, ...]:
+    """Names of the robots shipped as package data."""
+    return _BUILTIN_CHAINS + _BUILTIN_HUMANOIDS
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _positive(where: str, name: str, value: Any) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ModelError(f"{where}: {name} must be a finite number, got {value!r}")
+    if value <= 0:
+        raise ModelError(f"{where}: {name} must be positive, got {value!r}")
+    return float(value)
+
+
+def _number(where: str, name: str, value: Any) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ModelError(f"{where}: {name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _inertia(where: str, value: Any) -> FloatArray:
+    try:
+        t = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{where}: inertia must be a 3x3 matrix of numbers, got {value!r}") from None
+    if t.shape != (3, 3) or not np.all(np.isfinite(t)):
+        raise ModelError(f"{where}: inertia must be a finite 3x3 matrix, got {value!r}")
+    if not np.allclose(t, t.T, rtol=0, atol=1e-12 + 1e-9 * np.abs(t).max()):
+        raise ModelError(f"{where}: inertia must be symmetric, got {t.tolist()}")
+    eig = np.linalg.eigvalsh(t)
+    if eig.min() <= 0:
+        raise ModelError(
+            f"{where}: inertia must be positive definite, got eigenvalues {eig.tolist()}"
+        )
+    a, b, c = eig
+    if a + b < c * (1 - 1e-9):
+        raise ModelError(
+            f"{where}: inertia violates the triangle inequality (principal moments {eig.tolist()})"
+        )
+    return t
+
+
+def _read_toml(path: Path | None, text: str | None, label: str) -> dict[str, Any]:
+    try:
+        if text is None:
+            assert path is not None
+            text = path.read_text(encoding="utf-8")
+        return tomllib.loads(text)
+    except FileNotFoundError:
+        raise ConfigError(f"robot file {label!s} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"robot file {label!s} is not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"robot file {label!s} cannot be read: {exc.strerror}") from None
+
+
+# --------------------------------------------------------------------------- chain robots
+
+
+@dataclass(frozen=True)
+class LinkData:
+    """One rigid link of a planar chain robot, as measured (SI).
+
+    Attributes
+    ----------
+    name, joint
+        The link's name and the name of the joint at its proximal end.
+    length
+        Distance from this link's joint to the next joint (m).
+    com_distance
+        Distance from the joint to the link's centre of gravity (m).
+    gamma
+        Angle between the link axis and the joint-to-CoG line (rad), towards the robot's
+        back (clockwise in the chain plane).
+    epsilon
+        Angle of the joint-to-joint line in the servo-centred reference posture (rad).
+    mass
+        Mass (kg).
+    inertia
+        Inertia tensor about the CoG (kg·m²); ``inertia[2, 2]`` is the planar moment.
+    """
+
+    name: str
+    joint: str
+    length: float
+    com_distance: float
+    gamma: float
+    epsilon: float
+    mass: float
+    inertia: FloatArray
+
+    @property
+    def com_along(self) -> float:
+        """CoG offset along the link axis in the real view (m)."""
+        return self.com_distance * math.cos(self.gamma)
+
+    @property
+    def com_across(self) -> float:
+        """CoG offset across the link axis, counter-clockwise positive (m)."""
+        return -self.com_distance * math.sin(self.gamma)
+
+
+@dataclass(frozen=True)
+class JointData:
+    """One joint of a chain robot: limits (rad), viscous friction (N·m·s/rad), servos."""
+
+    name: str
+    actuated: bool
+    lower: float
+    upper: float
+    friction: float
+    servos: int
+    servo_ids: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class ChainParameters:
+    """Parameters of a planar n-link chain in the thesis convention (SI, arrays of length n).
+
+    q1 is absolute from +x, the other joints relative; gravity along -y.
+
+    Attributes
+    ----------
+    length, com_along, com_across, mass, inertia
+        Per link: joint-to-joint length, CoG offset along and across (CCW positive) the
+        link axis, mass and planar moment of inertia about the CoG.
+    friction
+        Viscous friction per joint (N·m·s/rad).
+    actuated
+        Boolean mask of the actuated joints.
+    gravity
+        Gravitational acceleration (m/s²), along -y.
+    names
+        Link names.
+    """
+
+    length: FloatArray
+    com_along: FloatArray
+    com_across: FloatArray
+    mass: FloatArray
+    inertia: FloatArray
+    friction: FloatArray
+    actuated: NDArray[np.bool_]
+    gravity: float = 9.81
+    names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.length).size
+        if n < 1:
+            raise ModelError(f"a chain needs at least one link, got n = {n}")
+        for attr in ("length", "com_along", "com_across", "mass", "inertia", "friction"):
+            arr = np.asarray(getattr(self, attr), dtype=float).reshape(-1)
+            if arr.size != n:
+                raise ModelError(f"chain: {attr} has {arr.size} entries, expected n = {n}")
+            if not np.all(np.isfinite(arr)):
+                raise ModelError(f"chain: {attr} must be finite, got {arr.tolist()}")
+            object.__setattr__(self, attr, arr)
+        act = np.asarray(self.actuated, dtype=bool).reshape(-1)
+        if act.size != n:
+            raise ModelError(f"chain: actuated has {act.size} entries, expected n = {n}")
+        object.__setattr__(self, "actuated", act)
+        for i in range(n):
+            label = self.names[i] if i < len(self.names) else f"link {i + 1}"
+            if self.mass[i] <= 0:
+                raise ModelError(f"{label}: mass must be positive, got {self.mass[i]!r} kg")
+            if self.inertia[i] <= 0:
+                raise ModelError(
+                    f"{label}: inertia must be positive, got {self.inertia[i]!r} kg·m²"
+                )
+            if self.length[i] < 0:
+                raise ModelError(f"{label}: length must be non-negative, got {self.length[i]!r}")
+            if self.friction[i] < 0:
+                raise ModelError(
+                    f"{label}: friction must be non-negative, got {self.friction[i]!r}"
+                )
+        if not math.isfinite(self.gravity) or self.gravity < 0:
+            raise ModelError(f"chain: gravity must be finite and >= 0, got {self.gravity!r}")
+        if not self.names:
+            object.__setattr__(self, "names", tuple(f"link{i + 1}" for i in range(n)))
+
+    @property
+    def n(self) -> int:
+        """Number of links."""
+        return int(self.length.size)
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of actuated joints."""
+        return int(self.actuated.sum())
+
+    def input_matrix(self) -> FloatArray:
+        """The n × l matrix T mapping actuator torques to joint torques (eq. 5.18)."""
+        return np.eye(self.n)[:, self.actuated]
+
+
+@dataclass(frozen=True)
+class ChainRobot:
+    """A planar chain robot (the gymnast, or a user's chain from a TOML file)."""
+
+    name: str
+    description: str
+    gravity: float
+    links: tuple[LinkData, ...]
+    joints: tuple[JointData, ...]
+    bar_position: FloatArray = field(default_factory=lambda: np.zeros(3))
+    bar_radius: float = 0.005
+    gyro_body: str | None = None
+    gyro_resolution: float = math.radians(10.0)
+    source: str = ""
+
+    @property
+    def n(self) -> int:
+        """Number of links."""
+        return len(self.links)
+
+    def view(self, kind: ChainView = "controller", *, friction: bool | None = None) -> ChainParameters:
+        """Generate a planar chain from the data.
+
+        Parameters
+        ----------
+        kind
+            ``"controller"``: CoGs on the link axes at ``com_distance`` (Table 5.1, the model
+            of chapter 5). ``"real"``: CoG offsets from γ (Table 4.1, the simulator plant).
+        friction
+            Include the joints' viscous friction (the hand-bar friction of §4.2). Default:
+            off for the controller view (the thesis's model of chapter 5 has none), on for
+            the real view.
+        """
+        if kind not in ("controller", "real"):
+            raise ModelError(f"unknown chain view {kind!r}; expected 'controller' or 'real'")
+        real = kind == "real"
+        if friction is None:
+            friction = real
+        return ChainParameters(
+            length=np.array([lk.length for lk in self.links]),
+            com_along=np.array([lk.com_along if real else lk.com_distance for lk in self.links]),
+            com_across=np.array([lk.com_across if real else 0.0 for lk in self.links]),
+            mass=np.array([lk.mass for lk in self.links]),
+            inertia=np.array([lk.inertia[2, 2] for lk in self.links]),
+            friction=np.array([j.friction if friction else 0.0 for j in self.joints]),
+            actuated=np.array([j.actuated for j in self.joints]),
+            gravity=self.gravity,
+            names=tuple(lk.name for lk in self.links),
+        )
+
+    @property
+    def lower(self) -> FloatArray:
+        """Lower joint limits (rad)."""
+        return np.array([j.lower for j in self.joints])
+
+    @property
+    def upper(self) -> FloatArray:
+        """Upper joint limits (rad)."""
+        return np.array([j.upper for j in self.joints])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters with their units, for display and JSON."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "gravity": {"value": self.gravity, "unit": "m/s^2"},
+            "links": [
+                {
+                    "name": lk.name,
+                    "joint": lk.joint,
+                    "length": {"value": lk.length, "unit": "m"},
+                    "com_distance": {"value": lk.com_distance, "unit": "m"},
+                    "gamma": {"value": lk.gamma, "unit": "rad"},
+                    "epsilon": {"value": lk.epsilon, "unit": "rad"},
+                    "mass": {"value": lk.mass, "unit": "kg"},
+                    "inertia": {"value": lk.inertia.tolist(), "unit": "kg*m^2"},
+                }
+                for lk in self.links
+            ],
+            "joints": [
+                {
+                    "name": j.name,
+                    "actuated": j.actuated,
+                    "lower": {"value": j.lower, "unit": "rad"},
+                    "upper": {"value": j.upper, "unit": "rad"},
+                    "friction": {"value": j.friction, "unit": "N*m*s/rad"},
+                    "servos": j.servos,
+                    "servo_ids": list(j.servo_ids),
+                }
+                for j in self.joints
+            ],
+        }
+
+
+def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
+    where = f"robot {label}"
+    links_raw = data.get("links")
+    if not isinstance(links_raw, list) or not links_raw:
+        raise ModelError(f"{where}: needs at least one [[links]] table (n >= 1), got n = 0")
+    links: list[LinkData] = []
+    for i, raw in enumerate(links_raw):
+        if not isinstance(raw, dict):
+            raise ModelError(f"{where}: links[{i}] must be a table")
+        name = str(raw.get("name", f"link{i + 1}"))
+        lw = f"{where}, link {name!r}"
+        for key in ("length", "com_distance", "mass", "inertia"):
+            if key not in raw:
+                raise ModelError(f"{lw}: missing key {key!r}")
+        inertia_raw = raw["inertia"]
+        if isinstance(inertia_raw, (int, float)) and not isinstance(inertia_raw, bool):
+            izz = _positive(lw, "inertia", inertia_raw)
+            inertia = np.diag([izz, izz, izz])
+        else:
+            inertia = _inertia(lw, inertia_raw)
+        links.append(
+            LinkData(
+                name=name,
+                joint=str(raw.get("joint", f"joint{i + 1}")),
+                length=_positive(lw, "length", raw["length"]),
+                com_distance=_number(lw, "com_distance", raw["com_distance"]),
+                gamma=math.radians(_number(lw, "gamma_deg", raw.get("gamma_deg", 0.0))),
+                epsilon=math.radians(_number(lw, "epsilon_deg", raw.get("epsilon_deg", 0.0))),
+                mass=_positive(lw, "mass", raw["mass"]),
+                inertia=inertia,
+            )
+        )
+    joints_raw = data.get("joints")
+    if joints_raw is None:
+        joints_raw = [{"name": lk.joint, "actuated": i > 0} for i, lk in enumerate(links)]
+    if not isinstance(joints_raw, list) or len(joints_raw) != len(links):
+        n_j = len(joints_raw) if isinstance(joints_raw, list) else joints_raw
+        raise ModelError(f"{where}: needs one [[joints]] table per link ({len(links)}), got {n_j}")
+    joints: list[JointData] = []
+    for i, raw in enumerate(joints_raw):
+        name = str(raw.get("name", links[i].joint))
+        jw = f"{where}, joint {name!r}"
+        lower = math.radians(_number(jw, "lower_deg", raw.get("lower_deg", -360.0)))
+        upper = math.radians(_number(jw, "upper_deg", raw.get("upper_deg", 360.0)))
+        if lower >= upper:
+            raise ModelError(f"{jw}: lower_deg must be below upper_deg, got {lower} >= {upper}")
+        friction = _number(jw, "friction", raw.get("friction", 0.0))
+        if friction < 0:
+            raise ModelError(f"{jw}: friction must be non-negative, got {friction!r}")
+        servos = raw.get("servos", 0)
+        if not isinstance(servos, int) or servos < 0:
+            raise ModelError(f"{jw}: servos must be a non-negative integer, got {servos!r}")
+        ids = raw.get("servo_ids", [])
+        if not isinstance(ids, list) or not all(isinstance(v, int) and 0 <= v <= 253 for v in ids):
+            raise ModelError(f"{jw}: servo_ids must be a list of ids 0..253, got {ids!r}")
+        joints.append(
+            JointData(
+                name=name,
+                actuated=bool(raw.get("actuated", i > 0)),
+                lower=lower,
+                upper=upper,
+                friction=friction,
+                servos=servos,
+                servo_ids=tuple(ids),
+            )
+        )
+    gravity = _number(where, "gravity", data.get("gravity", 9.81))
+    if gravity < 0:
+        raise ModelError(f"{where}: gravity must be >= 0, got {gravity!r}")
+    bar = data.get("bar", {})
+    gyro = data.get("gyro", {})
+    return ChainRobot(
+        name=str(data.get("name", label)),
+        description=str(data.get("description", "")),
+        gravity=gravity,
+        links=tuple(links),
+        joints=tuple(joints),
+        bar_position=np.asarray(bar.get("position", [0.0, 0.0, 0.0]), dtype=float),
+        bar_radius=float(bar.get("radius", 0.005)),
+        gyro_body=gyro.get("body"),
+        gyro_resolution=math.radians(float(gyro.get("resolution_deg_s", 10.0))),
+        source=label,
+    )
+
+
+def _builtin_text(name: str) -> str:
+    return resources.files("bioloid.robots").joinpath(f"data/{name}.toml").read_text("utf-8")
+
+
+def load_chain_robot(name_or_path: str | Path = "gymnast") -> ChainRobot:
+    """Load a planar chain robot: a built-in name (``"gymnast"``) or a TOML file's path.
+
+    Raises
+    ------
+    ModelError
+        Unknown robot name, or data that is not physical (negative mass, bad inertia, n = 0).
+    ConfigError
+        A file that does not exist or is not valid TOML.
+    """
+    label = str(name_or_path)
+    if isinstance(name_or_path, str) and name_or_path in _BUILTIN_CHAINS:
+        data = _read_toml(None, _builtin_text(name_or_path), label)
+    elif isinstance(name_or_path, Path) or label.endswith(".toml") or "/" in label:
+        data = _read_toml(Path(label), None, label)
+    else:
+        raise ModelError(
+            f"unknown robot {label!r}; expected one of {list(_BUILTIN_CHAINS)} "
+            "or the path of a chain TOML file"
+        )
+    return _parse_chain(data, label)
+
+
+# --------------------------------------------------------------------------- humanoid
+
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+@dataclass(frozen=True)
+class HumanoidBlock:
+    """One of the 19 blocks of the walking humanoid (Table 4.3, Appendix C)."""
+
+    name: str
+    parent: str | None
+    axis: tuple[float, float, float] | None
+    servo_id: int | None
+    position: FloatArray
+    mass: float
+    inertia: FloatArray
+
+
+@dataclass(frozen=True)
+class HumanoidRobot:
+    """The walking humanoid: blocks in parent-before-child order (Fig. 4.6)."""
+
+    name: str
+    description: str
+    gravity: float
+    blocks: tuple[HumanoidBlock, ...]
+
+    def block(self, name: str) -> HumanoidBlock:
+        """The block called ``name``."""
+        for b in self.blocks:
+            if b.name == name:
+                return b
+        raise ModelError(f"humanoid has no block {name!r}; blocks are {[b.name for b in self.blocks]}")
+
+    def children(self, name: str) -> list[HumanoidBlock]:
+        """The blocks whose parent is ``name``."""
+        return [b for b in self.blocks if b.parent == name]
+
+    def com_position(self, name: str) -> FloatArray:
+        """The block's CoG in the torso frame: halfway to its (first) child, or its origin."""
+        b = self.block(name)
+        kids = self.children(name)
+        if not kids:
+            return b.position.copy()
+        return np.asarray(0.5 * (b.position + kids[0].position))
+
+    @property
+    def total_mass(self) -> float:
+        """Sum of the block masses (kg)."""
+        return float(sum(b.mass for b in self.blocks))
+
+    @property
+    def servo_ids(self) -> list[int]:
+        """The ids of the 18 servos, sorted."""
+        return sorted(b.servo_id for b in self.blocks if b.servo_id is not None)
+
+
+def load_humanoid(name_or_path: str | Path = "humanoid") -> HumanoidRobot:
+    """Load the walking humanoid (or a humanoid TOML file with the same schema)."""
+    label = str(name_or_path)
+    if label in _BUILTIN_HUMANOIDS:
+        data = _read_toml(None, _builtin_text(label), label)
+    elif label.endswith(".toml"):
+        data = _read_toml(Path(label), None, label)
+    else:
+        raise ModelError(f"unknown humanoid {label!r}; expected {list(_BUILTIN_HUMANOIDS)}")
+    raw_blocks = data.get("blocks")
+    if not isinstance(raw_blocks, list) or not raw_blocks:
+        raise ModelError(f"humanoid {label}: needs [[blocks]] tables")
+    blocks: list[HumanoidBlock] = []
+    seen: set[str] = set()
+    ids: set[int] = set()
+    for raw in raw_blocks:
+        name = str(raw.get("name"))
+        where = f"humanoid {label}, block {name!r}"
+        parent = raw.get("parent")
+        if parent is not None and parent not in seen:
+            raise ModelError(f"{where}: parent {parent!r} must be listed before its children")
+        axis_name = raw.get("axis")
+        if parent is not None and axis_name not in _AXES:
+            raise ModelError(f"{where}: axis must be one of x, y, z, got {axis_name!r}")
+        sid = raw.get("servo_id")
+        if sid is not None:
+            if not isinstance(sid, int) or not 0 <= sid <= 253 or sid in ids:
+                raise ModelError(f"{where}: servo_id must be a unique id 0..253, got {sid!r}")
+            ids.add(sid)
+        pos = np.asarray(raw.get("position", [0, 0, 0]), dtype=float)
+        if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+            raise ModelError(f"{where}: position must be 3 finite numbers, got {raw.get('position')!r}")
+        blocks.append(
+            HumanoidBlock(
+                name=name,
+                parent=parent,
+                axis=_AXES[axis_name] if parent is not None else None,
+                servo_id=sid,
+                position=pos,
+                mass=_positive(where, "mass", raw.get("mass")),
+                inertia=_inertia(where, raw.get("inertia")),
+            )
+        )
+        seen.add(name)
+    return HumanoidRobot(
+        name=str(data.get("name", label)),
+        description=str(data.get("description", "")),
+        gravity=_number(label, "gravity", data.get("gravity", 9.81)),
+        blocks=tuple(blocks),
+    )
