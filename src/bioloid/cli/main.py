@@ -12,7 +12,7 @@ import click
 import typer
 
 from bioloid import __version__
-from bioloid.cli import analysis, model
+from bioloid.cli import analysis, groups, model
 from bioloid.errors import BioloidError, InputError
 
 app = typer.Typer(
@@ -40,11 +40,18 @@ def _root(
 
 
 app.add_typer(model.app, name="model")
+app.add_typer(groups.bus_app, name="bus")
+app.add_typer(groups.experiment_app, name="experiment")
+app.add_typer(groups.simulate_app, name="simulate")
+app.add_typer(groups.report_app, name="report")
+app.add_typer(groups.run_app, name="run")
 app.command("linearize")(analysis.linearize_cmd)
 app.command("lqr")(analysis.lqr_cmd)
 
-# Subsystems register their own command groups here.
-for _name in ("bus", "identify", "experiment", "simulate", "report", "view", "robustness", "run"):
+# Each subsystem's module adds its commands (to `app` or to a group of cli.groups).
+for _name in (
+    "bus", "identify", "experiment", "simulate", "swingup", "report", "view", "robustness", "run"
+):
     try:
         _mod = __import__(f"bioloid.cli.{_name}_cmd", fromlist=["register"])
     except ModuleNotFoundError as exc:  # a subsystem not installed in this build
