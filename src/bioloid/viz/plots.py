@@ -1,0 +1,442 @@
+"""Plots of bioloid's result types, made to be read on paper.
+
+Every axis carries its unit, every plot with more than one line a legend, and a plot that
+reproduces a figure of the thesis names it in its title. All functions return a matplotlib
+:class:`~matplotlib.figure.Figure` (made without pyplot, so they work headless and in
+threads) and, given ``path``, also save it atomically (``.png``, ``.pdf`` or ``.svg``).
+
+* trajectories (thesis Figs. 6.2-6.7): :func:`plot_trajectory`, from
+  :mod:`bioloid.viz.trajectory_plot` (the simulator's plot, re-exported here);
+* identification fits (thesis Fig. 3.16): :func:`plot_fit`;
+* Monte Carlo outcomes (success rate, basin of attraction): :func:`plot_montecarlo`, with
+  the numbers behind it in :func:`success_rate` and :func:`basin_of_attraction`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bioloid.errors import InputError
+from bioloid.io import atomic_path
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "FIGURE_FORMATS",
+    "basin_of_attraction",
+    "plot_fit",
+    "plot_montecarlo",
+    "plot_trajectory",
+    "save_figure",
+    "success_rate",
+]
+
+FloatArray = NDArray[np.float64]
+
+FIGURE_FORMATS = (".png", ".pdf", ".svg")
+"""The file suffixes :func:`save_figure` writes."""
+
+# axis labels (with units) of the outcome names the simulator and the Monte Carlo use
+_LABELS = {
+    "lean": "initial lean q₁ − π/2 (rad)",
+    "lean_deg": "initial lean q₁ − 90° (°)",
+    "q1_offset": "initial offset of q₁ (rad)",
+    "q2_offset": "initial offset of q₂ (rad)",
+    "q3_offset": "initial offset of q₃ (rad)",
+    "peak_torque": "peak torque (N·m)",
+    "rms_torque": "RMS torque (N·m)",
+    "final_error": "final error (rad)",
+    "fell_at": "time of fall (s)",
+    "bar_friction": "hand-bar friction (N·m·s/rad)",
+    "friction": "hand-bar friction (N·m·s/rad)",
+    "deadzone": "servo dead zone (fraction of range)",
+    "mass_scale": "mass scale (-)",
+}
+
+
+def _label(name: str, given: str | None) -> str:
+    return given if given is not None else _LABELS.get(name, name)
+
+
+def save_figure(fig: Figure, path: str | Path, *, dpi: int = 150) -> Path:
+    """Save ``fig`` to ``path`` atomically; the suffix picks the format.
+
+    Raises
+    ------
+    InputError
+        If the suffix is not one of :data:`FIGURE_FORMATS`, or the folder does not exist or
+        is not writable. No partial file is left behind.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in FIGURE_FORMATS:
+        raise InputError(
+            f"unsupported figure format {path.suffix or '(none)'!r} for {path}; "
+            f"expected one of {', '.join(FIGURE_FORMATS)}"
+        )
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lower()[1:], bbox_inches="tight")
+    return path
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+# --------------------------------------------------------------------------- trajectories
+
+
+def plot_trajectory(*args: Any, **kwargs: Any) -> Figure:
+    """Plot a :class:`~bioloid.simulation.trajectory.Trajectory` (thesis Figs. 6.2-6.7).
+
+    The simulator's plot (:func:`bioloid.viz.trajectory_plot.plot_trajectory`), re-exported
+    so that every plot is found in this module; the arguments are passed on unchanged.
+    """
+    import importlib
+
+    trajectory_plot = importlib.import_module("bioloid.viz.trajectory_plot")
+    fig: Figure = trajectory_plot.plot_trajectory(*args, **kwargs)
+    return fig
+
+
+# --------------------------------------------------------------------------- identification
+
+
+def plot_fit(
+    t: ArrayLike,
+    measured: ArrayLike,
+    simulated: ArrayLike,
+    *,
+    u: ArrayLike | None = None,
+    fit_percent: float | None = None,
+    output_label: str = "servo position (rad)",
+    input_label: str = "input",
+    model: str = "model",
+    title: str = "Servo validation data: measured and model output (thesis Fig. 3.16)",
+    path: str | Path | None = None,
+) -> Figure:
+    """Plot a model's simulated output against the measured one (thesis Fig. 3.16).
+
+    Parameters
+    ----------
+    t
+        Sample times (s), shape (N,).
+    measured, simulated
+        The measured output and the model's simulated output, shape (N,).
+    u
+        Optional input signal, drawn in a second panel.
+    fit_percent
+        The fit (NRMSE, %) to show in the legend; computed as
+        ``100·(1 − ‖y − ŷ‖/‖y − mean(y)‖)`` when ``None``.
+    output_label, input_label
+        Axis labels with units.
+    model
+        The model's name in the legend (e.g. ``"Box-Jenkins"``).
+    title
+        The figure's title.
+    path
+        Save the figure there too (see :func:`save_figure`).
+
+    Returns
+    -------
+    Figure
+        The figure: the outputs, the residual, and the input when given.
+    """
+    tt = np.asarray(t, dtype=float).reshape(-1)
+    y = np.asarray(measured, dtype=float).reshape(-1)
+    yh = np.asarray(simulated, dtype=float).reshape(-1)
+    if not (tt.size == y.size == yh.size) or tt.size < 2:
+        raise InputError(
+            f"plot_fit: t, measured and simulated must have the same length >= 2, got "
+            f"{tt.size}, {y.size}, {yh.size}"
+        )
+    if fit_percent is None:
+        den = float(np.linalg.norm(y - y.mean()))
+        fit_percent = 100.0 * (1.0 - float(np.linalg.norm(y - yh)) / den) if den > 0 else math.nan
+    panels = 3 if u is not None else 2
+    fig = _new_figure(8.0, 2.4 * panels)
+    ratios = [2, 1] + ([1] if u is not None else [])
+    axes = fig.subplots(panels, 1, sharex=True, height_ratios=ratios)
+    ax = axes[0]
+    ax.plot(tt, y, color="0.2", lw=1.2, label="measured")
+    ax.plot(tt, yh, color="tab:red", lw=1.0, ls="--", label=f"{model} (fit {fit_percent:.1f} %)")
+    ax.set_ylabel(output_label)
+    ax.legend(loc="best")
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    axes[1].plot(tt, y - yh, color="tab:blue", lw=0.8, label="measured − model")
+    axes[1].set_ylabel("residual (" + _unit_of(output_label) + ")")
+    axes[1].legend(loc="best")
+    axes[1].grid(alpha=0.3)
+    if u is not None:
+        uu = np.asarray(u, dtype=float).reshape(-1)
+        if uu.size != tt.size:
+            raise InputError(f"plot_fit: u has {uu.size} samples, expected {tt.size}")
+        axes[2].step(tt, uu, where="post", color="tab:green", lw=0.8, label="input")
+        axes[2].set_ylabel(input_label)
+        axes[2].legend(loc="best")
+        axes[2].grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def _unit_of(label: str) -> str:
+    if label.endswith(")") and "(" in label:
+        return label[label.rindex("(") + 1 : -1]
+    return "-"
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+
+
+def success_rate(success: ArrayLike, *, z: float = 1.959963984540054) -> tuple[float, float, float]:
+    """Success rate with its Wilson score interval (95 % for the default ``z``).
+
+    Parameters
+    ----------
+    success
+        One boolean per sample.
+    z
+        The normal quantile of the interval.
+
+    Returns
+    -------
+    tuple of float
+        ``(rate, low, high)``.
+    """
+    s = np.asarray(success, dtype=bool).reshape(-1)
+    n = s.size
+    if n == 0:
+        raise InputError("success_rate: no samples")
+    p = float(s.mean())
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return p, max(0.0, centre - half), min(1.0, centre + half)
+
+
+def basin_of_attraction(offset: ArrayLike, success: ArrayLike) -> float:
+    """The largest initial offset the controller is shown to recover from.
+
+    The radius r such that every sample with ``|offset| <= r`` succeeded: the largest
+    successful ``|offset|`` below the smallest failing ``|offset|``. ``0.0`` when the
+    sample closest to the equilibrium failed; ``max |offset|`` when none failed.
+    """
+    a = np.abs(np.asarray(offset, dtype=float).reshape(-1))
+    s = np.asarray(success, dtype=bool).reshape(-1)
+    if a.size != s.size or a.size == 0:
+        raise InputError(
+            f"basin_of_attraction: offset and success must have the same non-zero length, "
+            f"got {a.size} and {s.size}"
+        )
+    if s.all():
+        return float(a.max())
+    first_fail = float(a[~s].min())
+    ok = a[s & (a < first_fail)]
+    return float(ok.max()) if ok.size else 0.0
+
+
+def _column(samples: Any, key: str, label: str) -> FloatArray:
+    """One outcome of all samples, whatever container they come in."""
+    if isinstance(samples, Mapping):
+        if key not in samples:
+            raise InputError(
+                f"plot_montecarlo: {label!r} has no {key!r}; it has {', '.join(map(str, samples))}"
+            )
+        return np.asarray(samples[key], dtype=float).reshape(-1)
+    if isinstance(samples, Sequence) and not isinstance(samples, (str, bytes)):
+        out = []
+        for i, rec in enumerate(samples):
+            if isinstance(rec, Mapping):
+                if key not in rec:
+                    raise InputError(f"plot_montecarlo: {label!r} sample {i} has no {key!r}")
+                v = rec[key]
+            elif dataclasses.is_dataclass(rec) or hasattr(rec, key):
+                if not hasattr(rec, key):
+                    raise InputError(f"plot_montecarlo: {label!r} sample {i} has no {key!r}")
+                v = getattr(rec, key)
+            else:
+                raise InputError(
+                    f"plot_montecarlo: {label!r} sample {i} is a {type(rec).__name__}; "
+                    f"expected a mapping or an object with attribute {key!r}"
+                )
+            arr = np.asarray(v, dtype=float).reshape(-1)
+            out.append(float(np.max(np.abs(arr))) if arr.size > 1 else float(arr[0]))
+        return np.asarray(out, dtype=float)
+    raise InputError(
+        f"plot_montecarlo: {label!r} is a {type(samples).__name__}; expected a mapping of "
+        "columns or a sequence of samples"
+    )
+
+
+def plot_montecarlo(
+    runs: Mapping[str, Any],
+    *,
+    x: str = "lean",
+    y: str | None = None,
+    success: str = "success",
+    hist: str | None = None,
+    x_label: str | None = None,
+    y_label: str | None = None,
+    hist_label: str | None = None,
+    bins: int = 12,
+    title: str = "Monte Carlo robustness of the handstand",
+    path: str | Path | None = None,
+) -> Figure:
+    """Plot Monte Carlo outcomes: success rate, basin of attraction, an outcome's spread.
+
+    Parameters
+    ----------
+    runs
+        Controller label → its samples, e.g. ``{"DLQR (thesis)": base, "robust": rob}``.
+        Each value is either a mapping of columns (``{"lean": array, "success": array,
+        ...}``) or a sequence of samples, each a mapping or an object (a dataclass) with the
+        named fields. A field holding one value per actuated joint (``peak_torque``) is
+        reduced to its largest magnitude.
+    x
+        The field on the horizontal axis of the basin panel (e.g. the initial lean, rad).
+    y
+        A second perturbation field: the basin panel becomes a scatter in the (x, y) plane,
+        one panel per controller. Without it the basin panel shows the success rate against
+        binned ``|x|`` with the basin radius (:func:`basin_of_attraction`) marked.
+    success
+        The boolean field telling whether a sample succeeded (balanced).
+    hist
+        A numeric field to histogram per controller, e.g. ``"peak_torque"`` (``None``: no
+        histogram panel).
+    x_label, y_label, hist_label
+        Axis labels with units (defaults for the usual field names, e.g. ``peak_torque`` →
+        "peak torque (N·m)").
+    bins
+        Number of bins of ``|x|`` and of the histogram.
+    title
+        The figure's title.
+    path
+        Save the figure there too (see :func:`save_figure`).
+
+    Returns
+    -------
+    Figure
+        The figure. Its ``bioloid_summary`` attribute holds, per label, the sample count,
+        the success rate with its Wilson 95 % interval and the basin radius.
+
+    Examples
+    --------
+    >>> runs = {"DLQR": {"lean": [0.01, 0.05, 0.2], "success": [True, True, False]}}
+    >>> fig = plot_montecarlo(runs)
+    >>> fig.bioloid_summary["DLQR"]["basin"]
+    0.05
+    """
+    if not runs:
+        raise InputError("plot_montecarlo: no runs given")
+    data: dict[str, dict[str, FloatArray]] = {}
+    for label, samples in runs.items():
+        cols = {"x": _column(samples, x, label), "success": _column(samples, success, label)}
+        if y is not None:
+            cols["y"] = _column(samples, y, label)
+        if hist is not None:
+            cols["hist"] = _column(samples, hist, label)
+        sizes = {k: v.size for k, v in cols.items()}
+        if len(set(sizes.values())) != 1 or cols["x"].size == 0:
+            raise InputError(f"plot_montecarlo: {label!r} fields have different lengths {sizes}")
+        data[str(label)] = cols
+
+    colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+    with_hist = hist is not None
+    n_basin = len(data) if y is not None else 1
+    n_panels = 1 + n_basin + (1 if with_hist else 0)
+    fig = _new_figure(4.2 * n_panels, 3.8)
+    axes = fig.subplots(1, n_panels, squeeze=False)[0]
+    summary: dict[str, dict[str, float]] = {}
+
+    # success rate with Wilson 95 % intervals
+    ax = axes[0]
+    for i, (label, cols) in enumerate(data.items()):
+        ok = cols["success"].astype(bool)
+        p, lo, hi = success_rate(ok)
+        basin = basin_of_attraction(cols["x"], ok)
+        summary[label] = {"n": float(ok.size), "success_rate": p, "low": lo, "high": hi,
+                          "basin": basin}
+        ax.bar(i, 100 * p, color=colours[i % len(colours)], alpha=0.8, label=label)
+        ax.errorbar(i, 100 * p, yerr=[[100 * (p - lo)], [100 * (hi - p)]], color="k", capsize=4)
+        ax.annotate(f"{int(ok.sum())}/{ok.size}", (i, 100 * hi), textcoords="offset points",
+                    xytext=(0, 6), ha="center")
+    ax.set_xticks(range(len(data)), list(data), rotation=15)
+    ax.set_ylim(0, 110)
+    ax.set_ylabel("success rate (%), Wilson 95 % interval")
+    ax.set_title("success rate")
+    ax.grid(axis="y", alpha=0.3)
+
+    xl = _label(x, x_label)
+    if y is None:
+        ax = axes[1]
+        xa_all = np.concatenate([np.abs(c["x"]) for c in data.values()])
+        edges = np.linspace(0.0, float(xa_all.max()) or 1.0, bins + 1)
+        for i, (label, cols) in enumerate(data.items()):
+            xa, ok = np.abs(cols["x"]), cols["success"].astype(bool)
+            idx = np.clip(np.digitize(xa, edges) - 1, 0, bins - 1)
+            centres, rates = [], []
+            for b in range(bins):
+                sel = idx == b
+                if sel.any():
+                    centres.append(0.5 * (edges[b] + edges[b + 1]))
+                    rates.append(100 * float(ok[sel].mean()))
+            c = colours[i % len(colours)]
+            ax.plot(centres, rates, "o-", color=c, label=label)
+            ax.axvline(summary[label]["basin"], color=c, ls="--", lw=1,
+                       label=f"basin of {label}: {summary[label]['basin']:.3g}")
+        ax.set_xlabel("|" + xl + "|" if not xl.startswith("|") else xl)
+        ax.set_ylabel("success rate in bin (%)")
+        ax.set_ylim(-5, 105)
+        ax.set_title("basin of attraction")
+        ax.legend(loc="best", fontsize="small")
+        ax.grid(alpha=0.3)
+    else:
+        yl = _label(y, y_label)
+        for i, (label, cols) in enumerate(data.items()):
+            ax = axes[1 + i]
+            ok = cols["success"].astype(bool)
+            ax.scatter(cols["x"][ok], cols["y"][ok], s=14, marker="o", color="tab:green",
+                       label="balanced")
+            ax.scatter(cols["x"][~ok], cols["y"][~ok], s=18, marker="x", color="tab:red",
+                       label="fell")
+            ax.set_xlabel(xl)
+            ax.set_ylabel(yl)
+            ax.set_title(f"basin of attraction: {label}")
+            ax.legend(loc="best", fontsize="small")
+            ax.grid(alpha=0.3)
+
+    if with_hist and hist is not None:
+        ax = axes[-1]
+        allv = np.concatenate([c["hist"] for c in data.values()])
+        allv = allv[np.isfinite(allv)]
+        rng = (float(allv.min()), float(allv.max())) if allv.size else (0.0, 1.0)
+        if rng[0] == rng[1]:
+            rng = (rng[0] - 0.5, rng[1] + 0.5)
+        for i, (label, cols) in enumerate(data.items()):
+            v = cols["hist"][np.isfinite(cols["hist"])]
+            ax.hist(v, bins=bins, range=rng, histtype="step", lw=1.5,
+                    color=colours[i % len(colours)], label=label)
+        ax.set_xlabel(_label(hist, hist_label))
+        ax.set_ylabel("samples")
+        ax.set_title(f"distribution of {hist.replace('_', ' ')}")
+        ax.legend(loc="best", fontsize="small")
+        ax.grid(alpha=0.3)
+
+    fig.suptitle(title)
+    fig.bioloid_summary = summary  # type: ignore[attr-defined]
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
