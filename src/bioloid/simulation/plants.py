@@ -1,0 +1,331 @@
+"""Plants: the simulated gymnast behind one interface, on MuJoCo or on the planar chain.
+
+Both plants use the thesis's joint coordinates (q1 absolute from +x, q2, q3 relative) and
+take the torques of the actuated joints (N·m). ``step(u, dt)`` holds ``u`` for ``dt``
+seconds, integrating with the plant's own fixed step ``h`` (``dt`` must be a multiple of it).
+With the CoGs on the link axes both integrate the same equations with the same RK4 scheme,
+so they agree to round-off (tests/simulation/test_plants.py: < 1e-6 rad over 2 s).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bioloid.dynamics import PlanarChain
+from bioloid.errors import InputError
+from bioloid.robots import ChainRobot, load_chain_robot
+
+FloatArray = NDArray[np.float64]
+PlantKind = Literal["planar", "mujoco"]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A simulated chain robot that a closed loop can step.
+
+    Attributes
+    ----------
+    robot
+        The robot data the plant was built from.
+    h
+        The plant's integration step (s).
+    """
+
+    robot: ChainRobot
+    h: float
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        ...
+
+    @property
+    def q(self) -> FloatArray:
+        """Joint angles (rad), thesis convention, shape (n,)."""
+        ...
+
+    @property
+    def qd(self) -> FloatArray:
+        """Joint rates (rad/s), shape (n,)."""
+        ...
+
+    @property
+    def t(self) -> float:
+        """Simulated time (s)."""
+        ...
+
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
+        """Put the robot at ``q`` with rates ``qd`` (default at rest) and the clock at 0."""
+        ...
+
+    def step(self, u: ArrayLike, dt: float) -> None:
+        """Hold the actuated-joint torques ``u`` (N·m) for ``dt`` seconds."""
+        ...
+
+    def torso_rate(self) -> float:
+        """Absolute angular rate of the gyroscope's body (rad/s, about the bar axis)."""
+        ...
+
+
+def _substeps(dt: float, h: float) -> int:
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+    k = round(dt / h)
+    if k < 1 or abs(k * h - dt) > 1e-9 * max(dt, 1.0):
+        raise InputError(f"dt = {dt!r} s must be a whole multiple of the plant step h = {h!r} s")
+    return int(k)
+
+
+def _check_h(h: float) -> float:
+    if not (math.isfinite(h) and h > 0):
+        raise InputError(f"plant step h must be a positive number of seconds, got {h!r}")
+    return float(h)
+
+
+def _gyro_index(robot: ChainRobot) -> int:
+    names = [lk.name for lk in robot.links]
+    if robot.gyro_body is None:
+        return min(1, robot.n - 1)
+    if robot.gyro_body not in names:
+        raise InputError(f"gyro body {robot.gyro_body!r} is not a link of {robot.name}: {names}")
+    return names.index(robot.gyro_body)
+
+
+class PlanarPlant:
+    """The planar n-link chain (:class:`bioloid.dynamics.PlanarChain`) with fixed-step RK4.
+
+    Parameters
+    ----------
+    robot
+        Robot data (default: the gymnast).
+    com
+        ``"real"`` (Table 4.1 CoG offsets, the simulator of chapter 4) or ``"axis"``.
+    friction
+        Include the joints' viscous friction (hand-bar 0.3 N·m·s/rad).
+    h
+        RK4 step (s).
+    torque_limit
+        Clamp of each actuated joint's torque (N·m), as the MuJoCo motors' ``ctrlrange``;
+        default: servos × 1 N·m from the data.
+    """
+
+    def __init__(
+        self,
+        robot: ChainRobot | None = None,
+        *,
+        com: Literal["real", "axis"] = "real",
+        friction: bool = True,
+        h: float = 1e-3,
+        torque_limit: ArrayLike | None = None,
+    ) -> None:
+        self.robot = robot if robot is not None else load_chain_robot("gymnast")
+        if com not in ("real", "axis"):
+            raise InputError(f"com must be 'real' or 'axis', got {com!r}")
+        self.com = com
+        self.friction = friction
+        self.h = _check_h(h)
+        view = "real" if com == "real" else "controller"
+        self.chain = PlanarChain(self.robot.view(view, friction=friction))
+        act = [j for j in self.robot.joints if j.actuated]
+        self.torque_limit = (
+            np.array([max(j.servos, 1) * 1.0 for j in act])
+            if torque_limit is None
+            else np.broadcast_to(np.asarray(torque_limit, dtype=float), (len(act),)).copy()
+        )
+        self._T = self.chain.T
+        self._inertia_diag = np.diag(self.chain.params.inertia)
+        self._damping = self.chain.params.friction.copy()
+        # τ_q = Sᵀ·τ_θ  ⇒  τ_θ = S⁻ᵀ·τ_q (S lower-triangular ones)
+        self._s_inv_t = np.linalg.inv(self.chain.S.T)
+        self._gyro = _gyro_index(self.robot)
+        self._x = np.zeros(2 * self.n)
+        self._t = 0.0
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.robot.n
+
+    @property
+    def q(self) -> FloatArray:
+        """Joint angles (rad)."""
+        return self._x[: self.n].copy()
+
+    @property
+    def qd(self) -> FloatArray:
+        """Joint rates (rad/s)."""
+        return self._x[self.n :].copy()
+
+    @property
+    def t(self) -> float:
+        """Simulated time (s)."""
+        return self._t
+
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
+        """Put the robot at ``q``, ``qd`` (default rest), time 0."""
+        q_arr = np.asarray(q, dtype=float).reshape(-1)
+        qd_arr = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float).reshape(-1)
+        if q_arr.size != self.n or qd_arr.size != self.n:
+            raise InputError(
+                f"q and qd must have n = {self.n} entries, got {q_arr.size} and {qd_arr.size}"
+            )
+        self._x = np.concatenate([q_arr, qd_arr])
+        self._t = 0.0
+
+    def _f(self, x: FloatArray, tau: FloatArray) -> FloatArray:
+        # The chain's equations for one state, written out in absolute angles θ = S·q
+        # (the same P, Q, h, v as PlanarChain, without its batching overhead):
+        # M_θ·θ̈ = S⁻ᵀ(τ − D·q̇) − c − g_θ, q̈ = S⁻¹·θ̈.
+        n = self.n
+        qd = x[n:]
+        th = np.cumsum(x[:n])
+        thd = np.cumsum(qd)
+        d = th[:, None] - th[None, :]
+        cd, sd = np.cos(d), np.sin(d)
+        ch = self.chain
+        m_abs = ch.P * cd - ch.Q * sd + self._inertia_diag
+        rhs = (
+            self._s_inv_t @ (tau - self._damping * qd)
+            - (ch.P * sd + ch.Q * cd) @ (thd * thd)
+            - (ch._h * np.cos(th) - ch._v * np.sin(th))
+        )
+        thdd = np.linalg.solve(m_abs, rhs)
+        out = np.empty(2 * n)
+        out[:n] = qd
+        out[n] = thdd[0]
+        out[n + 1 :] = np.diff(thdd)
+        return out
+
+    def step(self, u: ArrayLike, dt: float) -> None:
+        """Hold torques ``u`` for ``dt`` s (RK4 steps of ``h``)."""
+        u_arr = np.clip(np.asarray(u, dtype=float).reshape(-1), -self.torque_limit, self.torque_limit)
+        if u_arr.size != self._T.shape[1]:
+            raise InputError(f"u must have {self._T.shape[1]} entries, got {u_arr.size}")
+        tau = self._T @ u_arr
+        h = self.h
+        x = self._x
+        for _ in range(_substeps(dt, h)):
+            k1 = self._f(x, tau)
+            k2 = self._f(x + 0.5 * h * k1, tau)
+            k3 = self._f(x + 0.5 * h * k2, tau)
+            k4 = self._f(x + h * k3, tau)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        self._x = x
+        self._t += dt
+
+    def torso_rate(self) -> float:
+        """Absolute rate of the gyro's link: q̇1 + … + q̇k (rad/s)."""
+        return float(self._x[self.n : self.n + self._gyro + 1].sum())
+
+
+class MujocoPlant:
+    """The gymnast in MuJoCo (:func:`bioloid.robots.mjcf.gymnast_mjcf`), steppable per period.
+
+    Parameters
+    ----------
+    robot, com, friction
+        As for :class:`PlanarPlant`.
+    h
+        MuJoCo's time step (s); the integrator is RK4.
+    limits
+        Joint limits of §4.1 in the model.
+
+    Attributes
+    ----------
+    model, data
+        The ``mujoco.MjModel`` / ``mujoco.MjData`` (for rendering and for a virtual bus).
+    """
+
+    def __init__(
+        self,
+        robot: ChainRobot | None = None,
+        *,
+        com: Literal["real", "axis"] = "real",
+        friction: bool = True,
+        h: float = 1e-3,
+        limits: bool = True,
+    ) -> None:
+        import mujoco
+
+        from bioloid.robots.mjcf import gymnast_mjcf
+
+        self._mj = mujoco
+        self.robot = robot if robot is not None else load_chain_robot("gymnast")
+        self.h = _check_h(h)
+        self.com = com
+        self.friction = friction
+        xml = gymnast_mjcf(self.robot, com=com, friction=friction, limits=limits, timestep=self.h)
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        self._gyro = _gyro_index(self.robot)
+        self._act = np.array([j.actuated for j in self.robot.joints])
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.robot.n
+
+    @property
+    def q(self) -> FloatArray:
+        """Joint angles (rad): MuJoCo's qpos is the thesis's q."""
+        return np.array(self.data.qpos[: self.n], dtype=float)
+
+    @property
+    def qd(self) -> FloatArray:
+        """Joint rates (rad/s)."""
+        return np.array(self.data.qvel[: self.n], dtype=float)
+
+    @property
+    def qpos(self) -> FloatArray:
+        """MuJoCo's full ``qpos`` (for rendering)."""
+        return np.array(self.data.qpos, dtype=float)
+
+    @property
+    def t(self) -> float:
+        """Simulated time (s)."""
+        return float(self.data.time)
+
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
+        """Put the robot at ``q``, ``qd`` (default rest), time 0."""
+        q_arr = np.asarray(q, dtype=float).reshape(-1)
+        qd_arr = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float).reshape(-1)
+        if q_arr.size != self.n or qd_arr.size != self.n:
+            raise InputError(
+                f"q and qd must have n = {self.n} entries, got {q_arr.size} and {qd_arr.size}"
+            )
+        self._mj.mj_resetData(self.model, self.data)
+        self.data.qpos[: self.n] = q_arr
+        self.data.qvel[: self.n] = qd_arr
+        self._mj.mj_forward(self.model, self.data)
+
+    def step(self, u: ArrayLike, dt: float) -> None:
+        """Hold torques ``u`` for ``dt`` s (``ctrlrange`` clamps them at servos × 1 N·m)."""
+        u_arr = np.asarray(u, dtype=float).reshape(-1)
+        if u_arr.size != self.model.nu:
+            raise InputError(f"u must have {self.model.nu} entries, got {u_arr.size}")
+        self.data.ctrl[:] = u_arr
+        self._mj.mj_step(self.model, self.data, nstep=_substeps(dt, self.h))
+
+    def torso_rate(self) -> float:
+        """Absolute rate of the gyro's link (rad/s)."""
+        return float(self.data.qvel[: self._gyro + 1].sum())
+
+
+def make_plant(
+    kind: PlantKind = "planar",
+    robot: ChainRobot | None = None,
+    *,
+    com: Literal["real", "axis"] = "real",
+    friction: bool = True,
+    h: float = 1e-3,
+) -> PlanarPlant | MujocoPlant:
+    """Build a plant by name: ``"planar"`` or ``"mujoco"``."""
+    if kind == "planar":
+        return PlanarPlant(robot, com=com, friction=friction, h=h)
+    if kind == "mujoco":
+        return MujocoPlant(robot, com=com, friction=friction, h=h)
+    raise InputError(f"plant must be 'planar' or 'mujoco', got {kind!r}")
