@@ -120,3 +120,45 @@ def baud_from_register(value: int) -> float:
     """Bits per second for a Baud Rate register value: 2,000,000 / (value + 1)."""
     _check_int("baud register", value, 0, 254)
     return 2_000_000.0 / (value + 1)
+
+
+RETURN_DELAY_S_PER_UNIT = 2e-6
+"""Return Delay Time (5): 2 µs a unit."""
+
+
+def return_delay_s(raw: int) -> float:
+    """Return Delay Time register value (0-254) in seconds (2 µs a unit)."""
+    return _check_int("return delay register", raw, 0, 254) * RETURN_DELAY_S_PER_UNIT
+
+
+def return_delay_raw(seconds: float) -> int:
+    """Seconds to the nearest Return Delay Time register value (0-254)."""
+    if not math.isfinite(seconds):
+        raise InputError(f"return delay must be finite, got {seconds!r}")
+    return _check_int("return delay (2 µs units)", round(seconds / RETURN_DELAY_S_PER_UNIT), 0, 254)
+
+
+def baud_to_register(bps: float) -> int:
+    """The Baud Rate register value (0-254) nearest to ``bps`` (2,000,000 / (value + 1)).
+
+    Raises
+    ------
+    InputError
+        If the nearest register value is more than 3 % off ``bps`` (the UART's tolerance).
+    """
+    if not math.isfinite(bps) or bps <= 0:
+        raise InputError(f"baud rate must be a positive number, got {bps!r}")
+    value = min(254, max(0, round(2_000_000.0 / bps - 1)))
+    actual = baud_from_register(value)
+    if abs(actual - bps) / bps > 0.03:
+        raise InputError(
+            f"baud rate {bps:g} cannot be set on an AX-12 (nearest is {actual:g} bit/s)"
+        )
+    return value
+
+
+def line_time_s(n_bytes: int, baud: float, bits_per_byte: int = 10) -> float:
+    """Seconds that ``n_bytes`` take on a UART line at ``baud`` (8N1: 10 bits a byte)."""
+    if baud <= 0:
+        raise InputError(f"baud rate must be positive, got {baud!r}")
+    return n_bytes * bits_per_byte / baud

@@ -24,8 +24,12 @@ def _fmt(m: np.ndarray) -> str:
 
 def linearize_cmd(
     robot: str = typer.Argument("gymnast", help="gymnast or the path of a chain TOML file"),
-    ts: float | None = typer.Option(None, "--ts", help="Also give the ZOH model at this sample time (s)."),
-    view: str = typer.Option("controller", "--view", help="controller (Table 5.1) or real (CoG offsets)."),
+    ts: float | None = typer.Option(
+        None, "--ts", help="Also give the ZOH model at this sample time (s)."
+    ),
+    view: str = typer.Option(
+        "controller", "--view", help="controller (Table 5.1) or real (CoG offsets)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Linearise about the handstand: A, B, poles (eqs. 5.27-5.28), ZOH model (5.36).
@@ -39,7 +43,8 @@ def linearize_cmd(
         "poles": lm.poles(),
         "reachability_rank": lm.reachability_rank(),
         "observability_rank": lm.observability_rank(),
-        "state": ["q1 - q1*"] + [f"q{i + 1}" for i in range(1, lm.n_states // 2)]
+        "state": ["q1 - q1*"]
+        + [f"q{i + 1}" for i in range(1, lm.n_states // 2)]
         + [f"qd{i + 1}" for i in range(lm.n_states // 2)],
     }
     if ts is not None:
@@ -55,17 +60,22 @@ def linearize_cmd(
         emit_json(out)
         return
     console.print(f"A =\n{_fmt(lm.A)}\nB =\n{_fmt(lm.B)}")
-    console.print(f"poles = {_fmt(lm.poles().real if np.allclose(lm.poles().imag, 0) else lm.poles())}")
+    console.print(
+        f"poles = {_fmt(lm.poles().real if np.allclose(lm.poles().imag, 0) else lm.poles())}"
+    )
     if ts is not None:
         console.print(f"Ad (Ts = {ts} s) =\n{_fmt(out['Ad'])}\nBd =\n{_fmt(out['Bd'])}")
     console.print(
-        f"reachability rank {out['reachability_rank']}, observability rank {out['observability_rank']}"
+        f"reachability rank {out['reachability_rank']}, "
+        f"observability rank {out['observability_rank']}"
     )
 
 
 def lqr_cmd(
     robot: str = typer.Argument("gymnast", help="gymnast or the path of a chain TOML file"),
-    ts: float | None = typer.Option(None, "--ts", help="Design a DLQR on the ZOH model at this sample time (s)."),
+    ts: float | None = typer.Option(
+        None, "--ts", help="Design a DLQR on the ZOH model at this sample time (s)."
+    ),
     q: float = typer.Option(1.0, "--q", help="State weight: Q = q·I."),
     r: float = typer.Option(1.0, "--r", help="Input weight: R = r·I."),
     view: str = typer.Option("controller", "--view", help="controller (Table 5.1) or real."),
@@ -81,7 +91,14 @@ def lqr_cmd(
     else:
         d = lm.discretize(ts)
         res = dlqr(d.A, d.B, q, r, ts=ts)
-    out = {"K": res.K, "closed_loop_poles": res.closed_loop_poles, "S": res.S, "ts": ts, "Q": q, "R": r}
+    out = {
+        "K": res.K,
+        "closed_loop_poles": res.closed_loop_poles,
+        "S": res.S,
+        "ts": ts,
+        "Q": q,
+        "R": r,
+    }
     if json_out:
         emit_json(out)
         return

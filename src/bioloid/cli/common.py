@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 
-
 console = Console()
 err_console = Console(stderr=True)
 

@@ -50,7 +50,15 @@ app.command("lqr")(analysis.lqr_cmd)
 
 # Each subsystem's module adds its commands (to `app` or to a group of cli.groups).
 for _name in (
-    "bus", "identify", "experiment", "simulate", "swingup", "report", "view", "robustness", "run"
+    "bus",
+    "identify",
+    "experiment",
+    "simulate",
+    "swingup",
+    "report",
+    "view",
+    "robustness",
+    "run",
 ):
     try:
         _mod = __import__(f"bioloid.cli.{_name}_cmd", fromlist=["register"])

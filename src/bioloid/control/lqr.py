@@ -40,7 +40,9 @@ class LQRResult:
         return float(x @ self.S @ x)
 
 
-def _weights(a: FloatArray, b: FloatArray, q: ArrayLike, r: ArrayLike) -> tuple[FloatArray, FloatArray]:
+def _weights(
+    a: FloatArray, b: FloatArray, q: ArrayLike, r: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
     m, l_in = b.shape
     if a.shape != (m, m):
         raise InputError(f"A must be square with {m} rows like B, got shape {a.shape}")

@@ -93,6 +93,19 @@ class PlanarChain:
             raise InputError(f"{name} must have last dimension n = {self.n}, got shape {arr.shape}")
         return arr
 
+    @staticmethod
+    def _rsum(x: FloatArray, axis: int) -> FloatArray:
+        """Reverse cumulative sum: (Sᵀ·x) along ``axis`` for S lower-triangular ones."""
+        return np.flip(np.cumsum(np.flip(x, axis), axis=axis), axis)
+
+    def _trig(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """cos(θ_j − θ_k) and sin(θ_j − θ_k), shape (..., n, n), from n sines and cosines."""
+        th = np.cumsum(q, axis=-1)
+        c, s = np.cos(th), np.sin(th)
+        cc = c[..., :, None] * c[..., None, :] + s[..., :, None] * s[..., None, :]
+        ss = s[..., :, None] * c[..., None, :] - c[..., :, None] * s[..., None, :]
+        return cc, ss
+
     def absolute_angles(self, q: ArrayLike) -> FloatArray:
         """Absolute link angles θ_i = q_1 + … + q_i (rad)."""
         return np.asarray(np.cumsum(self._q(q), axis=-1))
@@ -101,28 +114,24 @@ class PlanarChain:
 
     def mass_matrix(self, q: ArrayLike) -> FloatArray:
         """The joint-space mass matrix M(q), shape (..., n, n)."""
-        th = self.absolute_angles(q)
-        d = th[..., :, None] - th[..., None, :]
-        m_abs = self.P * np.cos(d) - self.Q * np.sin(d)
+        cd, sd = self._trig(self._q(q))
+        m_abs = self.P * cd - self.Q * sd
         idx = np.arange(self.n)
         m_abs[..., idx, idx] += self._inertia
-        return np.asarray(self.S.T @ m_abs @ self.S)
+        return self._rsum(self._rsum(m_abs, -1), -2)
 
     def gravity(self, q: ArrayLike) -> FloatArray:
         """Gravity torques ∂U/∂q, shape (..., n)."""
         th = self.absolute_angles(q)
         g_abs = self._h * np.cos(th) - self._v * np.sin(th)
-        return np.asarray(g_abs @ self.S)
+        return self._rsum(g_abs, -1)
 
     def coriolis(self, q: ArrayLike, qd: ArrayLike) -> FloatArray:
         """Coriolis and centrifugal torques h(q, q̇) of eq. 5.9, shape (..., n)."""
-        q = self._q(q)
-        qd = self._q(qd, "qd")
-        th = np.cumsum(q, axis=-1)
-        thd = np.cumsum(qd, axis=-1)
-        d = th[..., :, None] - th[..., None, :]
-        c_abs = np.einsum("...jk,...k->...j", self.P * np.sin(d) + self.Q * np.cos(d), thd**2)
-        return np.asarray(c_abs @ self.S)
+        cd, sd = self._trig(self._q(q))
+        thd = np.cumsum(self._q(qd, "qd"), axis=-1)
+        c_abs = np.einsum("...jk,...k->...j", self.P * sd + self.Q * cd, thd**2)
+        return self._rsum(c_abs, -1)
 
     def friction(self, qd: ArrayLike) -> FloatArray:
         """Viscous friction torques D·q̇, shape (..., n)."""
@@ -144,8 +153,18 @@ class PlanarChain:
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, u: ArrayLike) -> FloatArray:
         """Joint accelerations q̈ = M⁻¹(T·u − bias), shape (..., n)."""
-        rhs = self.joint_torques(u) - self.bias(q, qd)
-        m = self.mass_matrix(q)
+        q = self._q(q)
+        qd = self._q(qd, "qd")
+        cd, sd = self._trig(q)
+        m_abs = self.P * cd - self.Q * sd
+        idx = np.arange(self.n)
+        m_abs[..., idx, idx] += self._inertia
+        m = self._rsum(self._rsum(m_abs, -1), -2)
+        th = np.cumsum(q, axis=-1)
+        thd = np.cumsum(qd, axis=-1)
+        c_abs = np.einsum("...jk,...k->...j", self.P * sd + self.Q * cd, thd**2)
+        g_abs = self._h * np.cos(th) - self._v * np.sin(th)
+        rhs = self.joint_torques(u) - self._rsum(c_abs + g_abs, -1) - qd * self._friction
         return np.asarray(np.linalg.solve(m, rhs[..., None])[..., 0])
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> FloatArray:
@@ -167,7 +186,7 @@ class PlanarChain:
         th = self.absolute_angles(q)
         seg = self.params.length * np.stack([np.cos(th), np.sin(th)], axis=-1).swapaxes(-1, -2)
         pts = np.cumsum(seg, axis=-1)
-        zero = np.zeros(pts.shape[:-1] + (1,))
+        zero = np.zeros((*pts.shape[:-1], 1))
         return np.asarray(np.concatenate([zero, pts], axis=-1).swapaxes(-1, -2))
 
     def com_positions(self, q: ArrayLike) -> FloatArray:

@@ -52,7 +52,9 @@ def _inertia(where: str, value: Any) -> FloatArray:
     try:
         t = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ModelError(f"{where}: inertia must be a 3x3 matrix of numbers, got {value!r}") from None
+        raise ModelError(
+            f"{where}: inertia must be a 3x3 matrix of numbers, got {value!r}"
+        ) from None
     if t.shape != (3, 3) or not np.all(np.isfinite(t)):
         raise ModelError(f"{where}: inertia must be a finite 3x3 matrix, got {value!r}")
     if not np.allclose(t, t.T, rtol=0, atol=1e-12 + 1e-9 * np.abs(t).max()):
@@ -243,7 +245,9 @@ class ChainRobot:
         """Number of links."""
         return len(self.links)
 
-    def view(self, kind: ChainView = "controller", *, friction: bool | None = None) -> ChainParameters:
+    def view(
+        self, kind: ChainView = "controller", *, friction: bool | None = None
+    ) -> ChainParameters:
         """Generate a planar chain from the data.
 
         Parameters
@@ -461,7 +465,9 @@ class HumanoidRobot:
         for b in self.blocks:
             if b.name == name:
                 return b
-        raise ModelError(f"humanoid has no block {name!r}; blocks are {[b.name for b in self.blocks]}")
+        raise ModelError(
+            f"humanoid has no block {name!r}; blocks are {[b.name for b in self.blocks]}"
+        )
 
     def children(self, name: str) -> list[HumanoidBlock]:
         """The blocks whose parent is ``name``."""
@@ -517,7 +523,9 @@ def load_humanoid(name_or_path: str | Path = "humanoid") -> HumanoidRobot:
             ids.add(sid)
         pos = np.asarray(raw.get("position", [0, 0, 0]), dtype=float)
         if pos.shape != (3,) or not np.all(np.isfinite(pos)):
-            raise ModelError(f"{where}: position must be 3 finite numbers, got {raw.get('position')!r}")
+            raise ModelError(
+                f"{where}: position must be 3 finite numbers, got {raw.get('position')!r}"
+            )
         blocks.append(
             HumanoidBlock(
                 name=name,

@@ -92,8 +92,12 @@ class Trajectory:
         lines = [",".join(header)]
         lines += [",".join(f"{v:.9g}" for v in row) for row in data]
         atomic_write_text(path, "\n".join(lines) + "\n")
-        meta = {"robot": self.robot, "joint_names": list(self.joint_names),
-                "actuated": list(self.actuated), **self.meta}
+        meta = {
+            "robot": self.robot,
+            "joint_names": list(self.joint_names),
+            "actuated": list(self.actuated),
+            **self.meta,
+        }
         atomic_write_text(path.with_suffix(".json"), json.dumps(meta, indent=2, default=str) + "\n")
         return path
 
