@@ -23,18 +23,23 @@ from importlib import resources
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import ConfigError, InputError
+from bioloid.servo.interface import ServoCommand, ServoState
+from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
 
 FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "AX12Model",
     "AX12Parameters",
     "JointActuator",
     "TorqueSpeedFit",
     "fit_torque_speed",
     "load_parameters",
+    "position_model_continuous",
 ]
 
 
@@ -312,3 +317,218 @@ class JointActuator:
     def __call__(self, tau: ArrayLike) -> FloatArray:
         """``output(command(tau))``: the torque the joint really gets; vectorised over joints."""
         return self.output(self.command(tau))
+
+
+# --------------------------------------------------------------------------- the servo model
+
+
+@dataclass(frozen=True)
+class ContinuousPositionModel:
+    """Continuous-time state space from reference speed (rad/s) to shaft angle (rad).
+
+    Its zero-order-hold samples at ``ts`` reproduce eq. 3.5 exactly in the thesis's sense:
+    the eq. 3.4 velocity estimate ``(θ(t) − θ(t−1))/Ts`` follows ``B/F`` from the reference.
+
+    Attributes
+    ----------
+    a, b, c
+        ``ẋ = a·x + b·u``, ``θ = c·x``.
+    ts
+        The sample time it was built for (s).
+    """
+
+    a: FloatArray
+    b: FloatArray
+    c: FloatArray
+    ts: float
+
+    def discretize(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Exact zero-order-hold ``(Ad, Bd)`` for a step of ``dt`` seconds."""
+        n = self.a.shape[0]
+        big = np.zeros((n + 1, n + 1))
+        big[:n, :n] = self.a * dt
+        big[:n, n:] = self.b * dt
+        e = scipy.linalg.expm(big)
+        return np.asarray(e[:n, :n]), np.asarray(e[:n, n:])
+
+
+def position_model_continuous(params: AX12Parameters | None = None) -> ContinuousPositionModel:
+    """The continuous realisation of eq. 3.5 as a position response (inverse ZOH by ``logm``).
+
+    The discrete position response is ``θ = Ts·B(q)/((1 − q⁻¹)F(q)) u``; its controllable
+    canonical realisation ``(Ad, Bd)`` is mapped back to continuous time by the matrix
+    logarithm of ``[[Ad, Bd], [0, 1]]``.
+    """
+    p = params if params is not None else load_parameters()
+    b = np.asarray(p.tf_b, dtype=float) * p.tf_ts
+    f = np.convolve(np.asarray(p.tf_f, dtype=float), [1.0, -1.0])
+    n = len(f) - 1
+    num = np.zeros(n + 1)
+    num[: len(b)] = b
+    # controllable canonical form of num(q^-1)/f(q^-1), f monic, num[0] = 0 (strictly proper)
+    ad = np.zeros((n, n))
+    ad[0, :] = -f[1:]
+    ad[1:, :-1] = np.eye(n - 1)
+    bd = np.zeros((n, 1))
+    bd[0, 0] = 1.0
+    cd = num[1:].reshape(1, n)
+    big = np.eye(n + 1)
+    big[:n, :n] = ad
+    big[:n, n:] = bd
+    log = scipy.linalg.logm(big) / p.tf_ts
+    if np.max(np.abs(np.imag(log))) > 1e-9:  # pragma: no cover - only for a TF with a negative pole
+        raise ConfigError("eq. 3.5 has no real continuous-time equivalent (negative real pole)")
+    log = np.real(log)
+    return ContinuousPositionModel(a=log[:n, :n], b=log[:n, n:], c=cd, ts=p.tf_ts)
+
+
+class AX12Model:
+    """The AX-12 behind its control table (implements :class:`bioloid.servo.ServoModel`).
+
+    The motion is the identified response of eq. 3.5 driven by a *reference speed* ``r`` (rad/s,
+    speed units × 0.111 rpm): sampled every 10 ms, the eq. 3.4 velocity estimate follows
+    ``B/F`` from ``r`` exactly; between samples the continuous realisation
+    (:func:`position_model_continuous`) is integrated exactly for any ``dt``. What makes ``r``:
+
+    * wheel mode (§3.2.4, open-loop velocity): ``r`` is Moving Speed (signed fraction × 1023
+      units); no feedback on velocity, so a load slows the shaft;
+    * joint mode (§3.2.3, the internal position loop): the output fraction is 0 inside the
+      compliance margin, ``punch`` at its edge, ramping to full output over the compliance
+      slope; a non-zero Moving Speed caps the steady speed;
+    * the stiction dead zone (§3.2.5): an output fraction below ``deadzone`` gives no motion;
+    * the supply voltage (§3.2.6): the drive scales with ``V / 10 V`` (PWM of the supply);
+    * the torque–speed relation (eq. 3.3): an external torque ``τ`` acts like ``τ/slope``
+      speed units on the drive (a DC motor is linear in voltage and load, eq. 3.1); the motor
+      torque ``slope·(u − ω/(g·r₁))`` (``g`` the DC gain, ``r₁`` rad/s a unit) is held
+      within Torque Limit × 1 N·m;
+    * the sensed position is quantised to 0.293° and limited to the 300° the potentiometer
+      reads; the sensed speed is the eq. 3.4 estimate over the step, quantised to speed units.
+
+    Parameters
+    ----------
+    params
+        AX-12 parameters (default: the package data).
+    deadzone
+        Stiction dead zone as a fraction of the output range (default: the data's 0.10).
+    position
+        Initial shaft angle (rad).
+    """
+
+    def __init__(
+        self,
+        params: AX12Parameters | None = None,
+        deadzone: float | None = None,
+        position: float = 0.0,
+    ) -> None:
+        self.params = params if params is not None else load_parameters()
+        dz = self.params.deadzone if deadzone is None else deadzone
+        self.deadzone = _check_fraction("deadzone", dz)
+        self._cont = position_model_continuous(self.params)
+        self._cache: dict[float, tuple[FloatArray, FloatArray]] = {}
+        self._full_rads = self.params.speed_units * RADS_PER_SPEED_UNIT
+        self._slope = self.params.torque_speed.slope
+        self._x = np.zeros(self._cont.a.shape[0])
+        self._theta = 0.0
+        self._omega = 0.0
+        self._load = 0.0
+        self._voltage = self.params.tf_nominal_voltage
+        self.reset(position)
+
+    # -- state ---------------------------------------------------------------------------
+
+    def reset(self, position: float = 0.0) -> None:
+        """Put the output shaft at ``position`` (rad), at rest."""
+        if not math.isfinite(position):
+            raise InputError(f"position must be finite, got {position!r}")
+        self._x = np.zeros(self._cont.a.shape[0])
+        # at rest, θ = c·x; x = θ·(1,1,1)/Σc is a rest state of the realisation (f(1)=0 pole)
+        self._x[:] = position / float(np.sum(self._cont.c))
+        self._theta = float(position)
+        self._omega = 0.0
+        self._load = 0.0
+
+    @property
+    def true_position(self) -> float:
+        """The unquantised shaft angle (rad), unwrapped."""
+        return self._theta
+
+    @property
+    def state(self) -> ServoState:
+        """The sensed state (quantised as the registers carry it)."""
+        return ServoState(
+            position=self._sense_position(self._theta),
+            velocity=round(self._omega / RADS_PER_SPEED_UNIT) * RADS_PER_SPEED_UNIT,
+            load=self._load,
+            voltage=self._voltage,
+            temperature=self.params.temperature,
+            moving=abs(self._omega) >= RADS_PER_SPEED_UNIT,
+        )
+
+    @staticmethod
+    def _sense_position(theta: float) -> float:
+        wrapped = (theta + math.pi) % (2.0 * math.pi) - math.pi
+        tick = round(wrapped / RAD_PER_TICK)
+        tick = max(-512, min(511, tick))  # ticks 0..1023 about the centre tick 512
+        return tick * RAD_PER_TICK
+
+    # -- dynamics ------------------------------------------------------------------------
+
+    def output_fraction(self, command: ServoCommand) -> float:
+        """The signed output fraction (−1..1) the controller of the servo applies now."""
+        if not command.torque_enabled:
+            return 0.0
+        if command.wheel_mode:
+            frac = float(np.clip(command.moving_speed, -1.0, 1.0))
+        else:
+            goal = min(max(command.goal_position, command.cw_limit), command.ccw_limit)
+            err = goal - self._theta
+            margin = command.ccw_margin if err > 0 else command.cw_margin
+            slope = command.ccw_slope if err > 0 else command.cw_slope
+            if abs(err) <= margin:
+                frac = 0.0
+            else:
+                over = abs(err) - margin
+                ramp = 1.0 if slope <= 0 else over / slope
+                frac = math.copysign(min(1.0, command.punch + (1.0 - command.punch) * ramp), err)
+            if command.moving_speed > 0:
+                cap = command.moving_speed / (self.params.tf_dc_gain * self._full_rads)
+                frac = float(np.clip(frac, -cap, cap))
+        limit = float(np.clip(command.torque_limit, 0.0, 1.0))
+        frac = float(np.clip(frac, -limit, limit))
+        if abs(frac) < self.deadzone:  # stiction (§3.2.5)
+            return 0.0
+        return frac
+
+    def _discrete(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        key = round(dt, 12)
+        if key not in self._cache:
+            if len(self._cache) > 16:
+                self._cache.clear()
+            self._cache[key] = self._cont.discretize(dt)
+        return self._cache[key]
+
+    def step(self, dt: float, command: ServoCommand, external_torque: float = 0.0) -> ServoState:
+        """Advance by ``dt`` (s) under ``command`` and an external shaft torque (N·m)."""
+        if not (math.isfinite(dt) and dt > 0):
+            raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+        if not math.isfinite(external_torque):
+            raise InputError(f"external torque must be finite, got {external_torque!r}")
+        volts = command.supply_voltage
+        self._voltage = volts
+        scale = volts / self.params.tf_nominal_voltage
+        units = self.output_fraction(command) * self.params.speed_units * scale
+        # the motor torque slope·(u − ω/(g·r1)) stays within Torque Limit × max torque
+        t_max = self.params.max_torque * float(np.clip(command.torque_limit, 0.0, 1.0))
+        if not command.torque_enabled:
+            t_max = 0.0
+        back = self._omega / (self.params.tf_dc_gain * RADS_PER_SPEED_UNIT)
+        units = float(np.clip(units, back - t_max / self._slope, back + t_max / self._slope))
+        torque = self._slope * (units - back)
+        self._load = float(np.clip(torque / self.params.max_torque, -1.0, 1.0))
+        drive = (units + external_torque / self._slope) * RADS_PER_SPEED_UNIT
+        ad, bd = self._discrete(dt)
+        self._x = ad @ self._x + bd[:, 0] * drive
+        theta = float(self._cont.c[0] @ self._x)
+        self._omega = (theta - self._theta) / dt
+        self._theta = theta
+        return self.state
