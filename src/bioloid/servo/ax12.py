@@ -36,6 +36,7 @@ __all__ = [
     "AX12Model",
     "AX12Parameters",
     "JointActuator",
+    "PendulumLoadedAX12",
     "TorqueSpeedFit",
     "fit_torque_speed",
     "load_parameters",
@@ -532,3 +533,39 @@ class AX12Model:
         self._omega = (theta - self._theta) / dt
         self._theta = theta
         return self.state
+
+
+class PendulumLoadedAX12(AX12Model):
+    """An :class:`AX12Model` lifting a pendulum: the leg of the torque–speed test (Fig. 3.13).
+
+    Gravity adds ``−m·g·L_CG·sin(θ − θ_hang)`` to the external torque (eq. 3.2), so that a
+    wheel command settles at the angle where the servo's torque balances the leg.
+
+    Parameters
+    ----------
+    mgl
+        ``m·g·L_CG`` of the pendulum (N·m).
+    hang
+        The shaft angle at which the pendulum hangs straight down (rad).
+    params, deadzone, position
+        As :class:`AX12Model` (the shaft starts at ``position``, default ``hang``).
+    """
+
+    def __init__(
+        self,
+        mgl: float,
+        hang: float = 0.0,
+        params: AX12Parameters | None = None,
+        deadzone: float | None = None,
+        position: float | None = None,
+    ) -> None:
+        if not isinstance(mgl, (int, float)) or not math.isfinite(mgl) or mgl <= 0:
+            raise InputError(f"mgl must be a positive torque (N·m), got {mgl!r}")
+        self.mgl = float(mgl)
+        self.hang = float(hang)
+        super().__init__(params, deadzone, hang if position is None else position)
+
+    def step(self, dt: float, command: ServoCommand, external_torque: float = 0.0) -> ServoState:
+        """Advance with the pendulum's gravity torque added to ``external_torque``."""
+        gravity = -self.mgl * math.sin(self.true_position - self.hang)
+        return super().step(dt, command, external_torque + gravity)
