@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 from rich.table import Table
 
@@ -88,3 +90,40 @@ def show(
         )
     console.print(j)
     console.print(f"gravity: {r.gravity} m/s²")
+
+
+@app.command("export")
+def export(
+    robot: str = typer.Argument(..., help="gymnast, humanoid, or the path of a chain TOML file"),
+    fmt: str = typer.Option("mjcf", "--format", "-f", help="mjcf or urdf"),
+    out: Path = typer.Option(..., "--out", "-o", help="File to write (atomically)."),
+    com: str = typer.Option("real", "--com", help="Gymnast CoGs: real (Table 4.1) or axis (Table 5.1)."),
+    json_out: bool = typer.Option(False, "--json", help="Print what was written as JSON."),
+) -> None:
+    """Export a robot as MJCF (MuJoCo) or URDF, generated from the robot data.
+
+    Example: bioloid model export gymnast --format mjcf -o gymnast.xml
+    """
+    from bioloid.errors import InputError
+    from bioloid.io import atomic_write_text, check_writable
+    from bioloid.robots import mjcf, urdf
+
+    if fmt not in ("mjcf", "urdf"):
+        raise InputError(f"--format must be mjcf or urdf, got {fmt!r}")
+    if com not in ("real", "axis"):
+        raise InputError(f"--com must be real or axis, got {com!r}")
+    check_writable(out)
+    if robot == "humanoid":
+        text = mjcf.humanoid_mjcf() if fmt == "mjcf" else urdf.humanoid_urdf()
+    else:
+        chain = load_chain_robot(robot)
+        text = (
+            mjcf.gymnast_mjcf(chain, com=com)  # type: ignore[arg-type]
+            if fmt == "mjcf"
+            else urdf.gymnast_urdf(chain, com=com)  # type: ignore[arg-type]
+        )
+    atomic_write_text(out, text)
+    if json_out:
+        emit_json({"robot": robot, "format": fmt, "path": str(out), "bytes": len(text.encode())})
+    else:
+        console.print(f"wrote {out} ({fmt}, {len(text.encode())} bytes)")

@@ -34,7 +34,7 @@ _BLOCK_TO_LINK = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _f(*values: float) -> str:
-    return " ".join(f"{v:.10g}" for v in values)
+    return " ".join(f"{v:.15g}" for v in values)
 
 
 def _full_inertia(t: FloatArray) -> str:

@@ -27,7 +27,7 @@ AX12_MAX_SPEED = 114 * 2 * math.pi / 60
 
 
 def _f(*values: float) -> str:
-    return " ".join(f"{v:.10g}" for v in values)
+    return " ".join(f"{v:.15g}" for v in values)
 
 
 def _inertial(

@@ -244,7 +244,7 @@ def simulate(
     )
     info = {"ts": ts, "plant_h": plant.h, "plant": type(plant).__name__,
             "controller": getattr(controller, "name", type(controller).__name__), "seed": seed,
-            **(meta or {})}
+            "balanced": balanced, "reason": reason, **(meta or {})}
     traj = Trajectory(
         t=t_log[sl], q=q_log[sl], qd=qd_log[sl], u=u_log[sl], u_cmd=uc_log[sl],
         joint_names=tuple(j.name for j in robot.joints),

@@ -202,9 +202,10 @@ class PlanarPlant:
 
     def step(self, u: ArrayLike, dt: float) -> None:
         """Hold torques ``u`` for ``dt`` s (RK4 steps of ``h``)."""
-        u_arr = np.clip(np.asarray(u, dtype=float).reshape(-1), -self.torque_limit, self.torque_limit)
+        u_arr = np.asarray(u, dtype=float).reshape(-1)
         if u_arr.size != self._T.shape[1]:
             raise InputError(f"u must have {self._T.shape[1]} entries, got {u_arr.size}")
+        u_arr = np.clip(u_arr, -self.torque_limit, self.torque_limit)
         tau = self._T @ u_arr
         h = self.h
         x = self._x

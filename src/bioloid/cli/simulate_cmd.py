@@ -1,0 +1,182 @@
+"""``bioloid simulate handstand|scenarios``: the chapter-6 suite on the command line.
+
+Exit code 0 whenever the run completed, balanced or not: the outcome is data (``balanced``
+in the JSON). Exit 2 for bad input, 1 for a simulation that could not be carried out.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from bioloid.cli import groups
+from bioloid.cli.common import console, emit_json
+from bioloid.errors import InputError
+from bioloid.io import check_writable
+
+_OPTION_NAMES = {
+    "scenario", "duration", "seed", "controller", "ts", "compensation", "deadzone", "friction",
+    "encoder", "gyro", "plant", "x0", "plot", "out", "video", "html",
+}
+
+
+def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in str(text).replace(" ", "").split(","))
+    except ValueError:
+        raise InputError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{what} must be {n} comma-separated finite numbers, got {text!r}")
+    return vals
+
+
+def _compensation(text: str) -> Any:
+    if text in ("none", "hands", "table"):
+        return text
+    return _floats(text, 3, "--compensation (none, hands, table or three angles in rad)")
+
+
+def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
+    from bioloid.simulation.scenarios import get_scenario, run_scenario
+
+    sc = get_scenario(str(opts.get("scenario") or "dlqr-10ms"))
+    x0 = opts.get("x0")
+    comp = opts.get("compensation")
+    if opts.get("controller") is not None:
+        from bioloid.control.registry import CONTROLLERS
+
+        if opts["controller"] not in CONTROLLERS:
+            raise InputError(
+                f"unknown controller {opts['controller']!r}; expected one of {sorted(CONTROLLERS)}"
+            )
+    sc = sc.replace(
+        duration=opts.get("duration"),
+        controller=opts.get("controller"),
+        ts=opts.get("ts"),
+        compensation=None if comp is None else _compensation(str(comp)),
+        deadzone=opts.get("deadzone"),
+        friction=opts.get("friction"),
+        encoder=opts.get("encoder"),
+        gyro=opts.get("gyro"),
+        plant=opts.get("plant"),
+        x0=None if x0 is None else (
+            _floats(x0, 6, "--x0") if isinstance(x0, str) else tuple(float(v) for v in x0)
+        ),
+    )
+    outputs = {k: opts.get(k) for k in ("plot", "out", "video", "html")}
+    for key, path in outputs.items():
+        if path is not None:
+            check_writable(Path(path))
+    if outputs["plot"] is not None:
+        from bioloid.viz.plots import FIGURE_FORMATS
+
+        if Path(outputs["plot"]).suffix.lower() not in FIGURE_FORMATS:
+            raise InputError(
+                f"--plot {outputs['plot']}: expected a file ending in {', '.join(FIGURE_FORMATS)}"
+            )
+    seed = int(opts.get("seed") or 0)
+    result = run_scenario(sc, seed=seed)
+    traj, out = result.trajectory, result.outcome
+    if outputs["out"] is not None:
+        traj.to_csv(Path(outputs["out"]))
+    if outputs["plot"] is not None:
+        from bioloid.viz.trajectory_plot import plot_trajectory
+
+        plot_trajectory(traj, Path(outputs["plot"]))
+    if outputs["video"] is not None:
+        from bioloid.viz.video import render_video
+
+        render_video(traj, Path(outputs["video"]))
+    if outputs["html"] is not None:
+        from bioloid.viz.html import write_html
+
+        write_html(traj, Path(outputs["html"]))
+    data = {"scenario": sc.name, "figure": sc.figure, **out.to_dict(),
+            "joints": [n for n, a in zip(traj.joint_names, traj.actuated, strict=True) if a],
+            "thesis": {"balanced": sc.thesis_balanced, "outcome": sc.thesis_outcome},
+            "config": sc.to_dict(), "seed": seed,
+            "files": {k: v for k, v in outputs.items() if v is not None}}
+    if json_out:
+        emit_json(data)
+        return
+    t = Table(title=f"{sc.name} (thesis Fig. {sc.figure}): {sc.title}")
+    t.add_column("quantity")
+    t.add_column("value")
+    t.add_row("outcome", out.reason)
+    t.add_row("balanced", "yes" if out.balanced else "no")
+    t.add_row("peak torque (N·m)", ", ".join(f"{v:.3f}" for v in out.peak_torque))
+    t.add_row("RMS torque (N·m)", ", ".join(f"{v:.3f}" for v in out.rms_torque))
+    t.add_row("final error (rad)", f"{out.final_error:.4f}")
+    t.add_row("thesis", f"{'balances' if sc.thesis_balanced else 'fails'}: {sc.thesis_outcome}")
+    console.print(t)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``simulate handstand`` and ``simulate scenarios`` to the ``simulate`` group."""
+
+    @groups.simulate_app.command("handstand")
+    def handstand(
+        scenario: str = typer.Option(None, "--scenario", "-s",
+                                     help="Scenario name (bioloid simulate scenarios); default dlqr-10ms."),
+        duration: float = typer.Option(None, "--duration", help="Simulated time (s); default 10."),
+        seed: int = typer.Option(None, "--seed", help="Seed of the sensor noise (default 0)."),
+        controller: str = typer.Option(None, "--controller", help="Controller: lqr, dlqr, …"),
+        ts: float = typer.Option(None, "--ts", help="Controller sample time (s)."),
+        compensation: str = typer.Option(
+            None, "--compensation", help="Angle compensation: none, hands, table, or 'a1,a2,a3' (rad)."
+        ),
+        deadzone: float = typer.Option(None, "--deadzone", help="Servo dead zone, fraction of the speed range (thesis 0.1)."),
+        friction: bool = typer.Option(None, "--friction/--no-friction", help="Hand-bar friction 0.3 N·m·s/rad."),
+        encoder: bool = typer.Option(None, "--encoder/--no-encoder", help="Quantised encoders (0.293°)."),
+        gyro: bool = typer.Option(None, "--gyro/--no-gyro", help="Quantised gyroscope (10 °/s)."),
+        plant: str = typer.Option(None, "--plant", help="Plant: planar or mujoco."),
+        x0: str = typer.Option(None, "--x0", help="Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."),
+        plot: Path = typer.Option(None, "--plot", help="Write the angles/rates/torques plot (.png/.pdf/.svg)."),
+        out: Path = typer.Option(None, "--out", help="Write the trajectory CSV (and a .json beside it)."),
+        video: Path = typer.Option(None, "--video", help="Render a video (.mp4/.gif) with MuJoCo."),
+        html: Path = typer.Option(None, "--html", help="Write an interactive HTML animation."),
+        config: Path = typer.Option(None, "--config", help="TOML file with any of these options."),
+        json_out: bool = typer.Option(False, "--json", help="Print the outcome as JSON."),
+    ) -> None:
+        """Run a chapter-6 handstand scenario; report whether the gymnast stays up.
+
+        Exit code 0 when the run completed, whether it balanced or not.
+
+        Example: bioloid simulate handstand --scenario dlqr-10ms --plot fig64a.png --json
+        """
+        opts: dict[str, Any] = {
+            "scenario": scenario, "duration": duration, "seed": seed, "controller": controller,
+            "ts": ts, "compensation": compensation, "deadzone": deadzone, "friction": friction,
+            "encoder": encoder, "gyro": gyro, "plant": plant, "x0": x0, "plot": plot,
+            "out": out, "video": video, "html": html,
+        }
+        if config is not None:
+            from bioloid.config import load_config
+
+            for k, v in load_config(config, _OPTION_NAMES, section="simulate").items():
+                if opts.get(k) is None:
+                    opts[k] = v
+        _run_handstand(opts, json_out)
+
+    @groups.simulate_app.command("scenarios")
+    def scenarios(json_out: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+        """List the chapter-6 scenarios and what the thesis reports for each.
+
+        Example: bioloid simulate scenarios --json
+        """
+        from bioloid.simulation.scenarios import SCENARIOS
+
+        if json_out:
+            emit_json([s.to_dict() for s in SCENARIOS.values()])
+            return
+        t = Table(title="chapter-6 scenarios")
+        for col in ("name", "figure", "setup", "thesis"):
+            t.add_column(col)
+        for s in SCENARIOS.values():
+            t.add_row(s.name, s.figure, s.title,
+                      f"{'balances' if s.thesis_balanced else 'fails'}: {s.thesis_outcome}")
+        console.print(t)
