@@ -21,6 +21,36 @@ so a caller (and the command line) can catch them all in one place::
 
 from __future__ import annotations
 
+ERROR_BIT_NAMES = (
+    "INPUT_VOLTAGE",
+    "ANGLE_LIMIT",
+    "OVERHEATING",
+    "RANGE",
+    "CHECKSUM",
+    "OVERLOAD",
+    "INSTRUCTION",
+)
+"""Names of bits 0-6 of a status packet's error byte (thesis Table 2.1); bit 7 is always 0."""
+
+
+def describe_error(error: int) -> str:
+    """Return the names of the bits set in ``error``, e.g. ``"RANGE|ANGLE_LIMIT"``.
+
+    Parameters
+    ----------
+    error
+        The raw error byte (0-255).
+
+    Returns
+    -------
+    str
+        ``"none"`` when no bit is set; bit 7 (never set by a servo) is shown as ``0x80``.
+    """
+    names = [name for i, name in enumerate(ERROR_BIT_NAMES) if error & (1 << i)]
+    if error & 0x80:
+        names.append("0x80")
+    return "|".join(names) if names else "none"
+
 
 class BioloidError(Exception):
     """Base class of every error bioloid raises on purpose."""
@@ -70,8 +100,6 @@ class ServoError(BusError):
     def __init__(self, servo_id: int, error: int, message: str = "") -> None:
         self.servo_id = servo_id
         self.error = error
-        from bioloid.protocol.errors import describe_error  # local: protocol is below errors' users
-
         text = f"servo {servo_id} reported error 0x{error:02X} ({describe_error(error)})"
         super().__init__(f"{text}: {message}" if message else text)
 

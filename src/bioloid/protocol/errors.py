@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import enum
 
+from bioloid.errors import ERROR_BIT_NAMES, describe_error
+
+__all__ = ["ERROR_BIT_NAMES", "ErrorBit", "describe_error"]
+
 
 class ErrorBit(enum.IntFlag):
     """Bits of the error byte of a status packet."""
@@ -17,20 +21,4 @@ class ErrorBit(enum.IntFlag):
     INSTRUCTION = 0x40
 
 
-def describe_error(error: int) -> str:
-    """Return the names of the bits set in ``error``, e.g. ``"RANGE|ANGLE_LIMIT"``.
-
-    Parameters
-    ----------
-    error
-        The raw error byte (0-255).
-
-    Returns
-    -------
-    str
-        ``"none"`` when no bit is set; bit 7 (never set by a servo) is shown as ``0x80``.
-    """
-    names = [bit.name for bit in ErrorBit if error & bit.value and bit.name]
-    if error & 0x80:
-        names.append("0x80")
-    return "|".join(names) if names else "none"
+assert tuple(b.name for b in ErrorBit) == ERROR_BIT_NAMES  # one table, two spellings
