@@ -1,0 +1,37 @@
+"""The Dynamixel bus: the :class:`Transport` seam, the :class:`Bus` client, the virtual AX-12
+bus (servos, the CM-5 relay, pty/TCP server), loop-rate budgets and a fixed-rate loop."""
+
+from __future__ import annotations
+
+from bioloid.bus.budget import Budget, budget
+from bioloid.bus.client import Bus, BusStats, ScanResult
+from bioloid.bus.cm5 import CM5Client, CM5Endpoint, CM5Sample
+from bioloid.bus.loop import LoopReport, run_cm5_stream, run_loop
+from bioloid.bus.server import BusServer, EepromStore, LinePacer
+from bioloid.bus.transport import MemoryTransport, SerialTransport, Transport
+from bioloid.bus.virtual import BusDevice, DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
+
+__all__ = [
+    "Budget",
+    "Bus",
+    "BusDevice",
+    "BusServer",
+    "BusStats",
+    "CM5Client",
+    "CM5Endpoint",
+    "CM5Sample",
+    "DynamixelEndpoint",
+    "EepromStore",
+    "LinePacer",
+    "LoopReport",
+    "MemoryTransport",
+    "Reply",
+    "ScanResult",
+    "SerialTransport",
+    "Transport",
+    "VirtualAX12",
+    "VirtualBus",
+    "budget",
+    "run_cm5_stream",
+    "run_loop",
+]

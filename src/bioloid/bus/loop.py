@@ -1,0 +1,138 @@
+"""A fixed-rate loop through the bus, and what it achieved: rate, period jitter, latency."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from bioloid.bus.cm5 import CM5Client
+from bioloid.errors import InputError
+
+
+@dataclass(frozen=True)
+class LoopReport:
+    """What a loop achieved.
+
+    Attributes
+    ----------
+    cycles
+        Cycles run.
+    nominal_rate
+        The rate asked for (Hz); None when free-running.
+    rate
+        Achieved rate: (cycles - 1) / (last start - first start) (Hz).
+    period_p50, period_p99
+        Median and 99th percentile of the period (s).
+    jitter_p50, jitter_p99
+        Median and 99th percentile of |period - nominal| (s); free-running: |period - mean|.
+    latency_p50, latency_p99, latency_mean
+        Round trip of a cycle's bus transaction(s) (s).
+    overruns
+        Cycles whose transaction took longer than the period.
+    """
+
+    cycles: int
+    nominal_rate: float | None
+    rate: float
+    period_p50: float
+    period_p99: float
+    jitter_p50: float
+    jitter_p99: float
+    latency_p50: float
+    latency_p99: float
+    latency_mean: float
+    overruns: int
+
+
+def _report(
+    starts: Sequence[float], latencies: Sequence[float], nominal: float | None
+) -> LoopReport:
+    t = np.asarray(starts)
+    lat = np.asarray(latencies)
+    if len(t) < 2:
+        raise InputError("a loop report needs at least 2 cycles")
+    periods = np.diff(t)
+    ref = 1.0 / nominal if nominal else float(periods.mean())
+    dev = np.abs(periods - ref)
+    return LoopReport(
+        cycles=len(t),
+        nominal_rate=nominal,
+        rate=(len(t) - 1) / float(t[-1] - t[0]),
+        period_p50=float(np.percentile(periods, 50)),
+        period_p99=float(np.percentile(periods, 99)),
+        jitter_p50=float(np.percentile(dev, 50)),
+        jitter_p99=float(np.percentile(dev, 99)),
+        latency_p50=float(np.percentile(lat, 50)),
+        latency_p99=float(np.percentile(lat, 99)),
+        latency_mean=float(lat.mean()),
+        overruns=int(np.sum(lat > ref)) if nominal else 0,
+    )
+
+
+def _sleep_until(deadline: float) -> None:
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(left - 0.0005 if left > 0.001 else 0)
+
+
+def run_loop(step: Callable[[int], object], cycles: int, rate: float | None = 100.0) -> LoopReport:
+    """Call ``step(k)`` ``cycles`` times at ``rate`` Hz (absolute deadlines), or free-running.
+
+    Parameters
+    ----------
+    step
+        One cycle's bus work (e.g. sync-write goals, read positions); its duration is the
+        cycle's round-trip latency.
+    cycles
+        How many cycles (at least 2).
+    rate
+        Hz; ``None`` or 0 runs as fast as the bus allows.
+    """
+    if not isinstance(cycles, int) or cycles < 2:
+        raise InputError(f"cycles must be an integer >= 2, got {cycles!r}")
+    if rate is not None and (not math.isfinite(rate) or rate < 0):
+        raise InputError(f"rate must be a non-negative number of Hz, got {rate!r}")
+    period = 1.0 / rate if rate else 0.0
+    starts: list[float] = []
+    lat: list[float] = []
+    t0 = time.monotonic()
+    for k in range(cycles):
+        if period:
+            _sleep_until(t0 + k * period)
+        s = time.monotonic()
+        step(k)
+        starts.append(s)
+        lat.append(time.monotonic() - s)
+    return _report(starts, lat, rate or None)
+
+
+def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopReport:
+    """Free-run the CM-5 relay with ``pipeline`` requests kept ahead of the answers.
+
+    With one request ahead the PC's 2 bytes overlap the previous answer (full-duplex RS-232)
+    and the rate approaches eq. 2.1's bound. Latency is request sent → its answer received.
+    """
+    if not isinstance(cycles, int) or cycles < 2:
+        raise InputError(f"cycles must be an integer >= 2, got {cycles!r}")
+    if not isinstance(pipeline, int) or not 0 <= pipeline <= 8:
+        raise InputError(f"pipeline must be an integer in 0..8, got {pipeline!r}")
+    sent: list[float] = []
+    got: list[float] = []
+    for _ in range(min(cycles, pipeline + 1)):
+        sent.append(time.monotonic())
+        client.send()
+    for k in range(cycles):
+        client.receive()
+        got.append(time.monotonic())
+        if len(sent) < cycles:
+            sent.append(time.monotonic())
+            client.send()
+        del k
+    lat = [g - s for g, s in zip(got, sent, strict=True)]
+    return _report(got, lat, None)

@@ -1,0 +1,137 @@
+"""The one I/O seam of the bus: a :class:`Transport` moves bytes, nothing else.
+
+:class:`SerialTransport` opens anything pyserial's ``serial_for_url`` opens (``/dev/ttyUSB0``,
+a pseudo-terminal path, ``socket://host:port``); :class:`MemoryTransport` talks to a virtual
+bus endpoint in-process, for tests.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+from bioloid.errors import BusError, InputError
+
+
+@runtime_checkable
+class Transport(Protocol):
+    """Bytes to and from a bus."""
+
+    def write(self, data: bytes) -> None:
+        """Send ``data``."""
+        ...
+
+    def read(self, n: int, timeout: float) -> bytes:
+        """Up to ``n`` bytes, waiting at most ``timeout`` seconds (fewer on timeout)."""
+        ...
+
+    def reset_input_buffer(self) -> None:
+        """Discard bytes received and not yet read."""
+        ...
+
+    def close(self) -> None:
+        """Release the port."""
+        ...
+
+
+class Endpoint(Protocol):
+    """What :class:`MemoryTransport` talks to (e.g. a virtual bus's ``DynamixelEndpoint``)."""
+
+    def feed(self, data: bytes) -> list[Any]:
+        """Bytes in; replies (objects with a ``data`` attribute) out."""
+        ...
+
+    def expire(self) -> list[Any]:
+        """The line went idle."""
+        ...
+
+
+class SerialTransport:
+    """A pyserial port: a device, a pty path or a ``socket://host:port`` URL.
+
+    Parameters
+    ----------
+    url
+        What to open.
+    baud
+        Line speed (bit/s); ignored by pseudo-terminals and sockets.
+    """
+
+    def __init__(self, url: str, baud: int = 1_000_000) -> None:
+        import serial
+
+        try:
+            self._port: Any = serial.serial_for_url(url, baudrate=baud, timeout=0)
+        except (serial.SerialException, ValueError, OSError) as exc:
+            raise InputError(f"cannot open port {url!r}: {exc}") from None
+        self.url = url
+        self._timeout: float | None = 0.0
+
+    def write(self, data: bytes) -> None:
+        """Send ``data`` (and wait until the OS has taken it)."""
+        import serial
+
+        try:
+            self._port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise BusError(f"write to {self.url} failed: {exc}") from None
+
+    def read(self, n: int, timeout: float) -> bytes:
+        """Up to ``n`` bytes within ``timeout`` seconds."""
+        import serial
+
+        if timeout != self._timeout:
+            self._port.timeout = timeout
+            self._timeout = timeout
+        try:
+            return bytes(self._port.read(n))
+        except (serial.SerialException, OSError) as exc:
+            raise BusError(f"read from {self.url} failed: {exc}") from None
+
+    def reset_input_buffer(self) -> None:
+        """Discard unread input."""
+        self._port.reset_input_buffer()
+
+    def close(self) -> None:
+        """Close the port."""
+        self._port.close()
+
+
+class MemoryTransport:
+    """In-process transport to a virtual bus endpoint: no OS, no timing.
+
+    A read that finds too few bytes tells the endpoint the line went idle (so a partial
+    packet is given up) and returns what there is: a timeout costs no wall time.
+    """
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self._rx = bytearray()
+        self.tx_bytes = 0
+        self.rx_bytes = 0
+
+    def write(self, data: bytes) -> None:
+        """Deliver ``data`` to the endpoint; its replies wait in the input buffer."""
+        self.tx_bytes += len(data)
+        for reply in self.endpoint.feed(bytes(data)):
+            self._rx += reply.data
+
+    def read(self, n: int, timeout: float) -> bytes:
+        """Up to ``n`` bytes (``timeout`` is not waited for)."""
+        if len(self._rx) < n:
+            for reply in self.endpoint.expire():
+                self._rx += reply.data
+        out = bytes(self._rx[:n])
+        del self._rx[:n]
+        self.rx_bytes += len(out)
+        return out
+
+    def inject(self, data: bytes) -> None:
+        """Put bytes in the input buffer as if they had arrived (noise, for tests)."""
+        self._rx += data
+
+    def reset_input_buffer(self) -> None:
+        """Discard unread input."""
+        self._rx.clear()
+
+    def close(self) -> None:
+        """Nothing to release."""
