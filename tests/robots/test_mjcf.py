@@ -99,7 +99,9 @@ def test_humanoid_loads_and_stands_on_the_floor() -> None:
     assert up[2] > 0.85
     assert data.qpos[2] > 0.85 * z0
     # without the floor's contacts the same robot falls through it
-    free = mujoco.MjModel.from_xml_string(humanoid_mjcf().replace('conaffinity="1"', 'conaffinity="0"'))
+    free = mujoco.MjModel.from_xml_string(
+        humanoid_mjcf().replace('conaffinity="1"', 'conaffinity="0"')
+    )
     fd = mujoco.MjData(free)
     mujoco.mj_resetDataKeyframe(free, fd, 0)
     mujoco.mj_step(free, fd, nstep=250)

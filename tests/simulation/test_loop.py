@@ -19,6 +19,7 @@ from bioloid.simulation.sensors import SensorConfig, Sensors
 from bioloid.units import RAD_PER_TICK
 
 HAND = np.array([math.pi / 2, 0.0, 0.0])
+LEAN = HAND + np.array([0.05, 0.0, 0.0])
 X0 = np.array([0.002, -0.001, 0.001, 0.0, 0.0, 0.0])  # small: the linear regime
 
 
@@ -30,8 +31,14 @@ def _model_plant() -> PlanarPlant:
 def test_continuous_lqr_rollout_cost_equals_riccati() -> None:
     """∫ xᵀQx + uᵀRu dt = x0ᵀ·S·x0 (Q = I, R = I) on the model plant, to 1e-2."""
     ctrl = lqr_controller(ts=1e-3, compensation="none")
-    res = simulate(_model_plant(), ctrl, duration=8.0, q0=HAND + X0[:3], qd0=X0[3:],
-                   actuator=IdealActuator([50.0, 50.0]))
+    res = simulate(
+        _model_plant(),
+        ctrl,
+        duration=8.0,
+        q0=HAND + X0[:3],
+        qd0=X0[3:],
+        actuator=IdealActuator([50.0, 50.0]),
+    )
     tr = res.trajectory
     x = np.column_stack([tr.q - HAND, tr.qd])
     integrand = (x**2).sum(axis=1) + (tr.u_cmd**2).sum(axis=1)
@@ -44,8 +51,14 @@ def test_continuous_lqr_rollout_cost_equals_riccati() -> None:
 def test_dlqr_rollout_cost_equals_discrete_riccati() -> None:
     """Σ xᵀQx + uᵀRu = x0ᵀ·S·x0 for DLQR on the model plant (exact ZOH model)."""
     ctrl = dlqr_controller(ts=0.01, compensation="none")
-    res = simulate(_model_plant(), ctrl, duration=10.0, q0=HAND + X0[:3], qd0=X0[3:],
-                   actuator=IdealActuator([50.0, 50.0]))
+    res = simulate(
+        _model_plant(),
+        ctrl,
+        duration=10.0,
+        q0=HAND + X0[:3],
+        qd0=X0[3:],
+        actuator=IdealActuator([50.0, 50.0]),
+    )
     tr = res.trajectory
     x = np.column_stack([tr.q - HAND, tr.qd])
     cost = float((100 * (x**2).sum(axis=1) + (tr.u_cmd**2).sum(axis=1))[:-1].sum())
@@ -56,7 +69,7 @@ def test_dlqr_rollout_cost_equals_discrete_riccati() -> None:
 
 def test_zero_order_hold_and_sampling() -> None:
     ctrl = dlqr_controller(ts=0.02)
-    res = simulate(PlanarPlant(friction=False), ctrl, duration=1.0, q0=HAND + [0.05, 0, 0])
+    res = simulate(PlanarPlant(friction=False), ctrl, duration=1.0, q0=LEAN)
     tr = res.trajectory
     assert len(tr) == 51 and tr.t[-1] == pytest.approx(1.0)
     with pytest.raises(InputError, match="multiple"):
@@ -67,9 +80,9 @@ def test_simulate_is_a_pure_function_of_its_inputs() -> None:
     noisy = SensorConfig(encoder=True, gyro=True, gyro_noise=0.05)
     plant = PlanarPlant(friction=False)
     ctrl = dlqr_controller(compensation="table")
-    a = simulate(plant, ctrl, duration=1.0, q0=HAND + [0.05, 0, 0], sensors=noisy, seed=3)
-    b = simulate(plant, ctrl, duration=1.0, q0=HAND + [0.05, 0, 0], sensors=noisy, seed=3)
-    c = simulate(plant, ctrl, duration=1.0, q0=HAND + [0.05, 0, 0], sensors=noisy, seed=4)
+    a = simulate(plant, ctrl, duration=1.0, q0=LEAN, sensors=noisy, seed=3)
+    b = simulate(plant, ctrl, duration=1.0, q0=LEAN, sensors=noisy, seed=3)
+    c = simulate(plant, ctrl, duration=1.0, q0=LEAN, sensors=noisy, seed=4)
     assert np.array_equal(a.trajectory.q, b.trajectory.q)
     assert np.array_equal(a.trajectory.u, b.trajectory.u)
     assert not np.array_equal(a.trajectory.u, c.trajectory.u)
@@ -89,7 +102,7 @@ class _Constant:
 
 def test_an_uncontrolled_robot_falls_with_an_outcome_not_an_exception() -> None:
     ctrl: Controller = _Constant(0.0)
-    res = simulate(PlanarPlant(), ctrl, duration=5.0, q0=HAND + [0.05, 0, 0], check_limits=False)
+    res = simulate(PlanarPlant(), ctrl, duration=5.0, q0=LEAN, check_limits=False)
     o = res.outcome
     assert not o.balanced and o.fell_at is not None and 0.2 < o.fell_at < 5.0
     assert "fell" in o.reason and "CoG" in o.reason
@@ -111,8 +124,12 @@ def test_non_finite_controller_output_ends_the_run() -> None:
 
 def test_sensors_quantise_as_chapter_4_says() -> None:
     robot = load_chain_robot("gymnast")
-    s = Sensors(SensorConfig(encoder=True, gyro=True), np.array([False, True, True]),
-                gyro_link=1, gyro_resolution=robot.gyro_resolution)
+    s = Sensors(
+        SensorConfig(encoder=True, gyro=True),
+        np.array([False, True, True]),
+        gyro_link=1,
+        gyro_resolution=robot.gyro_resolution,
+    )
     q = np.array([1.6123, 0.01234, -0.0345])
     qd = np.array([0.31, -0.05, 0.2])
     m = s.measure(0.0, q, qd)

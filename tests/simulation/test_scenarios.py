@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from bioloid.control.controllers import cog_angle, compensation_angles, dlqr_controller, lqr_controller
+from bioloid.control.controllers import (
+    cog_angle,
+    compensation_angles,
+    dlqr_controller,
+    lqr_controller,
+)
 from bioloid.control.registry import CONTROLLERS, make_controller
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
@@ -18,12 +23,18 @@ from bioloid.simulation.plants import MujocoPlant, PlanarPlant
 from bioloid.simulation.report import compare, friction_growth_rate
 from bioloid.simulation.scenarios import SCENARIOS, get_scenario, run_scenario
 
-EQ_6_5 = [[-146.7206, -63.3382, -23.2078, -25.2863, -11.8534, -5.0644],
-          [-92.6369, -41.0629, -13.3245, -15.8651, -8.1298, -2.2096]]
-EQ_6_8 = [[-75.7584, -32.1872, -11.4543, -13.0048, -6.2134, -2.3442],
-          [-62.057, -26.9283, -9.0351, -10.6539, -5.1619, -1.8225]]  # ERRATA: −26.9283
-EQ_6_9 = [[-37.8516, -15.5385, -5.5276, -6.4685, -3.0698, -1.154],
-          [-31.0699, -13.2839, -4.2395, -5.3157, -2.5617, -0.8983]]
+EQ_6_5 = [
+    [-146.7206, -63.3382, -23.2078, -25.2863, -11.8534, -5.0644],
+    [-92.6369, -41.0629, -13.3245, -15.8651, -8.1298, -2.2096],
+]
+EQ_6_8 = [
+    [-75.7584, -32.1872, -11.4543, -13.0048, -6.2134, -2.3442],
+    [-62.057, -26.9283, -9.0351, -10.6539, -5.1619, -1.8225],
+]  # ERRATA: −26.9283
+EQ_6_9 = [
+    [-37.8516, -15.5385, -5.5276, -6.4685, -3.0698, -1.154],
+    [-31.0699, -13.2839, -4.2395, -5.3157, -2.5617, -0.8983],
+]
 
 
 def test_controller_gains_are_the_thesis_s() -> None:
@@ -71,8 +82,13 @@ def test_mujoco_and_planar_run_the_same_closed_loop_alike() -> None:
     robot = load_chain_robot("gymnast")
     q0 = [math.pi / 2 + 0.05, 0.0, 0.0]
     runs = [
-        simulate(p, dlqr_controller(robot, compensation="table"), duration=2.0, q0=q0,
-                 actuator=IdealActuator([2.0, 2.0]))
+        simulate(
+            p,
+            dlqr_controller(robot, compensation="table"),
+            duration=2.0,
+            q0=q0,
+            actuator=IdealActuator([2.0, 2.0]),
+        )
         for p in (PlanarPlant(robot, friction=False), MujocoPlant(robot, friction=False))
     ]
     assert_allclose(runs[0].trajectory.q, runs[1].trajectory.q, atol=1e-8)

@@ -96,8 +96,10 @@ def show(
 def export(
     robot: str = typer.Argument(..., help="gymnast, humanoid, or the path of a chain TOML file"),
     fmt: str = typer.Option("mjcf", "--format", "-f", help="mjcf or urdf"),
-    out: Path = typer.Option(..., "--out", "-o", help="File to write (atomically)."),
-    com: str = typer.Option("real", "--com", help="Gymnast CoGs: real (Table 4.1) or axis (Table 5.1)."),
+    out: str = typer.Option(..., "--out", "-o", help="File to write (atomically)."),
+    com: str = typer.Option(
+        "real", "--com", help="Gymnast CoGs: real (Table 4.1) or axis (Table 5.1)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print what was written as JSON."),
 ) -> None:
     """Export a robot as MJCF (MuJoCo) or URDF, generated from the robot data.
@@ -112,17 +114,18 @@ def export(
         raise InputError(f"--format must be mjcf or urdf, got {fmt!r}")
     if com not in ("real", "axis"):
         raise InputError(f"--com must be real or axis, got {com!r}")
-    check_writable(out)
+    path = check_writable(Path(out))
     if robot == "humanoid":
         text = mjcf.humanoid_mjcf() if fmt == "mjcf" else urdf.humanoid_urdf()
     else:
         chain = load_chain_robot(robot)
+        placement: mjcf.ComPlacement = "real" if com == "real" else "axis"
         text = (
-            mjcf.gymnast_mjcf(chain, com=com)  # type: ignore[arg-type]
+            mjcf.gymnast_mjcf(chain, com=placement)
             if fmt == "mjcf"
-            else urdf.gymnast_urdf(chain, com=com)  # type: ignore[arg-type]
+            else urdf.gymnast_urdf(chain, com=placement)
         )
-    atomic_write_text(out, text)
+    atomic_write_text(path, text)
     if json_out:
         emit_json({"robot": robot, "format": fmt, "path": str(out), "bytes": len(text.encode())})
     else:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -17,10 +18,17 @@ def register(app: typer.Typer) -> None:
 
     @groups.report_app.command("thesis")
     def thesis(
-        out_dir: Path = typer.Option(..., "--out", "-o", help="Folder for report.md, report.html and the plots."),
-        duration: float = typer.Option(None, "--duration", help="Simulated time per scenario (s); default 10."),
-        plant: str = typer.Option(None, "--plant", help="planar (default) or mujoco."),
-        scenario: list[str] = typer.Option(None, "--scenario", "-s", help="Only these scenarios (repeatable)."),
+        out: str = typer.Option(
+            ..., "--out", "-o", help="Folder for report.md, report.html and the plots."
+        ),
+        duration: float | None = typer.Option(
+            None, "--duration", help="Simulated time per scenario (s); default 10."
+        ),
+        plant: str | None = typer.Option(None, "--plant", help="planar (default) or mujoco."),
+        scenario: Annotated[
+            list[str] | None,
+            typer.Option("--scenario", "-s", help="Only these scenarios (repeatable)."),
+        ] = None,
         json_out: bool = typer.Option(False, "--json", help="Print the rows and claims as JSON."),
     ) -> None:
         """Run the chapter-6 scenarios and write the thesis-vs-ours report with plots.
@@ -31,6 +39,7 @@ def register(app: typer.Typer) -> None:
         from bioloid.simulation.scenarios import SCENARIOS
         from bioloid.viz.trajectory_plot import plot_trajectory
 
+        out_dir = Path(out)
         if out_dir.exists() and not out_dir.is_dir():
             raise InputError(f"--out {out_dir} exists and is not a folder")
         names = list(scenario) if scenario else list(SCENARIOS)
@@ -44,7 +53,9 @@ def register(app: typer.Typer) -> None:
         out_dir.mkdir(parents=True, exist_ok=True)
         show = progress_enabled()
         results = run_suite(
-            names, duration=duration, plant=plant,
+            names,
+            duration=duration,
+            plant=plant,
             progress=(lambda n: err_console.print(f"running {n}…")) if show else None,
         )
         rows, claims = compare(results)
@@ -61,9 +72,14 @@ def register(app: typer.Typer) -> None:
             "agree": sum(r.agrees for r in rows),
             "scenarios": len(rows),
             "rows": [
-                {"scenario": r.scenario.name, "figure": r.scenario.figure,
-                 "thesis_balanced": r.scenario.thesis_balanced, **r.result.outcome.to_dict(),
-                 "agrees": r.agrees, "note": r.note}
+                {
+                    "scenario": r.scenario.name,
+                    "figure": r.scenario.figure,
+                    "thesis_balanced": r.scenario.thesis_balanced,
+                    **r.result.outcome.to_dict(),
+                    "agrees": r.agrees,
+                    "note": r.note,
+                }
                 for r in rows
             ],
             "claims": [{"text": c.text, "ours": c.ours, "holds": c.holds} for c in claims],

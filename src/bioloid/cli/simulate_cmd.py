@@ -19,8 +19,22 @@ from bioloid.errors import InputError
 from bioloid.io import check_writable
 
 _OPTION_NAMES = {
-    "scenario", "duration", "seed", "controller", "ts", "compensation", "deadzone", "friction",
-    "encoder", "gyro", "plant", "x0", "plot", "out", "video", "html",
+    "scenario",
+    "duration",
+    "seed",
+    "controller",
+    "ts",
+    "compensation",
+    "deadzone",
+    "friction",
+    "encoder",
+    "gyro",
+    "plant",
+    "x0",
+    "plot",
+    "out",
+    "video",
+    "html",
 }
 
 
@@ -63,12 +77,12 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
         encoder=opts.get("encoder"),
         gyro=opts.get("gyro"),
         plant=opts.get("plant"),
-        x0=None if x0 is None else (
-            _floats(x0, 6, "--x0") if isinstance(x0, str) else tuple(float(v) for v in x0)
-        ),
+        x0=None
+        if x0 is None
+        else (_floats(x0, 6, "--x0") if isinstance(x0, str) else tuple(float(v) for v in x0)),
     )
     outputs = {k: opts.get(k) for k in ("plot", "out", "video", "html")}
-    for key, path in outputs.items():
+    for path in outputs.values():
         if path is not None:
             check_writable(Path(path))
     if outputs["plot"] is not None:
@@ -95,11 +109,16 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
         from bioloid.viz.html import write_html
 
         write_html(traj, Path(outputs["html"]))
-    data = {"scenario": sc.name, "figure": sc.figure, **out.to_dict(),
-            "joints": [n for n, a in zip(traj.joint_names, traj.actuated, strict=True) if a],
-            "thesis": {"balanced": sc.thesis_balanced, "outcome": sc.thesis_outcome},
-            "config": sc.to_dict(), "seed": seed,
-            "files": {k: v for k, v in outputs.items() if v is not None}}
+    data = {
+        "scenario": sc.name,
+        "figure": sc.figure,
+        **out.to_dict(),
+        "joints": [n for n, a in zip(traj.joint_names, traj.actuated, strict=True) if a],
+        "thesis": {"balanced": sc.thesis_balanced, "outcome": sc.thesis_outcome},
+        "config": sc.to_dict(),
+        "seed": seed,
+        "files": {k: v for k, v in outputs.items() if v is not None},
+    }
     if json_out:
         emit_json(data)
         return
@@ -120,26 +139,52 @@ def register(app: typer.Typer) -> None:
 
     @groups.simulate_app.command("handstand")
     def handstand(
-        scenario: str = typer.Option(None, "--scenario", "-s",
-                                     help="Scenario name (bioloid simulate scenarios); default dlqr-10ms."),
-        duration: float = typer.Option(None, "--duration", help="Simulated time (s); default 10."),
-        seed: int = typer.Option(None, "--seed", help="Seed of the sensor noise (default 0)."),
-        controller: str = typer.Option(None, "--controller", help="Controller: lqr, dlqr, …"),
-        ts: float = typer.Option(None, "--ts", help="Controller sample time (s)."),
-        compensation: str = typer.Option(
-            None, "--compensation", help="Angle compensation: none, hands, table, or 'a1,a2,a3' (rad)."
+        scenario: str | None = typer.Option(
+            None,
+            "--scenario",
+            "-s",
+            help="Scenario (bioloid simulate scenarios); default dlqr-10ms.",
         ),
-        deadzone: float = typer.Option(None, "--deadzone", help="Servo dead zone, fraction of the speed range (thesis 0.1)."),
-        friction: bool = typer.Option(None, "--friction/--no-friction", help="Hand-bar friction 0.3 N·m·s/rad."),
-        encoder: bool = typer.Option(None, "--encoder/--no-encoder", help="Quantised encoders (0.293°)."),
-        gyro: bool = typer.Option(None, "--gyro/--no-gyro", help="Quantised gyroscope (10 °/s)."),
-        plant: str = typer.Option(None, "--plant", help="Plant: planar or mujoco."),
-        x0: str = typer.Option(None, "--x0", help="Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."),
-        plot: Path = typer.Option(None, "--plot", help="Write the angles/rates/torques plot (.png/.pdf/.svg)."),
-        out: Path = typer.Option(None, "--out", help="Write the trajectory CSV (and a .json beside it)."),
-        video: Path = typer.Option(None, "--video", help="Render a video (.mp4/.gif) with MuJoCo."),
-        html: Path = typer.Option(None, "--html", help="Write an interactive HTML animation."),
-        config: Path = typer.Option(None, "--config", help="TOML file with any of these options."),
+        duration: float | None = typer.Option(
+            None, "--duration", help="Simulated time (s); default 10."
+        ),
+        seed: int | None = typer.Option(
+            None, "--seed", help="Seed of the sensor noise (default 0)."
+        ),
+        controller: str | None = typer.Option(
+            None, "--controller", help="Controller: lqr, dlqr, …"
+        ),
+        ts: float | None = typer.Option(None, "--ts", help="Controller sample time (s)."),
+        compensation: str | None = typer.Option(
+            None,
+            "--compensation",
+            help="Angle compensation: none, hands, table or 'a1,a2,a3' (rad).",
+        ),
+        deadzone: float | None = typer.Option(
+            None, "--deadzone", help="Servo dead zone, fraction of the speed range (thesis 0.1)."
+        ),
+        friction: bool | None = typer.Option(
+            None, "--friction/--no-friction", help="Hand-bar friction 0.3 N·m·s/rad."
+        ),
+        encoder: bool | None = typer.Option(
+            None, "--encoder/--no-encoder", help="Quantised encoders (0.293°)."
+        ),
+        gyro: bool | None = typer.Option(None, "--gyro/--no-gyro", help="Quantised gyro (10 °/s)."),
+        plant: str | None = typer.Option(None, "--plant", help="Plant: planar or mujoco."),
+        x0: str | None = typer.Option(
+            None, "--x0", help="Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."
+        ),
+        plot: str | None = typer.Option(
+            None, "--plot", help="Write the angles/rates/torques plot (.png/.pdf/.svg)."
+        ),
+        out: str | None = typer.Option(
+            None, "--out", help="Write the trajectory CSV (and a .json beside it)."
+        ),
+        video: str | None = typer.Option(None, "--video", help="Render a video (.mp4/.gif)."),
+        html: str | None = typer.Option(
+            None, "--html", help="Write an interactive HTML animation."
+        ),
+        config: str | None = typer.Option(None, "--config", help="TOML file with these options."),
         json_out: bool = typer.Option(False, "--json", help="Print the outcome as JSON."),
     ) -> None:
         """Run a chapter-6 handstand scenario; report whether the gymnast stays up.
@@ -149,15 +194,27 @@ def register(app: typer.Typer) -> None:
         Example: bioloid simulate handstand --scenario dlqr-10ms --plot fig64a.png --json
         """
         opts: dict[str, Any] = {
-            "scenario": scenario, "duration": duration, "seed": seed, "controller": controller,
-            "ts": ts, "compensation": compensation, "deadzone": deadzone, "friction": friction,
-            "encoder": encoder, "gyro": gyro, "plant": plant, "x0": x0, "plot": plot,
-            "out": out, "video": video, "html": html,
+            "scenario": scenario,
+            "duration": duration,
+            "seed": seed,
+            "controller": controller,
+            "ts": ts,
+            "compensation": compensation,
+            "deadzone": deadzone,
+            "friction": friction,
+            "encoder": encoder,
+            "gyro": gyro,
+            "plant": plant,
+            "x0": x0,
+            "plot": plot,
+            "out": out,
+            "video": video,
+            "html": html,
         }
         if config is not None:
             from bioloid.config import load_config
 
-            for k, v in load_config(config, _OPTION_NAMES, section="simulate").items():
+            for k, v in load_config(Path(config), _OPTION_NAMES, section="simulate").items():
                 if opts.get(k) is None:
                     opts[k] = v
         _run_handstand(opts, json_out)
@@ -177,6 +234,10 @@ def register(app: typer.Typer) -> None:
         for col in ("name", "figure", "setup", "thesis"):
             t.add_column(col)
         for s in SCENARIOS.values():
-            t.add_row(s.name, s.figure, s.title,
-                      f"{'balances' if s.thesis_balanced else 'fails'}: {s.thesis_outcome}")
+            t.add_row(
+                s.name,
+                s.figure,
+                s.title,
+                f"{'balances' if s.thesis_balanced else 'fails'}: {s.thesis_outcome}",
+            )
         console.print(t)

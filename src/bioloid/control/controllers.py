@@ -67,7 +67,8 @@ def compensation_angles(robot: ChainRobot, compensation: Compensation = "none") 
                 )
             return np.array(TABLE_6_1)
         raise InputError(
-            f"compensation must be 'none', 'hands', 'table' or {robot.n} angles, got {compensation!r}"
+            "compensation must be 'none', 'hands', 'table' or "
+            f"{robot.n} angles, got {compensation!r}"
         )
     arr = np.asarray(compensation, dtype=float).reshape(-1)
     if arr.size != robot.n or not np.all(np.isfinite(arr)):
@@ -107,7 +108,8 @@ class StateFeedback:
         self.x_ref = np.asarray(x_ref, dtype=float).reshape(-1)
         if self.K.ndim != 2 or self.K.shape[1] != self.x_ref.size:
             raise InputError(
-                f"K must be l × {self.x_ref.size} for a state of {self.x_ref.size}, got {self.K.shape}"
+                f"K must be l × {self.x_ref.size} for a state of {self.x_ref.size}, "
+                f"got {self.K.shape}"
             )
         if not (math.isfinite(ts) and ts > 0):
             raise InputError(f"ts must be a positive sample time in seconds, got {ts!r}")

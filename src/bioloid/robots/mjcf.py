@@ -218,7 +218,7 @@ def gymnast_mjcf(
             jattr["limited"] = "true"
         else:
             jattr["limited"] = "false"
-        ET.SubElement(body, "joint", **jattr)
+        ET.SubElement(body, "joint", attrib=jattr)
         along, across = offsets[i]
         ET.SubElement(
             body,

@@ -59,7 +59,7 @@ def _geom(
         el = ET.SubElement(link, tag)
         ET.SubElement(el, "origin", xyz=_f(*xyz), rpy=_f(*rpy))
         geo = ET.SubElement(el, "geometry")
-        ET.SubElement(geo, kind, **size)
+        ET.SubElement(geo, kind, attrib=dict(size))
 
 
 def _to_xml(root: ET.Element) -> str:
@@ -116,7 +116,7 @@ def gymnast_urdf(
         lim = {"effort": _f(effort), "velocity": _f(AX12_MAX_SPEED)}
         if bounded:
             lim.update(lower=_f(jt.lower), upper=_f(jt.upper))
-        ET.SubElement(joint, "limit", **lim)
+        ET.SubElement(joint, "limit", attrib=lim)
         ET.SubElement(joint, "dynamics", damping=_f(jt.friction if friction else 0.0), friction="0")
         parent = lk.name
     return _to_xml(root)

@@ -39,7 +39,8 @@ class IdealActuator:
 
     def __call__(self, u: ArrayLike) -> FloatArray:
         """Saturated torques."""
-        return np.clip(np.asarray(u, dtype=float), -self.limit, self.limit)
+        out: FloatArray = np.clip(np.asarray(u, dtype=float), -self.limit, self.limit)
+        return out
 
 
 class ServoActuator:
@@ -55,7 +56,9 @@ class ServoActuator:
         Saturation of one servo (N·m).
     """
 
-    def __init__(self, robot: ChainRobot, *, deadzone: float = 0.0, max_torque: float = 1.0) -> None:
+    def __init__(
+        self, robot: ChainRobot, *, deadzone: float = 0.0, max_torque: float = 1.0
+    ) -> None:
         self.joints = [
             JointActuator(servos=max(j.servos, 1), deadzone=deadzone, max_torque=max_torque)
             for j in robot.joints

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from bioloid.control.base import Controller
 from bioloid.dynamics import PlanarChain
 from bioloid.errors import InputError
+from bioloid.robots.model import ChainView
 from bioloid.simulation.actuators import Actuator, IdealActuator
 from bioloid.simulation.plants import Plant
 from bioloid.simulation.sensors import SensorConfig, Sensors
@@ -152,7 +153,7 @@ def simulate(
     n = robot.n
     ts = float(controller.ts)
     k_sub = _steps(ts, plant.h)
-    n_samples = int(math.floor(duration / ts + 1e-9))
+    n_samples = math.floor(duration / ts + 1e-9)
     if n_samples < 1:
         raise InputError(f"duration {duration!r} s is shorter than the sample time {ts!r} s")
     act_mask = np.array([j.actuated for j in robot.joints])
@@ -162,7 +163,7 @@ def simulate(
     names = [lk.name for lk in robot.links]
     gyro_link = names.index(robot.gyro_body) if robot.gyro_body in names else min(1, n - 1)
     sens = Sensors(sensors or SensorConfig(), act_mask, gyro_link, robot.gyro_resolution, seed)
-    com_view = "real" if getattr(plant, "com", "real") == "real" else "controller"
+    com_view: ChainView = "real" if getattr(plant, "com", "real") == "real" else "controller"
     cog_chain = PlanarChain(robot.view(com_view, friction=False))
     lower, upper = robot.lower, robot.upper
 
@@ -194,17 +195,21 @@ def simulate(
         phi = math.atan2(float(cog[0]), float(cog[1]))
         if abs(phi) > fall_angle:
             fell_at, last = t, k
-            reason = (f"fell at {t:.2f} s: CoG {math.degrees(phi):+.0f}° from the vertical "
-                      f"(limit {math.degrees(fall_angle):.0f}°)")
+            reason = (
+                f"fell at {t:.2f} s: CoG {math.degrees(phi):+.0f}° from the vertical "
+                f"(limit {math.degrees(fall_angle):.0f}°)"
+            )
             break
         if check_limits:
             bad = np.flatnonzero(act_mask & ((q < lower) | (q > upper)))
             if bad.size:
                 j = int(bad[0])
                 fell_at, last = t, k
-                reason = (f"{robot.joints[j].name} past its limit at {t:.2f} s "
-                          f"({math.degrees(q[j]):.1f}° outside {math.degrees(lower[j]):.1f}°"
-                          f"…{math.degrees(upper[j]):.1f}°)")
+                reason = (
+                    f"{robot.joints[j].name} past its limit at {t:.2f} s "
+                    f"({math.degrees(q[j]):.1f}° outside {math.degrees(lower[j]):.1f}°"
+                    f"…{math.degrees(upper[j]):.1f}°)"
+                )
                 break
         meas = sens.measure(t, q, qd)
         u_cmd = np.asarray(controller.compute(t, meas), dtype=float).reshape(-1)
@@ -242,13 +247,26 @@ def simulate(
         reason=reason,
         duration=float(t_log[last]),
     )
-    info = {"ts": ts, "plant_h": plant.h, "plant": type(plant).__name__,
-            "controller": getattr(controller, "name", type(controller).__name__), "seed": seed,
-            "balanced": balanced, "reason": reason, **(meta or {})}
+    info = {
+        "ts": ts,
+        "plant_h": plant.h,
+        "plant": type(plant).__name__,
+        "controller": getattr(controller, "name", type(controller).__name__),
+        "seed": seed,
+        "balanced": balanced,
+        "reason": reason,
+        **(meta or {}),
+    }
     traj = Trajectory(
-        t=t_log[sl], q=q_log[sl], qd=qd_log[sl], u=u_log[sl], u_cmd=uc_log[sl],
+        t=t_log[sl],
+        q=q_log[sl],
+        qd=qd_log[sl],
+        u=u_log[sl],
+        u_cmd=uc_log[sl],
         joint_names=tuple(j.name for j in robot.joints),
         actuated=tuple(bool(a) for a in act_mask),
-        qpos=q_log[sl].copy(), robot=robot.name, meta=info,
+        qpos=q_log[sl].copy(),
+        robot=robot.name,
+        meta=info,
     )
     return SimResult(trajectory=traj, outcome=outcome, meta=info)

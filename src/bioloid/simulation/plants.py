@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from bioloid.dynamics import PlanarChain
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.robots.model import ChainView
 
 FloatArray = NDArray[np.float64]
 PlantKind = Literal["planar", "mujoco"]
@@ -128,7 +129,7 @@ class PlanarPlant:
         self.com = com
         self.friction = friction
         self.h = _check_h(h)
-        view = "real" if com == "real" else "controller"
+        view: ChainView = "real" if com == "real" else "controller"
         self.chain = PlanarChain(self.robot.view(view, friction=friction))
         act = [j for j in self.robot.joints if j.actuated]
         self.torque_limit = (

@@ -83,9 +83,8 @@ def compare(
         agrees = res.outcome.balanced == sc.thesis_balanced
         note = _note(sc, res)
         if not agrees:
-            note += (
-                f". Differs from the thesis ({_yes(sc.thesis_balanced)}): "
-                + explain.get(name, "not explained by this run; see docs/simulation.md")
+            note += f". Differs from the thesis ({_yes(sc.thesis_balanced)}): " + explain.get(
+                name, "not explained by this run; see docs/simulation.md"
             )
         rows.append(Row(sc, res, agrees, note))
     claims: list[Claim] = []
@@ -98,59 +97,77 @@ def compare(
 
     have = set(results)
     if {"dlqr-10ms", "compensated-all"} <= have:
-        claims.append(Claim(
-            "Table 6.1 compensation gives smaller torques than the hands-only one (Fig. 6.5a vs 6.4a)",
-            f"peak {peak('compensated-all'):.3f} vs {peak('dlqr-10ms'):.3f} N·m; "
-            f"RMS {rms('compensated-all'):.3f} vs {rms('dlqr-10ms'):.3f} N·m",
-            peak("compensated-all") < peak("dlqr-10ms") and rms("compensated-all") < rms("dlqr-10ms"),
-        ))
+        claims.append(
+            Claim(
+                "Table 6.1 compensation gives smaller torques than the hands-only one "
+                "(Fig. 6.5a vs 6.4a)",
+                f"peak {peak('compensated-all'):.3f} vs {peak('dlqr-10ms'):.3f} N·m; "
+                f"RMS {rms('compensated-all'):.3f} vs {rms('dlqr-10ms'):.3f} N·m",
+                peak("compensated-all") < peak("dlqr-10ms")
+                and rms("compensated-all") < rms("dlqr-10ms"),
+            )
+        )
         e_all = results["compensated-all"].trajectory.q[-1]
         e_h = results["dlqr-10ms"].trajectory.q[-1]
-        claims.append(Claim(
-            "…and a straighter final posture (\"stretcher\")",
-            f"final abs(q2)+abs(q3) {abs(e_all[1]) + abs(e_all[2]):.3f} vs "
-            f"{abs(e_h[1]) + abs(e_h[2]):.3f} rad",
-            abs(e_all[1]) + abs(e_all[2]) < abs(e_h[1]) + abs(e_h[2]),
-        ))
+        claims.append(
+            Claim(
+                '…and a straighter final posture ("stretcher")',
+                f"final abs(q2)+abs(q3) {abs(e_all[1]) + abs(e_all[2]):.3f} vs "
+                f"{abs(e_h[1]) + abs(e_h[2]):.3f} rad",
+                abs(e_all[1]) + abs(e_all[2]) < abs(e_h[1]) + abs(e_h[2]),
+            )
+        )
     if {"compensated-all", "encoder-quantized"} <= have:
-        claims.append(Claim(
-            "encoder quantisation causes chattering (Fig. 6.5b)",
-            f"RMS torque {rms('encoder-quantized'):.3f} vs {rms('compensated-all'):.3f} N·m "
-            f"without; torque total variation {_tv(results['encoder-quantized']):.1f} vs "
-            f"{_tv(results['compensated-all']):.1f} N·m",
-            _tv(results["encoder-quantized"]) > 2 * _tv(results["compensated-all"]),
-        ))
+        claims.append(
+            Claim(
+                "encoder quantisation causes chattering (Fig. 6.5b)",
+                f"RMS torque {rms('encoder-quantized'):.3f} vs {rms('compensated-all'):.3f} N·m "
+                f"without; torque total variation {_tv(results['encoder-quantized']):.1f} vs "
+                f"{_tv(results['compensated-all']):.1f} N·m",
+                _tv(results["encoder-quantized"]) > 2 * _tv(results["compensated-all"]),
+            )
+        )
     if {"encoder-quantized", "gyro-quantized"} <= have:
-        claims.append(Claim(
-            "the 10 °/s gyro gives larger control actions (Fig. 6.6c)",
-            f"peak {peak('gyro-quantized'):.3f} vs {peak('encoder-quantized'):.3f} N·m; "
-            f"RMS {rms('gyro-quantized'):.3f} vs {rms('encoder-quantized'):.3f} N·m",
-            peak("gyro-quantized") > peak("encoder-quantized")
-            and rms("gyro-quantized") > rms("encoder-quantized"),
-        ))
+        claims.append(
+            Claim(
+                "the 10 °/s gyro gives larger control actions (Fig. 6.6c)",
+                f"peak {peak('gyro-quantized'):.3f} vs {peak('encoder-quantized'):.3f} N·m; "
+                f"RMS {rms('gyro-quantized'):.3f} vs {rms('encoder-quantized'):.3f} N·m",
+                peak("gyro-quantized") > peak("encoder-quantized")
+                and rms("gyro-quantized") > rms("encoder-quantized"),
+            )
+        )
     if "deadzone" in have:
         o = results["deadzone"].outcome
-        claims.append(Claim(
-            "with the dead zone the torques saturate (Fig. 6.6d)",
-            f"requested torque beyond what the servos deliver in {100 * o.saturation:.1f} % of "
-            f"the samples; peak delivered {max(o.peak_torque):.3f} N·m",
-            o.saturation > 0.0,
-        ))
+        claims.append(
+            Claim(
+                "with the dead zone the torques saturate (Fig. 6.6d)",
+                f"requested torque beyond what the servos deliver in {100 * o.saturation:.1f} % of "
+                f"the samples; peak delivered {max(o.peak_torque):.3f} N·m",
+                o.saturation > 0.0,
+            )
+        )
     if "bar-friction" in have:
         growth = friction_growth_rate()
-        claims.append(Claim(
-            "reason (linearised loop): the hand-bar friction makes the DLQR 10 ms loop unstable",
-            f"with 0.3 N·m·s/rad the closed loop's largest pole has |z| = {math.exp(growth * 0.01):.4f}"
-            f" (growth {growth:.1f} 1/s, time constant {1000 / growth:.0f} ms); without friction"
-            f" |z| = {math.exp(friction_growth_rate(0.0) * 0.01):.4f}",
-            growth > 0,
-        ))
+        claims.append(
+            Claim(
+                "reason (linearised loop): the hand-bar friction makes the DLQR 10 ms loop "
+                "unstable",
+                "with 0.3 N·m·s/rad the closed loop's largest pole has modulus "
+                f"{math.exp(growth * 0.01):.4f} (growth {growth:.1f} 1/s, time constant "
+                f"{1000 / growth:.0f} ms); without friction "
+                f"{math.exp(friction_growth_rate(0.0) * 0.01):.4f}",
+                growth > 0,
+            )
+        )
         o = results["bar-friction"].outcome
-        claims.append(Claim(
-            "with hand-bar friction it destabilises in less than 6 s (Fig. 6.7)",
-            o.reason,
-            (not o.balanced) and o.fell_at is not None and o.fell_at < 6.0,
-        ))
+        claims.append(
+            Claim(
+                "with hand-bar friction it destabilises in less than 6 s (Fig. 6.7)",
+                o.reason,
+                (not o.balanced) and o.fell_at is not None and o.fell_at < 6.0,
+            )
+        )
     return rows, claims
 
 
@@ -200,13 +217,22 @@ def report_markdown(rows: list[Row], claims: list[Claim], plots: Mapping[str, st
             f"{sc.thesis_outcome} | {_yes(o.balanced)} | {'yes' if r.agrees else '**no**'} "
             f"| {r.note} |"
         )
-    lines += ["", "## The thesis's comparative statements", "",
-              "| statement | ours | holds |", "|---|---|---|"]
+    lines += [
+        "",
+        "## The thesis's comparative statements",
+        "",
+        "| statement | ours | holds |",
+        "|---|---|---|",
+    ]
     for c in claims:
         lines.append(f"| {c.text} | {c.ours} | {'yes' if c.holds else '**no**'} |")
-    lines += ["", "## Numbers", "",
-              "| scenario | peak torque (N·m) | RMS torque (N·m) | final error (rad) | saturated |",
-              "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## Numbers",
+        "",
+        "| scenario | peak torque (N·m) | RMS torque (N·m) | final error (rad) | saturated |",
+        "|---|---|---|---|---|",
+    ]
     for r in rows:
         o = r.result.outcome
         lines.append(
@@ -217,8 +243,12 @@ def report_markdown(rows: list[Row], claims: list[Claim], plots: Mapping[str, st
     lines += ["", "## Plots", ""]
     for r in rows:
         if r.scenario.name in plots:
-            lines += [f"### {r.scenario.name} (Fig. {r.scenario.figure})", "",
-                      f"![{r.scenario.name}]({plots[r.scenario.name]})", ""]
+            lines += [
+                f"### {r.scenario.name} (Fig. {r.scenario.figure})",
+                "",
+                f"![{r.scenario.name}]({plots[r.scenario.name]})",
+                "",
+            ]
     return "\n".join(lines) + "\n"
 
 
@@ -246,17 +276,24 @@ def report_html(rows: list[Row], claims: list[Claim], plots: Mapping[str, str]) 
         cls = "yes" if r.agrees else "no"
         parts.append(
             f"<tr><td>{e(sc.name)}</td><td>{e(sc.figure)}</td><td>{e(sc.title)}</td>"
-            f"<td>{_yes(sc.thesis_balanced)}: {e(sc.thesis_outcome)}</td><td>{_yes(o.balanced)}</td>"
+            f"<td>{_yes(sc.thesis_balanced)}: {e(sc.thesis_outcome)}</td>"
+            f"<td>{_yes(o.balanced)}</td>"
             f"<td class='{cls}'>{'yes' if r.agrees else 'no'}</td><td>{e(r.note)}</td></tr>"
         )
-    parts.append("</table><h2>The thesis's comparative statements</h2><table>"
-                 "<tr><th>statement</th><th>ours</th><th>holds</th></tr>")
+    parts.append(
+        "</table><h2>The thesis's comparative statements</h2><table>"
+        "<tr><th>statement</th><th>ours</th><th>holds</th></tr>"
+    )
     for c in claims:
         cls = "yes" if c.holds else "no"
-        parts.append(f"<tr><td>{e(c.text)}</td><td>{e(c.ours)}</td>"
-                     f"<td class='{cls}'>{'yes' if c.holds else 'no'}</td></tr>")
-    parts.append("</table><h2>Numbers</h2><table><tr><th>scenario</th><th>peak torque (N·m)</th>"
-                 "<th>RMS torque (N·m)</th><th>final error (rad)</th><th>saturated</th></tr>")
+        parts.append(
+            f"<tr><td>{e(c.text)}</td><td>{e(c.ours)}</td>"
+            f"<td class='{cls}'>{'yes' if c.holds else 'no'}</td></tr>"
+        )
+    parts.append(
+        "</table><h2>Numbers</h2><table><tr><th>scenario</th><th>peak torque (N·m)</th>"
+        "<th>RMS torque (N·m)</th><th>final error (rad)</th><th>saturated</th></tr>"
+    )
     for r in rows:
         o = r.result.outcome
         parts.append(
@@ -267,7 +304,9 @@ def report_html(rows: list[Row], claims: list[Claim], plots: Mapping[str, str]) 
     parts.append("</table><h2>Plots</h2>")
     for r in rows:
         if r.scenario.name in plots:
-            parts.append(f"<h3>{e(r.scenario.name)} (Fig. {e(r.scenario.figure)})</h3>"
-                         f"<img src='{e(plots[r.scenario.name])}' alt='{e(r.scenario.name)}'>")
+            parts.append(
+                f"<h3>{e(r.scenario.name)} (Fig. {e(r.scenario.figure)})</h3>"
+                f"<img src='{e(plots[r.scenario.name])}' alt='{e(r.scenario.name)}'>"
+            )
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"

@@ -88,14 +88,18 @@ class Scenario:
         if not (math.isfinite(self.ts) and self.ts > 0):
             raise InputError(f"ts must be a positive sample time (s), got {self.ts!r}")
         if not (math.isfinite(self.duration) and self.duration > 0):
-            raise InputError(f"duration must be a positive number of seconds, got {self.duration!r}")
+            raise InputError(
+                f"duration must be a positive number of seconds, got {self.duration!r}"
+            )
         if not (0.0 <= self.deadzone < 1.0):
             raise InputError(f"deadzone must be a fraction in [0, 1), got {self.deadzone!r}")
         if self.plant not in ("planar", "mujoco"):
             raise InputError(f"plant must be 'planar' or 'mujoco', got {self.plant!r}")
         x0 = tuple(float(v) for v in self.x0)
         if len(x0) != 6 or not all(math.isfinite(v) for v in x0):
-            raise InputError(f"x0 must be 6 finite numbers [q1-π/2, q2, q3, q̇1, q̇2, q̇3], got {self.x0!r}")
+            raise InputError(
+                f"x0 must be 6 finite numbers [q1-π/2, q2, q3, q̇1, q̇2, q̇3], got {self.x0!r}"
+            )
         object.__setattr__(self, "x0", x0)
         if not isinstance(self.compensation, str):
             object.__setattr__(self, "compensation", tuple(float(v) for v in self.compensation))
@@ -123,48 +127,88 @@ SCENARIOS: Mapping[str, Scenario] = {
     s.name: s
     for s in (
         Scenario(
-            "lqr-uncompensated", "6.2a", "continuous LQR (eq. 6.5), no angle compensation",
-            controller="lqr", ts=1e-3, compensation="none", thesis_balanced=False,
+            "lqr-uncompensated",
+            "6.2a",
+            "continuous LQR (eq. 6.5), no angle compensation",
+            controller="lqr",
+            ts=1e-3,
+            compensation="none",
+            thesis_balanced=False,
             thesis_outcome="cannot be stabilised: the model ignores the real CoG positions",
         ),
         Scenario(
-            "lqr-compensated", "6.2b", "continuous LQR, hands compensated by the CoG angle α",
-            controller="lqr", ts=1e-3, compensation="hands", thesis_balanced=True,
+            "lqr-compensated",
+            "6.2b",
+            "continuous LQR, hands compensated by the CoG angle α",
+            controller="lqr",
+            ts=1e-3,
+            compensation="hands",
+            thesis_balanced=True,
             thesis_outcome="stabilised once q1 is compensated by α (Fig. 6.1)",
         ),
         Scenario(
-            "dlqr-10ms", "6.4a", "DLQR Ts = 0.01 s (eq. 6.8), hands compensated",
-            ts=0.01, thesis_balanced=True,
+            "dlqr-10ms",
+            "6.4a",
+            "DLQR Ts = 0.01 s (eq. 6.8), hands compensated",
+            ts=0.01,
+            thesis_balanced=True,
             thesis_outcome="balances; torque below 2 N·m, angles within the limits",
         ),
         Scenario(
-            "dlqr-20ms", "6.4b", "DLQR Ts = 0.02 s (eq. 6.9), hands compensated",
-            ts=0.02, thesis_balanced=True,
+            "dlqr-20ms",
+            "6.4b",
+            "DLQR Ts = 0.02 s (eq. 6.9), hands compensated",
+            ts=0.02,
+            thesis_balanced=True,
             thesis_outcome="balances; torque below 2 N·m, angles within the limits",
         ),
         Scenario(
-            "compensated-all", "6.5a", f"DLQR 10 ms, {_T61}",
-            compensation="table", thesis_balanced=True,
+            "compensated-all",
+            "6.5a",
+            f"DLQR 10 ms, {_T61}",
+            compensation="table",
+            thesis_balanced=True,
             thesis_outcome="balances with smaller torques and a straighter final posture",
         ),
         Scenario(
-            "encoder-quantized", "6.5b", "as compensated-all, encoders quantised at 0.293°",
-            compensation="table", encoder=True, thesis_balanced=True,
+            "encoder-quantized",
+            "6.5b",
+            "as compensated-all, encoders quantised at 0.293°",
+            compensation="table",
+            encoder=True,
+            thesis_balanced=True,
             thesis_outcome="some chattering, still balances",
         ),
         Scenario(
-            "gyro-quantized", "6.6c", "as encoder-quantized, gyro quantised at 10 °/s",
-            compensation="table", encoder=True, gyro=True, thesis_balanced=True,
+            "gyro-quantized",
+            "6.6c",
+            "as encoder-quantized, gyro quantised at 10 °/s",
+            compensation="table",
+            encoder=True,
+            gyro=True,
+            thesis_balanced=True,
             thesis_outcome="larger control actions, still balances",
         ),
         Scenario(
-            "deadzone", "6.6d", "as gyro-quantized, servo dead zone 10 % of the speed range",
-            compensation="table", encoder=True, gyro=True, deadzone=0.10, thesis_balanced=False,
+            "deadzone",
+            "6.6d",
+            "as gyro-quantized, servo dead zone 10 % of the speed range",
+            compensation="table",
+            encoder=True,
+            gyro=True,
+            deadzone=0.10,
+            thesis_balanced=False,
             thesis_outcome="not stabilised; the torques saturate at 2 N·m",
         ),
         Scenario(
-            "bar-friction", "6.7", "as gyro-quantized, hand-bar friction 0.3 N·m·s/rad",
-            compensation="table", encoder=True, gyro=True, friction=True, thesis_balanced=False,
+            "bar-friction",
+            "6.7",
+            "as gyro-quantized, hand-bar friction 0.3 N·m·s/rad",
+            compensation="table",
+            encoder=True,
+            gyro=True,
+            friction=True,
+            thesis_balanced=False,
             thesis_outcome="destabilises completely in less than 6 s",
         ),
     )
@@ -205,8 +249,13 @@ def run_scenario(
     """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     robot = robot if robot is not None else load_chain_robot("gymnast")
-    plant = make_plant("mujoco" if sc.plant == "mujoco" else "planar", robot,
-                       com="real", friction=sc.friction, h=plant_step)
+    plant = make_plant(
+        "mujoco" if sc.plant == "mujoco" else "planar",
+        robot,
+        com="real",
+        friction=sc.friction,
+        h=plant_step,
+    )
     controller = make_controller(sc.controller, robot, ts=sc.ts, compensation=sc.compensation)
     x0 = np.asarray(sc.x0)
     q0 = x0[:3].copy()

@@ -66,8 +66,13 @@ class SensorConfig:
     gyro_noise: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("encoder_resolution", "speed_resolution", "angle_noise", "rate_noise",
-                     "gyro_noise"):
+        for name in (
+            "encoder_resolution",
+            "speed_resolution",
+            "angle_noise",
+            "rate_noise",
+            "gyro_noise",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise InputError(f"sensor {name} must be a finite number >= 0, got {v!r}")
@@ -132,7 +137,9 @@ class Sensors:
         gyro_true = float(qd[: k + 1].sum())
         gyro: float | None = None
         if c.gyro:
-            gyro = float(quantize(gyro_true + float(self._noise(c.gyro_noise, 1)[0]), self.gyro_step))
+            gyro = float(
+                quantize(gyro_true + float(self._noise(c.gyro_noise, 1)[0]), self.gyro_step)
+            )
             qd_m = qd_m.copy()
             qd_m[0] = gyro - float(qd_m[1 : k + 1].sum())
         return Measurement(
