@@ -109,3 +109,11 @@ def test_scan_read_write_loop_against_a_server(
     rep = json.loads(out)
     assert rc == 0 and rep["cycles"] == 30 and rep["rate"] == pytest.approx(100, rel=0.1)
     assert 0 < rep["latency_p50"] < 0.05
+
+
+@pytest.mark.parametrize("command", ["serve", "scan", "read", "write", "budget", "loop"])
+def test_every_bus_command_has_help_with_an_example(
+    capsys: pytest.CaptureFixture[str], command: str
+) -> None:
+    rc, out, _ = run(capsys, "bus", command, "--help")
+    assert rc == 0 and "Example: bioloid bus " + command in " ".join(out.split())

@@ -108,3 +108,20 @@ def test_si_and_raw_writes_are_checked_before_sending() -> None:
         bus.transact(InstructionPacket.ping(0xFE))
     bus.write(1, "goal_position", 0.5)
     assert bus.read(1, "goal_position") == pytest.approx(0.5, abs=0.003)
+
+
+def test_broadcast_write_reaches_every_servo_and_gets_no_answer() -> None:
+    vb = VirtualBus([VirtualAX12(i, SimpleServo()) for i in (1, 2, 3)], clock="lockstep")
+    tr = MemoryTransport(DynamixelEndpoint(vb))
+    bus = Bus(tr)
+    bus.broadcast_write("led", 1, raw=True)
+    assert tr.read(100, 0.0) == b""
+    assert [bus.read_raw(i, "led") for i in (1, 2, 3)] == [1, 1, 1]
+
+
+def test_public_api_resolves() -> None:
+    import bioloid.bus
+    import bioloid.protocol
+
+    for mod in (bioloid.bus, bioloid.protocol):
+        assert all(hasattr(mod, name) for name in mod.__all__)
