@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
 from bioloid.io import atomic_path
+from bioloid.viz.trajectory_plot import plot_trajectory  # the simulator's plot, re-exported
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -92,22 +93,6 @@ def _new_figure(width: float, height: float) -> Figure:
     return Figure(figsize=(width, height), layout="constrained")
 
 
-# --------------------------------------------------------------------------- trajectories
-
-
-def plot_trajectory(*args: Any, **kwargs: Any) -> Figure:
-    """Plot a :class:`~bioloid.simulation.trajectory.Trajectory` (thesis Figs. 6.2-6.7).
-
-    The simulator's plot (:func:`bioloid.viz.trajectory_plot.plot_trajectory`), re-exported
-    so that every plot is found in this module; the arguments are passed on unchanged.
-    """
-    import importlib
-
-    trajectory_plot = importlib.import_module("bioloid.viz.trajectory_plot")
-    fig: Figure = trajectory_plot.plot_trajectory(*args, **kwargs)
-    return fig
-
-
 # --------------------------------------------------------------------------- identification
 
 
@@ -119,7 +104,7 @@ def plot_fit(
     u: ArrayLike | None = None,
     fit_percent: float | None = None,
     output_label: str = "servo position (rad)",
-    input_label: str = "input",
+    input_label: str = "input (-)",
     model: str = "model",
     title: str = "Servo validation data: measured and model output (thesis Fig. 3.16)",
     path: str | Path | None = None,
@@ -374,7 +359,7 @@ def plot_montecarlo(
                     xytext=(0, 6), ha="center")
     ax.set_xticks(range(len(data)), list(data), rotation=15)
     ax.set_ylim(0, 110)
-    ax.set_ylabel("success rate (%), Wilson 95 % interval")
+    ax.set_ylabel("success rate, Wilson 95 % interval (%)")
     ax.set_title("success rate")
     ax.grid(axis="y", alpha=0.3)
 
@@ -396,7 +381,9 @@ def plot_montecarlo(
             ax.plot(centres, rates, "o-", color=c, label=label)
             ax.axvline(summary[label]["basin"], color=c, ls="--", lw=1,
                        label=f"basin of {label}: {summary[label]['basin']:.3g}")
-        ax.set_xlabel("|" + xl + "|" if not xl.startswith("|") else xl)
+        unit = _unit_of(xl)
+        bare = xl[: xl.rindex("(")].strip() if xl.endswith(")") and "(" in xl else xl
+        ax.set_xlabel(f"|{bare}| ({unit})")
         ax.set_ylabel("success rate in bin (%)")
         ax.set_ylim(-5, 105)
         ax.set_title("basin of attraction")
@@ -429,7 +416,7 @@ def plot_montecarlo(
             ax.hist(v, bins=bins, range=rng, histtype="step", lw=1.5,
                     color=colours[i % len(colours)], label=label)
         ax.set_xlabel(_label(hist, hist_label))
-        ax.set_ylabel("samples")
+        ax.set_ylabel("samples (count)")
         ax.set_title(f"distribution of {hist.replace('_', ' ')}")
         ax.legend(loc="best", fontsize="small")
         ax.grid(alpha=0.3)
