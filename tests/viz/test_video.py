@@ -46,6 +46,21 @@ def _decode(path: Path) -> tuple[np.ndarray, dict]:
     return frames, {"codec": m.group(1), "size": (w, h), "fps": float(m.group(4))}
 
 
+def _project_origin(width: int, height: int) -> tuple[float, float]:
+    """Image column of the bar (world origin) seen by the gymnast's ``side`` camera, and the
+    world-x component of the camera's right axis (pinhole model of MuJoCo's cameras)."""
+    import mujoco
+
+    model = load_model("gymnast")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    cam = model.camera("side").id
+    rot = data.cam_xmat[cam].reshape(3, 3)  # columns: camera x (right), y (up), -view
+    p = rot.T @ (np.zeros(3) - data.cam_xpos[cam])
+    f = (height / 2) / math.tan(math.radians(model.cam_fovy[cam]) / 2)
+    return width / 2 + f * p[0] / -p[2], float(rot[0, 0])
+
+
 def test_frame_times_hold_the_latest_sample() -> None:
     t = np.array([0.0, 0.1, 0.2, 0.35, 0.5])
     times, idx = frame_times(t, fps=10)
@@ -85,10 +100,13 @@ def test_gymnast_video_headless_frames_change(tmp_path: Path) -> None:
     # every frame differs from the one before (the robot moves on every frame)
     for a, b in itertools.pairwise(frames):
         assert (np.abs(a.astype(int) - b.astype(int)).max(axis=-1) > 40).mean() > 0.002
-    # leaning towards -x first, +x last: the side camera looks along +y, image right = +x
+    # leaning towards -x first, +x last: the links sit on either side of the bar on screen
     cx = [np.nonzero(m)[1].mean() for m in masks]
-    bar_col = 160  # the side camera is centred on the bar (x = 0)
-    assert cx[0] < bar_col - 10 < bar_col + 10 < cx[-1], cx
+    bar_col, right_x = _project_origin(320, 240)
+    if right_x > 0:  # the camera's right has a +x component
+        assert cx[0] < bar_col - 10 < bar_col + 10 < cx[-1], (cx, bar_col)
+    else:
+        assert cx[0] > bar_col + 10 > bar_col - 10 > cx[-1], (cx, bar_col)
 
 
 def test_time_is_stamped_on_every_frame() -> None:
