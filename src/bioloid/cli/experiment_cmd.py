@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from bioloid.cli import groups
 from bioloid.cli.common import console, emit_json
 from bioloid.errors import InputError
+
+if TYPE_CHECKING:
+    from bioloid.bus import Bus
 
 
 def _outputs(out: Path, plot: Path | None) -> Path:
@@ -23,6 +26,16 @@ def _outputs(out: Path, plot: Path | None) -> Path:
     p = plot if plot is not None else out.with_suffix(".png")
     check_plot_path(p)
     return p
+
+
+def _open(port: str, baud: int, latency: float) -> Bus:
+    from bioloid.bus import Bus, SerialTransport
+
+    if not (math.isfinite(latency) and 0 <= latency <= 5):
+        raise InputError(f"--latency {latency!r}: expected seconds in 0..5")
+    if baud <= 0:
+        raise InputError(f"--baud {baud!r}: expected a positive bit rate")
+    return Bus(SerialTransport(port, baud), baud=baud, latency=latency)
 
 
 def _check_id(ident: int) -> None:
@@ -52,6 +65,10 @@ def register(app: typer.Typer) -> None:
         ] = 0.4,
         seed: Annotated[int, typer.Option("--seed", help="PRBS seed.")] = 0,
         baud: Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")] = 1_000_000,
+        latency: Annotated[
+            float,
+            typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS)."),
+        ] = 0.02,
         plot: Annotated[
             Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
         ] = None,
@@ -62,7 +79,6 @@ def register(app: typer.Typer) -> None:
 
         Example: bioloid experiment servo-id --port /tmp/bus --id 1 --duration 30 -o servo.csv
         """
-        from bioloid.bus import Bus, SerialTransport
         from bioloid.identification.experiments import servo_id_experiment
         from bioloid.identification.plots import plot_servo_id
         from bioloid.identification.signals import SIGNALS
@@ -72,7 +88,7 @@ def register(app: typer.Typer) -> None:
         if signal not in SIGNALS:
             raise InputError(f"--signal {signal!r}: expected one of {', '.join(SIGNALS)}")
         plot_path = _outputs(out, plot)
-        with Bus(SerialTransport(port, baud), baud=baud) as bus:
+        with _open(port, baud, latency) as bus:
             data = servo_id_experiment(
                 bus, ident, signal=signal, duration=duration, amplitude=amplitude, seed=seed
             )
@@ -85,6 +101,15 @@ def register(app: typer.Typer) -> None:
             "rate_hz": (data.t.size - 1) / float(data.t[-1] - data.t[0]),
             **{k: v for k, v in data.meta.items() if k != "paced"},
         }
+        late = float(data.meta["late_fraction"])  # type: ignore[arg-type]
+        longest = float(data.meta["max_period"]) * 1e3  # type: ignore[arg-type]
+        if late > 0.01:
+            typer.echo(
+                f"warning: {late:.0%} of the cycles came late (period over 1.5 × 10 ms, longest "
+                f"{longest:.0f} ms): the data is not evenly sampled; 'bioloid identify' "
+                "refuses its t column (give --ts to override)",
+                err=True,
+            )
         if json_out:
             emit_json(summary)
             return
@@ -106,6 +131,10 @@ def register(app: typer.Typer) -> None:
         steps: Annotated[int, typer.Option("--steps", help="Command levels in the sweep.")] = 61,
         hold: Annotated[float, typer.Option("--hold", help="Seconds at each level.")] = 0.3,
         baud: Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")] = 1_000_000,
+        latency: Annotated[
+            float,
+            typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS)."),
+        ] = 0.02,
         plot: Annotated[
             Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
         ] = None,
@@ -116,14 +145,13 @@ def register(app: typer.Typer) -> None:
 
         Example: bioloid experiment deadzone --port /tmp/bioloid-bus --id 1 -o deadzone.csv
         """
-        from bioloid.bus import Bus, SerialTransport
         from bioloid.identification.experiments import deadzone_experiment
         from bioloid.identification.plots import plot_deadzone
         from bioloid.io import atomic_write_text
 
         _check_id(ident)
         plot_path = _outputs(out, plot)
-        with Bus(SerialTransport(port, baud), baud=baud) as bus:
+        with _open(port, baud, latency) as bus:
             res = deadzone_experiment(bus, ident, amplitude=amplitude, steps=steps, hold=hold)
         atomic_write_text(out, res.to_csv_text())
         plot_deadzone(res, plot_path)
@@ -164,6 +192,10 @@ def register(app: typer.Typer) -> None:
             float, typer.Option("--settle", help="Seconds to settle at each command.")
         ] = 3.0,
         baud: Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")] = 1_000_000,
+        latency: Annotated[
+            float,
+            typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS)."),
+        ] = 0.02,
         plot: Annotated[
             Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
         ] = None,
@@ -174,7 +206,6 @@ def register(app: typer.Typer) -> None:
 
         Example: bioloid experiment torque-speed --port /dev/ttyUSB0 --id 11 -o torque.csv
         """
-        from bioloid.bus import Bus, SerialTransport
         from bioloid.identification.experiments import leg_mgl, torque_speed_experiment
         from bioloid.identification.plots import plot_torque_speed
         from bioloid.io import atomic_write_text
@@ -188,7 +219,7 @@ def register(app: typer.Typer) -> None:
         if not math.isfinite(load) or load <= 0:
             raise InputError(f"--mgl {mgl!r}: expected a positive torque in N·m")
         plot_path = _outputs(out, plot)
-        with Bus(SerialTransport(port, baud), baud=baud) as bus:
+        with _open(port, baud, latency) as bus:
             res = torque_speed_experiment(bus, ident, load, commands=cmds, settle=settle)
         atomic_write_text(out, res.to_csv_text())
         plot_torque_speed(res, plot_path)

@@ -257,6 +257,8 @@ def servo_id_experiment(
             pos[k] = _read_position(bus, ident)
             vf[k] = filt.update(pos[k])
             _wheel(bus, ident, cmd[k])
+    periods = np.diff(t)
+    late = float(np.mean(periods > 1.5 * ts))
     return ExperimentData(
         t=t,
         u=cmd * units.RADS_PER_SPEED_UNIT,
@@ -271,6 +273,8 @@ def servo_id_experiment(
             "amplitude": amplitude,
             "seed": seed,
             "paced": "wall" if pace is None else "external",
+            "late_fraction": late,
+            "max_period": float(periods.max()),
         },
     )
 
@@ -286,7 +290,8 @@ class DeadzoneResult:
     speed
         Mean Present Speed over the second half of each step (rad/s).
     lower, upper
-        The dead zone's edges: the most negative and most positive command with no motion.
+        The dead zone's edges: halfway between the outermost command levels with no motion and
+        their neighbours that move (fractions of 1023).
     """
 
     command: FloatArray
@@ -346,8 +351,13 @@ def deadzone_experiment(
     if not still.any():
         lower = upper = 0.0
     else:
+        # each edge halfway between the last level with no motion and the first with motion
         idx = np.flatnonzero(still)
-        upper, lower = float(levels[idx[0]]), float(levels[idx[-1]])
+        first, last = int(idx[0]), int(idx[-1])
+        upper = float(levels[first] + levels[first - 1]) / 2 if first > 0 else float(levels[0])
+        lower = (
+            float(levels[last] + levels[last + 1]) / 2 if last < steps - 1 else float(levels[-1])
+        )
     return DeadzoneResult(command=levels, speed=speeds, lower=lower, upper=upper)
 
 
