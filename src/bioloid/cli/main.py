@@ -7,6 +7,7 @@ simulation failure), 2 bad input (a value, a file, an option). Errors print one 
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import click
 import typer
@@ -69,17 +70,23 @@ for _name in (
     _mod.register(app)
 
 
+# typer >= 0.20 raises the errors of its own copy of click (typer._click), not click's
+_CLICK_ERRORS: tuple[Any, ...] = tuple(
+    {click.ClickException, getattr(typer, "_click", click).ClickException}
+)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     command = typer.main.get_command(app)
     try:
         rv = command.main(args=argv, prog_name="bioloid", standalone_mode=False)
-    except click.exceptions.Exit as exc:
+    except (click.exceptions.Exit, typer.Exit) as exc:
         return int(exc.exit_code)
-    except click.ClickException as exc:
+    except _CLICK_ERRORS as exc:  # usage errors: one line, exit code 2
         exc.show()
         return 2
-    except click.exceptions.Abort:
+    except (click.exceptions.Abort, typer.Abort):
         print("aborted", file=sys.stderr)
         return 130
     except InputError as exc:
