@@ -144,6 +144,21 @@ def register(app: typer.Typer) -> None:
         voltage: float = typer.Option(
             10.0, "--voltage", help="Battery voltage the servos see (V)."
         ),
+        physics: str = typer.Option(
+            "none", "--physics", help="none, or the gymnast on mujoco or planar physics."
+        ),
+        clock: str = typer.Option(
+            "realtime", "--clock", help="--physics: realtime or lockstep (--period a SYNC WRITE)."
+        ),
+        period: float = typer.Option(0.01, "--period", help="--clock lockstep: seconds a step."),
+        x0: str | None = typer.Option(
+            None, "--x0", help="--physics: initial 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (0.05,0,0,0,0,0)."
+        ),
+        deadzone: float = typer.Option(0.0, "--deadzone", help="--physics: servo dead zone."),
+        friction: bool = typer.Option(False, "--friction", help="--physics: hand-bar friction."),
+        record: str | None = typer.Option(
+            None, "--record", help="--physics: on exit, write the true state a SYNC WRITE (CSV)."
+        ),
     ) -> None:
         """Serve virtual AX-12 servos on a pty or TCP socket until SIGTERM/SIGINT.
 
@@ -189,14 +204,20 @@ def register(app: typer.Typer) -> None:
             def make() -> Any:
                 return DynamixelEndpoint(vbus)
 
-        server = BusServer(
-            make,
-            baud=line,
-            realtime=realtime,
-            full_duplex=mode == "cm5",
-            on_stop=store.save if store is not None else None,
-        )
+        on_stop = store.save if store is not None else None
         what = f"{len(servos)} virtual AX-12 ({mode}, {servo_model} model, ids {ids or robot})"
+        if physics != "none":
+            from bioloid.cli.run_cmd import physics_bus
+
+            if mode != "dynamixel" or ids is not None or state is not None:
+                raise InputError("--physics serves the gymnast's ids in dynamixel mode only")
+            make, on_stop, what = physics_bus(
+                robot, physics, clock, period=period, x0=x0, deadzone=deadzone,
+                friction=friction, voltage=voltage, record=record,
+            )  # fmt: skip
+        server = BusServer(
+            make, baud=line, realtime=realtime, full_duplex=mode == "cm5", on_stop=on_stop
+        )
         if pty is not None:
 
             def ready_pty(name: str) -> None:

@@ -1,0 +1,424 @@
+"""The controller loop through a Dynamixel bus: the handstand on a virtual or a real gymnast.
+
+Each cycle (one every ``1/rate`` seconds, absolute deadlines):
+
+1. READ 4 bytes at address 36 (Present Position, Present Speed) of every servo, and of the
+   sensor board (:mod:`bioloid.bus.physics`: the hands' angle and the KRG3 gyro rate);
+2. estimate the state exactly as :class:`bioloid.simulation.sensors.Sensors` does with
+   quantised encoders and gyro: joint angles and rates from the servos (the mean of a joint's
+   servos), the hands' angle from the board, q̇1 = gyro − (q̇2 + … up to the gyro's link);
+3. ``controller.compute(k/rate, measurement)`` — the same :class:`Controller` objects the
+   simulator runs, unchanged;
+4. torques → wheel-mode speed units by :meth:`bioloid.servo.ax12.JointActuator.command`
+   (eq. 3.3 inverted, each of a joint's servos taking half), one SYNC WRITE of Moving Speed;
+5. a log row: timestamps, what was read (raw), the estimate, what was sent (raw), the period
+   and the round-trip latency (start of the reads to the end of the SYNC WRITE).
+
+The run stops at the end of ``duration``, or early — torque disabled on every servo with a
+broadcast WRITE of Torque Enable = 0 (best effort), the reason in the log — on a lost reply
+(after the bus's bounded retries), a status packet with error bits, a corrupt answer, a
+fall (the estimated CoG past ``fall_angle``), a non-finite controller output, SIGINT or
+SIGTERM.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any, TextIO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bioloid import units
+from bioloid.bus import Bus, LoopReport
+from bioloid.bus.physics import BOARD_ID, PRESENT_ANGLE
+from bioloid.control.base import Controller, Measurement
+from bioloid.dynamics import PlanarChain
+from bioloid.errors import BusError, BusTimeoutError, InputError, ProtocolError, ServoError
+from bioloid.io import atomic_path, check_writable
+from bioloid.protocol.table import register
+from bioloid.robots import ChainRobot
+from bioloid.servo.ax12 import JointActuator
+from bioloid.simulation.loop import FALL_ANGLE
+
+FloatArray = NDArray[np.float64]
+
+READ_ADDRESS = 36
+"""Every cycle reads 4 bytes here: Present Position and Present Speed (servo) or the hands'
+angle and the gyro rate (sensor board)."""
+
+
+@dataclass(frozen=True)
+class RunReport:
+    """How a run through the bus went.
+
+    Attributes
+    ----------
+    ok
+        True when the run lasted its whole duration.
+    stop
+        ``"completed"``, ``"fell"``, ``"timeout"``, ``"servo-error"``, ``"bus-error"``,
+        ``"protocol-error"``, ``"diverged"``, ``"sigint"`` or ``"sigterm"``.
+    reason
+        One line saying why it stopped.
+    cycles
+        Cycles whose SYNC WRITE went out.
+    duration
+        Nominal time covered (s): cycles / rate.
+    loop
+        Achieved rate, period and jitter percentiles, round-trip latency (None under 2 cycles).
+    torque_off
+        ``"sent"`` when the broadcast Torque Enable = 0 left, else why it could not.
+    final_q
+        The last estimated joint angles (rad).
+    final_cog_angle
+        The estimated CoG's angle from the vertical at the end (rad).
+    log
+        The CSV log written (or None).
+    """
+
+    ok: bool
+    stop: str
+    reason: str
+    cycles: int
+    duration: float
+    loop: LoopReport | None
+    torque_off: str
+    final_q: tuple[float, ...]
+    final_cog_angle: float
+    log: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values."""
+        loop = None
+        if self.loop is not None:
+            loop = {k: getattr(self.loop, k) for k in self.loop.__dataclass_fields__}
+        return {
+            "ok": self.ok,
+            "stop": self.stop,
+            "reason": self.reason,
+            "cycles": self.cycles,
+            "duration": self.duration,
+            "loop": loop,
+            "torque_off": self.torque_off,
+            "final_q": list(self.final_q),
+            "final_cog_angle": self.final_cog_angle,
+            "log": self.log,
+        }
+
+
+def loop_report(starts: Sequence[float], latencies: Sequence[float], rate: float) -> LoopReport:
+    """Rate, period and jitter percentiles, latency, as :func:`bioloid.bus.run_loop` reports
+    them (jitter = |period − 1/rate|; an overrun is a round trip longer than the period)."""
+    t = np.asarray(starts, dtype=float)
+    lat = np.asarray(latencies, dtype=float)
+    periods = np.diff(t)
+    dev = np.abs(periods - 1.0 / rate)
+    return LoopReport(
+        cycles=len(t),
+        nominal_rate=rate,
+        rate=(len(t) - 1) / float(t[-1] - t[0]) if t[-1] > t[0] else math.inf,
+        period_p50=float(np.percentile(periods, 50)),
+        period_p99=float(np.percentile(periods, 99)),
+        jitter_p50=float(np.percentile(dev, 50)),
+        jitter_p99=float(np.percentile(dev, 99)),
+        latency_p50=float(np.percentile(lat, 50)),
+        latency_p99=float(np.percentile(lat, 99)),
+        latency_mean=float(lat.mean()),
+        overruns=int(np.sum(lat > 1.0 / rate)),
+    )
+
+
+class _Stop(Exception):
+    def __init__(self, stop: str, reason: str) -> None:
+        super().__init__(reason)
+        self.stop = stop
+        self.reason = reason
+
+
+@contextlib.contextmanager
+def _signals(flag: dict[str, str]) -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        flag["signal"] = "sigint" if signum == signal.SIGINT else "sigterm"
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _sleep_until(deadline: float) -> None:
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(left - 0.0005 if left > 0.001 else 0)
+
+
+class HandstandRunner:
+    """The handstand controller through a :class:`~bioloid.bus.Bus`.
+
+    Parameters
+    ----------
+    bus
+        The bus (a pty, a serial port, ``socket://``; or in memory).
+    controller
+        Any :class:`~bioloid.control.base.Controller`; its ``ts`` must be ``1/rate``.
+    robot
+        The chain robot (servo ids per joint, gyro link and resolution, CoG for falls).
+    rate
+        Loop rate (Hz).
+    board_id
+        The sensor board's id.
+    fall_angle
+        Estimated CoG angle from the vertical that ends the run (rad).
+    pace
+        Wait for each cycle's deadline; ``False`` runs cycles back to back (for a lockstep
+        virtual bus, where the physics moves one period per SYNC WRITE, not with the clock).
+    """
+
+    def __init__(
+        self,
+        bus: Bus,
+        controller: Controller,
+        robot: ChainRobot,
+        *,
+        rate: float = 100.0,
+        board_id: int = BOARD_ID,
+        fall_angle: float = FALL_ANGLE,
+        pace: bool = True,
+    ) -> None:
+        if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+            raise InputError(f"--rate {rate!r}: expected a positive loop rate in Hz")
+        if abs(float(controller.ts) * rate - 1.0) > 1e-9:
+            raise InputError(
+                f"controller ts = {controller.ts!r} s does not match the loop rate {rate!r} Hz"
+            )
+        self.bus = bus
+        self.controller = controller
+        self.robot = robot
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self.board_id = board_id
+        self.fall_angle = fall_angle
+        self.pace = pace
+        self.act = np.array([j.actuated for j in robot.joints])
+        self.joint_ids = [tuple(j.servo_ids) for j in robot.joints if j.actuated]
+        if any(not ids for ids in self.joint_ids):
+            raise InputError(f"robot {robot.name}: every actuated joint needs servo ids")
+        self.ids = [i for ids in self.joint_ids for i in ids]
+        self.actuators = [JointActuator(servos=len(ids)) for ids in self.joint_ids]
+        names = [lk.name for lk in robot.links]
+        self.gyro_link = (
+            names.index(robot.gyro_body) if robot.gyro_body in names else min(1, robot.n - 1)
+        )
+        self.gyro_step = robot.gyro_resolution
+        self.cog = PlanarChain(robot.view("real", friction=False))
+        self._moving_speed = register("moving_speed")
+
+    # ------------------------------------------------------------------ pieces
+    def setup(self) -> None:
+        """Ping every servo and the board; Return Delay 0 (answer at once: the loop's
+        latency), wheel mode, Moving Speed 0, torque on."""
+        for ident in [*self.ids, self.board_id]:
+            try:
+                self.bus.ping(ident)
+            except BusTimeoutError:
+                what = "sensor board" if ident == self.board_id else "servo"
+                raise _Stop("timeout", f"{what} {ident} does not answer") from None
+        for ident in [*self.ids, self.board_id]:
+            self.bus.write_raw(ident, "return_delay_time", 0)
+        for ident in self.ids:
+            self.bus.write_raw(ident, "cw_angle_limit", 0)
+            self.bus.write_raw(ident, "ccw_angle_limit", 0)
+            self.bus.write_raw(ident, "moving_speed", 0)
+            self.bus.write_raw(ident, "torque_enable", 1)
+
+    def read(self) -> dict[int, bytes]:
+        """One cycle's READs: 4 bytes at :data:`READ_ADDRESS` of every servo and the board."""
+        return {i: self.bus.read_bytes(i, READ_ADDRESS, 4) for i in [*self.ids, self.board_id]}
+
+    def estimate(self, t: float, raw: dict[int, bytes]) -> Measurement:
+        """The measurement, as the simulator's quantised sensors make it."""
+        n = self.robot.n
+        q = np.zeros(n)
+        qd = np.zeros(n)
+        idx = np.flatnonzero(self.act)
+        for j, ids in zip(idx, self.joint_ids, strict=True):
+            angles = [units.ticks_to_rad(int.from_bytes(raw[i][0:2], "little")) for i in ids]
+            rates = [units.speed_to_rads(int.from_bytes(raw[i][2:4], "little")) for i in ids]
+            q[j] = float(np.mean(angles))
+            qd[j] = float(np.mean(rates))
+        b = raw[self.board_id]
+        q[0] = int.from_bytes(b[PRESENT_ANGLE - READ_ADDRESS : 2], "little", signed=True)
+        q[0] *= units.RAD_PER_TICK
+        gyro = units.decode_signed(int.from_bytes(b[2:4], "little")) * self.gyro_step
+        k = self.gyro_link
+        qd[0] = gyro - float(qd[1 : k + 1].sum())
+        return Measurement(t=t, q=q, qd=qd, encoders=q[self.act].copy(), gyro=float(gyro))
+
+    def commands(self, u: FloatArray) -> dict[int, int]:
+        """Per-servo Moving Speed registers (wheel mode, sign-magnitude) for torques ``u``."""
+        out: dict[int, int] = {}
+        for act, ids, tau in zip(self.actuators, self.joint_ids, u, strict=True):
+            cmd = act.command(float(tau))
+            for i, c in zip(ids, cmd, strict=True):
+                out[i] = units.encode_signed(int(c))
+        return out
+
+    def torque_off(self) -> str:
+        """Broadcast Torque Enable = 0 (best effort): ``"sent"`` or why not."""
+        try:
+            self.bus.broadcast_write("torque_enable", 0, raw=True)
+        except BusError as exc:
+            return f"failed: {exc}"
+        return "sent"
+
+    def cog_angle(self, q: FloatArray) -> float:
+        """The estimated CoG's angle from the vertical through the bar (rad)."""
+        x, y = self.cog.com(q)
+        return float(math.atan2(float(x), float(y)))
+
+    # ------------------------------------------------------------------ the loop
+    def _header(self) -> list[str]:
+        n = self.robot.n
+        cols = ["cycle", "t", "wall", "period", "latency"]
+        cols += [f"pos_{i}" for i in self.ids] + [f"speed_{i}" for i in self.ids]
+        cols += ["board_angle", "board_rate"]
+        cols += [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
+        names = [j.name for j in self.robot.joints if j.actuated]
+        cols += [f"u_{nm}" for nm in names] + [f"cmd_{i}" for i in self.ids]
+        return cols
+
+    def run(self, duration: float, log: str | Path | None = None) -> RunReport:
+        """Run for ``duration`` seconds (``round(duration·rate)`` cycles after the first).
+
+        The log (CSV, one row a cycle, flushed as it goes into a temporary file) replaces
+        ``log`` only when the run has ended, with a last ``# stop: ...`` line; a run killed
+        with SIGKILL leaves the previous file intact.
+        """
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+            raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
+        if log is not None:
+            check_writable(Path(log))
+        n_cycles = round(duration * self.rate) + 1
+        flag: dict[str, str] = {}
+        with contextlib.ExitStack() as stack:
+            fh: TextIO | None = None
+            if log is not None:
+                tmp = stack.enter_context(atomic_path(Path(log)))
+                fh = stack.enter_context(open(tmp, "w", encoding="utf-8", newline=""))
+            stack.enter_context(_signals(flag))
+            report = self._run(n_cycles, fh, flag, str(log) if log is not None else None)
+        return report
+
+    def _run(
+        self, n_cycles: int, fh: TextIO | None, flag: dict[str, str], log: str | None
+    ) -> RunReport:
+        if fh is not None:
+            fh.write(",".join(self._header()) + "\n")
+        starts: list[float] = []
+        lats: list[float] = []
+        stop, reason = "completed", ""
+        q_last = np.full(self.robot.n, math.nan)
+        cycles = 0
+        self.controller.reset()
+        try:
+            self.setup()
+            t0 = time.monotonic()
+            for k in range(n_cycles):
+                if flag:
+                    raise _Stop(flag["signal"], f"stopped by {flag['signal'].upper()}")
+                if self.pace:
+                    _sleep_until(t0 + k * self.period)
+                s = time.monotonic()
+                t = k * self.period
+                raw = self.read()
+                meas = self.estimate(t, raw)
+                q_last = meas.q
+                phi = self.cog_angle(meas.q)
+                if abs(phi) > self.fall_angle:
+                    raise _Stop(
+                        "fell",
+                        f"fell at {t:.2f} s: estimated CoG {math.degrees(phi):+.0f}° from the "
+                        f"vertical (limit {math.degrees(self.fall_angle):.0f}°)",
+                    )
+                u = np.asarray(self.controller.compute(t, meas), dtype=float).reshape(-1)
+                if not np.all(np.isfinite(u)):
+                    raise _Stop("diverged", f"controller output not finite at {t:.3f} s")
+                cmd = self.commands(u)
+                self.bus.sync_write(self._moving_speed, cmd, raw=True)
+                e = time.monotonic()
+                cycles += 1
+                period = s - starts[-1] if starts else math.nan
+                starts.append(s)
+                lats.append(e - s)
+                if fh is not None:
+                    row: list[float | int] = [k, t, s - t0, period, e - s]
+                    row += [int.from_bytes(raw[i][0:2], "little") for i in self.ids]
+                    row += [int.from_bytes(raw[i][2:4], "little") for i in self.ids]
+                    b = raw[self.board_id]
+                    row += [int.from_bytes(b[0:2], "little", signed=True)]
+                    row += [int.from_bytes(b[2:4], "little")]
+                    row += [*meas.q.tolist(), *meas.qd.tolist(), *u.tolist()]
+                    row += [cmd[i] for i in self.ids]
+                    fh.write(",".join(repr(v) for v in row) + "\n")
+                    fh.flush()
+            reason = f"completed {cycles} cycles ({(cycles - 1) / self.rate:g} s)"
+        except _Stop as exc:
+            stop, reason = exc.stop, exc.reason
+        except BusTimeoutError as exc:
+            stop, reason = "timeout", f"lost reply: {exc}"
+        except ServoError as exc:
+            stop, reason = "servo-error", f"error bits from the bus: {exc}"
+        except ProtocolError as exc:
+            stop, reason = "protocol-error", f"corrupt answer: {exc}"
+        except BusError as exc:
+            stop, reason = "bus-error", f"bus failed: {exc}"
+        torque = self.torque_off()
+        loop = loop_report(starts, lats, self.rate) if len(starts) >= 2 else None
+        phi = self.cog_angle(q_last) if np.all(np.isfinite(q_last)) else math.nan
+        if fh is not None:
+            fh.write(f"# stop: {stop}: {reason}; torque off: {torque}\n")
+            fh.flush()
+        return RunReport(
+            ok=stop == "completed",
+            stop=stop,
+            reason=reason,
+            cycles=cycles,
+            duration=max(0, cycles - 1) / self.rate,
+            loop=loop,
+            torque_off=torque,
+            final_q=tuple(float(v) for v in q_last),
+            final_cog_angle=phi,
+            log=log,
+        )
+
+
+def read_log(path: str | Path) -> tuple[dict[str, FloatArray], str]:
+    """A run log's columns (as float arrays) and its ``# stop:`` line."""
+    lines = Path(path).read_text(encoding="utf-8").splitlines()
+    if not lines:
+        raise InputError(f"{path}: empty run log")
+    head = lines[0].split(",")
+    rows = [ln.split(",") for ln in lines[1:] if ln and not ln.startswith("#")]
+    stop = next((ln[2:] for ln in lines if ln.startswith("# stop:")), "")
+    data = np.array([[float(v) for v in r] for r in rows]) if rows else np.zeros((0, len(head)))
+    return {h: data[:, i] for i, h in enumerate(head)}, stop
+
+
+__all__ = ["READ_ADDRESS", "HandstandRunner", "RunReport", "loop_report", "read_log"]
