@@ -223,6 +223,10 @@ def load_parameters() -> AX12Parameters:
     )
 
 
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
 def _check_fraction(name: str, value: float, hi: float = 1.0) -> float:
     if not isinstance(value, (int, float)) or not math.isfinite(value) or not 0.0 <= value < hi:
         raise InputError(f"{name} must be a number in [0, {hi}), got {value!r}")
@@ -479,7 +483,7 @@ class AX12Model:
         if not command.torque_enabled:
             return 0.0
         if command.wheel_mode:
-            frac = float(np.clip(command.moving_speed, -1.0, 1.0))
+            frac = _clip(float(command.moving_speed), -1.0, 1.0)
         else:
             goal = min(max(command.goal_position, command.cw_limit), command.ccw_limit)
             err = goal - self._theta
@@ -493,9 +497,9 @@ class AX12Model:
                 frac = math.copysign(min(1.0, command.punch + (1.0 - command.punch) * ramp), err)
             if command.moving_speed > 0:
                 cap = command.moving_speed / (self.params.tf_dc_gain * self._full_rads)
-                frac = float(np.clip(frac, -cap, cap))
-        limit = float(np.clip(command.torque_limit, 0.0, 1.0))
-        frac = float(np.clip(frac, -limit, limit))
+                frac = _clip(frac, -cap, cap)
+        limit = _clip(float(command.torque_limit), 0.0, 1.0)
+        frac = _clip(frac, -limit, limit)
         if abs(frac) < self.deadzone:  # stiction (§3.2.5)
             return 0.0
         return frac
@@ -519,13 +523,13 @@ class AX12Model:
         scale = volts / self.params.tf_nominal_voltage
         units = self.output_fraction(command) * self.params.speed_units * scale
         # the motor torque slope·(u − ω/(g·r1)) stays within Torque Limit × max torque
-        t_max = self.params.max_torque * float(np.clip(command.torque_limit, 0.0, 1.0))
+        t_max = self.params.max_torque * _clip(float(command.torque_limit), 0.0, 1.0)
         if not command.torque_enabled:
             t_max = 0.0
         back = self._omega / (self.params.tf_dc_gain * RADS_PER_SPEED_UNIT)
-        units = float(np.clip(units, back - t_max / self._slope, back + t_max / self._slope))
+        units = _clip(units, back - t_max / self._slope, back + t_max / self._slope)
         torque = self._slope * (units - back)
-        self._load = float(np.clip(torque / self.params.max_torque, -1.0, 1.0))
+        self._load = _clip(torque / self.params.max_torque, -1.0, 1.0)
         drive = (units + external_torque / self._slope) * RADS_PER_SPEED_UNIT
         ad, bd = self._discrete(dt)
         self._x = ad @ self._x + bd[:, 0] * drive
