@@ -8,13 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
 from scipy.stats import binomtest
 
 from bioloid.errors import InputError
 from bioloid.viz.plots import (
     basin_of_attraction,
-    plot_fit,
     plot_montecarlo,
     plot_trajectory,
     save_figure,
@@ -108,19 +106,15 @@ def test_plot_montecarlo_bad_input() -> None:
         plot_montecarlo({})
 
 
-def test_plot_fit_reports_the_nrmse_fit(tmp_path: Path) -> None:
-    t = np.linspace(0.0, 2.0, 201)
-    y = np.sin(3 * t) + 0.2
-    # ŷ = y − 0.1·(y − ȳ): ‖y − ŷ‖ = 0.1·‖y − ȳ‖, so the fit is exactly 90 %
-    yh = y - 0.1 * (y - y.mean())
-    fig = plot_fit(t, y, yh, u=np.sign(np.sin(5 * t)), model="Box-Jenkins",
-                   path=tmp_path / "fit.svg")
-    legend = [tx.get_text() for tx in fig.axes[0].get_legend().get_texts()]
-    assert legend == ["measured", "Box-Jenkins (fit 90.0 %)"]
-    assert "Fig. 3.16" in fig.axes[0].get_title()
-    assert_allclose(fig.axes[1].get_lines()[0].get_ydata(), y - yh)
-    _labels_have_units(fig)
-    assert (tmp_path / "fit.svg").read_text(encoding="utf-8").lstrip().startswith("<?xml")
+def test_identification_plots_are_the_identifications() -> None:
+    from bioloid.identification import plots as identification_plots
+    from bioloid.viz import plots
+
+    for name in ("plot_compare", "plot_deadzone", "plot_servo_id", "plot_torque_speed"):
+        assert getattr(plots, name) is getattr(identification_plots, name)
+        assert name in plots.__all__
+    with pytest.raises(AttributeError, match="no attribute 'plot_nothing'"):
+        _ = plots.plot_nothing
 
 
 def test_trajectory_plot_is_the_simulators(tmp_path: Path) -> None:
@@ -133,7 +127,7 @@ def test_trajectory_plot_is_the_simulators(tmp_path: Path) -> None:
 
 
 def test_save_figure_refuses_and_leaves_nothing(tmp_path: Path) -> None:
-    fig = plot_fit([0, 1, 2], [0, 1, 2], [0, 1, 2.1])
+    fig = plot_montecarlo({"DLQR": {"lean": [0.1, 0.2], "success": [True, False]}})
     with pytest.raises(InputError, match=r"unsupported figure format '\.jpg'.*\.png, \.pdf, \.svg"):
         save_figure(fig, tmp_path / "fit.jpg")
     with pytest.raises(InputError, match=r"cannot write .*fit\.png: folder .*nowhere"):

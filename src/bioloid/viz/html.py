@@ -274,9 +274,11 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     )
     scenario = traj.meta.get("scenario")
     title = f"{robot.name}" + (f": {scenario}" if scenario else "")
-    outcome = traj.meta.get("outcome")
-    if isinstance(outcome, dict) and "balanced" in outcome:
-        title += " (balanced)" if outcome["balanced"] else " (fell)"
+    reason = traj.meta.get("reason")
+    if isinstance(reason, str) and reason:
+        title += f" ({reason})"
+    elif "balanced" in traj.meta:
+        title += " (balanced)" if traj.meta["balanced"] else " (fell)"
     fig.update_layout(
         title={"text": _html.escape(title) + " — drag to orbit, scroll to zoom", "x": 0.01},
         height=720, margin={"l": 10, "r": 10, "t": 60, "b": 80}, template="plotly_white",

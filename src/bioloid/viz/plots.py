@@ -7,7 +7,9 @@ threads) and, given ``path``, also save it atomically (``.png``, ``.pdf`` or ``.
 
 * trajectories (thesis Figs. 6.2-6.7): :func:`plot_trajectory`, from
   :mod:`bioloid.viz.trajectory_plot` (the simulator's plot, re-exported here);
-* identification fits (thesis Fig. 3.16): :func:`plot_fit`;
+* identification (thesis Figs. 3.11, 3.14-3.16): ``plot_compare`` (measured vs model output,
+  Fig. 3.16), ``plot_servo_id``, ``plot_deadzone``, ``plot_torque_speed``, from
+  :mod:`bioloid.identification.plots` (re-exported here);
 * Monte Carlo outcomes (success rate, basin of attraction): :func:`plot_montecarlo`, with
   the numbers behind it in :func:`success_rate` and :func:`basin_of_attraction`.
 """
@@ -30,11 +32,21 @@ from bioloid.viz.trajectory_plot import plot_trajectory  # the simulator's plot,
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from bioloid.identification.plots import (
+        plot_compare,
+        plot_deadzone,
+        plot_servo_id,
+        plot_torque_speed,
+    )
+
 __all__ = [
     "FIGURE_FORMATS",
     "basin_of_attraction",
-    "plot_fit",
+    "plot_compare",
+    "plot_deadzone",
     "plot_montecarlo",
+    "plot_servo_id",
+    "plot_torque_speed",
     "plot_trajectory",
     "save_figure",
     "success_rate",
@@ -95,85 +107,18 @@ def _new_figure(width: float, height: float) -> Figure:
 
 # --------------------------------------------------------------------------- identification
 
+# The identification's figures (Figs. 3.11, 3.14-3.16) live beside the identification, which
+# draws them from its own result types; they are re-exported here, imported on first use
+# (the identification pulls in scipy.signal).
+_IDENTIFICATION_PLOTS = ("plot_compare", "plot_deadzone", "plot_servo_id", "plot_torque_speed")
 
-def plot_fit(
-    t: ArrayLike,
-    measured: ArrayLike,
-    simulated: ArrayLike,
-    *,
-    u: ArrayLike | None = None,
-    fit_percent: float | None = None,
-    output_label: str = "servo position (rad)",
-    input_label: str = "input (-)",
-    model: str = "model",
-    title: str = "Servo validation data: measured and model output (thesis Fig. 3.16)",
-    path: str | Path | None = None,
-) -> Figure:
-    """Plot a model's simulated output against the measured one (thesis Fig. 3.16).
 
-    Parameters
-    ----------
-    t
-        Sample times (s), shape (N,).
-    measured, simulated
-        The measured output and the model's simulated output, shape (N,).
-    u
-        Optional input signal, drawn in a second panel.
-    fit_percent
-        The fit (NRMSE, %) to show in the legend; computed as
-        ``100·(1 − ‖y − ŷ‖/‖y − mean(y)‖)`` when ``None``.
-    output_label, input_label
-        Axis labels with units.
-    model
-        The model's name in the legend (e.g. ``"Box-Jenkins"``).
-    title
-        The figure's title.
-    path
-        Save the figure there too (see :func:`save_figure`).
+def __getattr__(name: str) -> Any:
+    if name in _IDENTIFICATION_PLOTS:
+        from bioloid.identification import plots as identification_plots
 
-    Returns
-    -------
-    Figure
-        The figure: the outputs, the residual, and the input when given.
-    """
-    tt = np.asarray(t, dtype=float).reshape(-1)
-    y = np.asarray(measured, dtype=float).reshape(-1)
-    yh = np.asarray(simulated, dtype=float).reshape(-1)
-    if not (tt.size == y.size == yh.size) or tt.size < 2:
-        raise InputError(
-            f"plot_fit: t, measured and simulated must have the same length >= 2, got "
-            f"{tt.size}, {y.size}, {yh.size}"
-        )
-    if fit_percent is None:
-        den = float(np.linalg.norm(y - y.mean()))
-        fit_percent = 100.0 * (1.0 - float(np.linalg.norm(y - yh)) / den) if den > 0 else math.nan
-    panels = 3 if u is not None else 2
-    fig = _new_figure(8.0, 2.4 * panels)
-    ratios = [2, 1] + ([1] if u is not None else [])
-    axes = fig.subplots(panels, 1, sharex=True, height_ratios=ratios)
-    ax = axes[0]
-    ax.plot(tt, y, color="0.2", lw=1.2, label="measured")
-    ax.plot(tt, yh, color="tab:red", lw=1.0, ls="--", label=f"{model} (fit {fit_percent:.1f} %)")
-    ax.set_ylabel(output_label)
-    ax.legend(loc="best")
-    ax.grid(alpha=0.3)
-    ax.set_title(title)
-    axes[1].plot(tt, y - yh, color="tab:blue", lw=0.8, label="measured − model")
-    axes[1].set_ylabel("residual (" + _unit_of(output_label) + ")")
-    axes[1].legend(loc="best")
-    axes[1].grid(alpha=0.3)
-    if u is not None:
-        uu = np.asarray(u, dtype=float).reshape(-1)
-        if uu.size != tt.size:
-            raise InputError(f"plot_fit: u has {uu.size} samples, expected {tt.size}")
-        axes[2].step(tt, uu, where="post", color="tab:green", lw=0.8, label="input")
-        axes[2].set_ylabel(input_label)
-        axes[2].legend(loc="best")
-        axes[2].grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+        return getattr(identification_plots, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _unit_of(label: str) -> str:
