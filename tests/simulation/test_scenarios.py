@@ -77,6 +77,16 @@ def test_friction_makes_the_linearised_loop_unstable() -> None:
     assert friction_growth_rate(0.0) < 0 < friction_growth_rate(0.3)
 
 
+@pytest.mark.parametrize("bar_friction", [0.05, 0.08])
+def test_linear_stability_predicts_the_friction_that_fails(bar_friction: float) -> None:
+    # the linearised loop turns unstable between 0.05 and 0.08 N·m·s/rad; so does the plant
+    sc = get_scenario("compensated-all").replace(
+        friction=True, bar_friction=bar_friction, duration=4.0
+    )
+    stable = friction_growth_rate(bar_friction) < 0
+    assert run_scenario(sc).outcome.balanced == stable
+
+
 def test_mujoco_and_planar_run_the_same_closed_loop_alike() -> None:
     # through ideal actuators the two plants give the same loop to round-off …
     robot = load_chain_robot("gymnast")

@@ -27,6 +27,7 @@ _OPTION_NAMES = {
     "compensation",
     "deadzone",
     "friction",
+    "bar_friction",
     "encoder",
     "gyro",
     "plant",
@@ -73,7 +74,8 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
         ts=opts.get("ts"),
         compensation=None if comp is None else _compensation(str(comp)),
         deadzone=opts.get("deadzone"),
-        friction=opts.get("friction"),
+        friction=True if opts.get("bar_friction") is not None else opts.get("friction"),
+        bar_friction=opts.get("bar_friction"),
         encoder=opts.get("encoder"),
         gyro=opts.get("gyro"),
         plant=opts.get("plant"),
@@ -166,6 +168,9 @@ def register(app: typer.Typer) -> None:
         friction: bool | None = typer.Option(
             None, "--friction/--no-friction", help="Hand-bar friction 0.3 N·m·s/rad."
         ),
+        bar_friction: float | None = typer.Option(
+            None, "--bar-friction", help="Hand-bar friction (N·m·s/rad); implies --friction."
+        ),
         encoder: bool | None = typer.Option(
             None, "--encoder/--no-encoder", help="Quantised encoders (0.293°)."
         ),
@@ -202,6 +207,7 @@ def register(app: typer.Typer) -> None:
             "compensation": compensation,
             "deadzone": deadzone,
             "friction": friction,
+            "bar_friction": bar_friction,
             "encoder": encoder,
             "gyro": gyro,
             "plant": plant,

@@ -106,6 +106,22 @@ def _visual_assets(root: ET.Element) -> None:
     ET.SubElement(asset, "material", name="com", rgba="0.1 0.4 0.9 1")
 
 
+def _look_at(
+    height: float, distance: float, azimuth: float = 25.0, elevation: float = 12.0
+) -> dict[str, str]:
+    """Camera attributes looking at (0, 0, height) from ``distance`` m, angles in degrees.
+
+    Azimuth 0 looks along +y (the bar seen end-on, the thesis's side view of Fig. 4.2).
+    """
+    az, el = math.radians(azimuth), math.radians(elevation)
+    fwd = np.array([-math.sin(az) * math.cos(el), math.cos(az) * math.cos(el), -math.sin(el)])
+    pos = np.array([0.0, 0.0, height]) - distance * fwd
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    return {"pos": _f(*pos), "xyaxes": _f(*right, *up), "fovy": "45"}
+
+
 def _to_xml(root: ET.Element) -> str:
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
@@ -172,14 +188,7 @@ def gymnast_mjcf(
         pos=_f(0, 0, -reach - 0.15),
         material="grid",
     )
-    ET.SubElement(
-        world,
-        "camera",
-        name="side",
-        pos=_f(0, -2.6 * reach - 0.3, 0.1),
-        xyaxes="1 0 0 0 0 1",
-        fovy="45",
-    )
+    ET.SubElement(world, "camera", name="side", attrib=_look_at(0.0, 3.0 * reach + 0.1))
     frame = ET.SubElement(world, "body", name="bar_frame", pos=_f(0, 0, 0), quat=_f(*FRAME_QUAT))
     half = 0.18
     ET.SubElement(

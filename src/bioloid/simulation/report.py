@@ -96,6 +96,15 @@ def compare(
         return float(np.mean(results[n].outcome.rms_torque))
 
     have = set(results)
+    for n in ("dlqr-10ms", "dlqr-20ms"):
+        if n in have:
+            claims.append(
+                Claim(
+                    f"{n}: the 2 N·m of two servos is never reached, angles within limits (§6.4)",
+                    f"peak {peak(n):.3f} N·m; {results[n].outcome.reason}",
+                    peak(n) < 2.0 and results[n].outcome.balanced,
+                )
+            )
     if {"dlqr-10ms", "compensated-all"} <= have:
         claims.append(
             Claim(
@@ -193,6 +202,17 @@ def _tv(res: SimResult) -> float:
     return float(np.abs(np.diff(u, axis=0)).sum()) if len(u) > 1 else 0.0
 
 
+def _x0_text(rows: list[Row]) -> str:
+    starts = {r.scenario.x0 for r in rows}
+    if len(starts) != 1:
+        return "Initial states differ between the rows (see each scenario's x0)."
+    x0 = starts.pop()
+    return (
+        f"Initial state x0 = [q1 − π/2, q2, q3, q̇1, q̇2, q̇3] = "
+        f"[{', '.join(f'{v:g}' for v in x0)}] (rad, rad/s)."
+    )
+
+
 def _yes(b: bool) -> str:
     return "balances" if b else "fails"
 
@@ -204,8 +224,8 @@ def report_markdown(rows: list[Row], claims: list[Claim], plots: Mapping[str, st
         "# Chapter 6 reproduced: the handstand controllers in simulation",
         "",
         f"{n_ok} of {len(rows)} scenarios agree with the thesis on whether the gymnast stays up.",
-        "Initial state: q = (π/2 + 0.05 rad, 0, 0) at rest. A fall: the CoG more than 30° from "
-        "the vertical, a joint past its limit (§4.1), or a non-finite state.",
+        f"{_x0_text(rows)} A fall: the CoG more than 30° from the vertical, a joint past its "
+        "limit (§4.1), or a non-finite state.",
         "",
         "| scenario | figure | setup | thesis | ours | agrees | notes |",
         "|---|---|---|---|---|---|---|",
@@ -266,8 +286,8 @@ def report_html(rows: list[Row], claims: list[Claim], plots: Mapping[str, str]) 
         "</style></head><body>",
         "<h1>Chapter 6 reproduced: the handstand controllers in simulation</h1>",
         f"<p>{n_ok} of {len(rows)} scenarios agree with the thesis on whether the gymnast stays "
-        "up. Initial state q = (π/2 + 0.05 rad, 0, 0) at rest; a fall is the CoG more than 30° "
-        "from the vertical, a joint past its limit, or a non-finite state.</p>",
+        f"up. {e(_x0_text(rows))} A fall: the CoG more than 30° from the vertical, a joint past "
+        "its limit (§4.1), or a non-finite state.</p>",
         "<table><tr><th>scenario</th><th>figure</th><th>setup</th><th>thesis</th><th>ours</th>"
         "<th>agrees</th><th>notes</th></tr>",
     ]

@@ -10,8 +10,12 @@ The thesis adds the non-idealities in turn (§6.4); we read the order as
 so ``deadzone`` and ``bar-friction`` each add one thing to ``gyro-quantized`` (the friction
 run without the dead zone, which already fails on its own).
 
-Initial condition (all scenarios): a lean of the arms, q = (π/2 + 0.05 rad, 0, 0), at rest;
-the thesis's figures start from a small lean and print no value.
+Initial condition (all scenarios): a lean of the arms, q = (π/2 + 0.05 rad, 0, 0), at rest.
+The thesis's figures start from a small lean and print no value. 0.05 rad is close to the
+posture that puts the real CoG over the bar (α = 0.054 rad); the shoulders and hips start
+0.05 rad from the Table 6.1 set point. With it the thesis's "2 N·m is never reached" (§6.4)
+holds; the basin of the balancing scenarios under our fall criterion is about 0.05-0.10 rad
+of lean (docs/simulation.md).
 """
 
 from __future__ import annotations
@@ -58,6 +62,9 @@ class Scenario:
         Servo dead zone as a fraction of the speed range (Fig. 6.6d: 0.10).
     friction
         Hand-bar viscous friction on (0.3 N·m·s/rad, Fig. 6.7).
+    bar_friction
+        The hand-bar friction coefficient (N·m·s/rad) when ``friction`` is on; ``None``: the
+        robot data's (0.3, §4.2).
     plant
         ``"planar"`` or ``"mujoco"``.
     x0
@@ -78,6 +85,7 @@ class Scenario:
     gyro: bool = False
     deadzone: float = 0.0
     friction: bool = False
+    bar_friction: float | None = None
     plant: str = "planar"
     x0: tuple[float, ...] = DEFAULT_X0
     duration: float = 10.0
@@ -93,6 +101,10 @@ class Scenario:
             )
         if not (0.0 <= self.deadzone < 1.0):
             raise InputError(f"deadzone must be a fraction in [0, 1), got {self.deadzone!r}")
+        if self.bar_friction is not None and not (
+            math.isfinite(self.bar_friction) and self.bar_friction >= 0
+        ):
+            raise InputError(f"bar_friction must be >= 0 N·m·s/rad, got {self.bar_friction!r}")
         if self.plant not in ("planar", "mujoco"):
             raise InputError(f"plant must be 'planar' or 'mujoco', got {self.plant!r}")
         x0 = tuple(float(v) for v in self.x0)
@@ -249,6 +261,9 @@ def run_scenario(
     """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     robot = robot if robot is not None else load_chain_robot("gymnast")
+    if sc.friction and sc.bar_friction is not None:
+        hands = dataclasses.replace(robot.joints[0], friction=float(sc.bar_friction))
+        robot = dataclasses.replace(robot, joints=(hands, *robot.joints[1:]))
     plant = make_plant(
         "mujoco" if sc.plant == "mujoco" else "planar",
         robot,
