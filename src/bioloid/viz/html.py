@@ -29,7 +29,7 @@ from bioloid.io import atomic_write_text, check_writable
 if TYPE_CHECKING:
     from bioloid.simulation.trajectory import Trajectory
 
-__all__ = ["chain_geometry", "figure", "write_html"]
+__all__ = ["chain_geometry", "check_html_path", "figure", "write_html"]
 
 FloatArray = NDArray[np.float64]
 
@@ -289,6 +289,23 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     return fig
 
 
+def check_html_path(path: str | Path) -> Path:
+    """Fail early, before a long simulation, on a page path :func:`write_html` would refuse.
+
+    Raises
+    ------
+    InputError
+        If the suffix is not ``.html``/``.htm``, or the folder does not exist or is not
+        writable.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in (".html", ".htm"):
+        raise InputError(
+            f"unsupported page format {path.suffix or '(none)'!r} for {path}; expected .html"
+        )
+    return check_writable(path)
+
+
 def write_html(traj: Trajectory, path: str | Path, *, max_frames: int = 200) -> Path:
     """Write one self-contained HTML page playing ``traj`` in 3D beside its plots.
 
@@ -320,12 +337,7 @@ def write_html(traj: Trajectory, path: str | Path, *, max_frames: int = 200) -> 
     """
     import plotly.io as pio
 
-    path = Path(path)
-    if path.suffix.lower() not in (".html", ".htm"):
-        raise InputError(
-            f"unsupported page format {path.suffix or '(none)'!r} for {path}; expected .html"
-        )
-    check_writable(path)
+    path = check_html_path(path)
     fig = figure(traj, max_frames=max_frames)
     page = pio.to_html(
         fig, include_plotlyjs=True, full_html=True, auto_play=False, post_script=_POST_SCRIPT,

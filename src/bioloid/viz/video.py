@@ -27,7 +27,15 @@ from bioloid.io import atomic_path, check_writable
 if TYPE_CHECKING:
     from bioloid.simulation.trajectory import Trajectory
 
-__all__ = ["VIDEO_FORMATS", "frame_times", "load_model", "qpos_of", "render_frames", "render_video"]
+__all__ = [
+    "VIDEO_FORMATS",
+    "check_video_path",
+    "frame_times",
+    "load_model",
+    "qpos_of",
+    "render_frames",
+    "render_video",
+]
 
 VIDEO_FORMATS = (".mp4", ".gif")
 """The file suffixes :func:`render_video` writes."""
@@ -228,6 +236,24 @@ def render_frames(
         renderer.close()
 
 
+def check_video_path(path: str | Path) -> Path:
+    """Fail early, before a long simulation, on a video path :func:`render_video` would refuse.
+
+    Raises
+    ------
+    InputError
+        If the suffix is not one of :data:`VIDEO_FORMATS`, or the folder does not exist or
+        is not writable.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in VIDEO_FORMATS:
+        raise InputError(
+            f"unsupported video format {path.suffix or '(none)'!r} for {path}; "
+            f"expected one of {', '.join(VIDEO_FORMATS)}"
+        )
+    return check_writable(path)
+
+
 def render_video(
     traj: Trajectory,
     path: str | Path,
@@ -276,19 +302,13 @@ def render_video(
     >>> render_video(traj, "handstand.mp4")  # doctest: +SKIP
     PosixPath('handstand.mp4')
     """
-    path = Path(path)
+    path = check_video_path(path)
     suffix = path.suffix.lower()
-    if suffix not in VIDEO_FORMATS:
-        raise InputError(
-            f"unsupported video format {path.suffix or '(none)'!r} for {path}; "
-            f"expected one of {', '.join(VIDEO_FORMATS)}"
-        )
     for name, v in (("width", width), ("height", height)):
         if not isinstance(v, int) or v < 16 or v > 4096 or v % 2:
             raise InputError(f"video {name} must be an even number of pixels in 16…4096, got {v!r}")
     if not (isinstance(fps, (int, float)) and 1 <= fps <= 240):
         raise InputError(f"video fps must be in 1…240, got {fps!r}")
-    check_writable(path)
     frames = render_frames(traj, fps=fps, width=width, height=height, camera=camera, mjcf=mjcf)
     with atomic_path(path) as tmp:
         if suffix == ".mp4":
