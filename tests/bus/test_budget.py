@@ -38,3 +38,34 @@ def test_budget_errors_name_the_value() -> None:
         budget("bulk", 57600, 19)
     with pytest.raises(InputError, match="servos must be a positive integer, got 0"):
         budget("cm5", 57600, 0)
+
+
+def test_fixed_rate_loop_skips_missed_slots_instead_of_bursting(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import bioloid.bus.loop as loop_mod
+
+    class FakeTime:
+        """A clock that only moves when slept on (or by a step), for a deterministic loop."""
+
+        now = 0.0
+
+        def monotonic(self) -> float:
+            return self.now
+
+        def sleep(self, dt: float) -> None:
+            self.now += max(dt, 1e-4)
+
+    clock = FakeTime()
+    monkeypatch.setattr(loop_mod, "time", clock)
+
+    def step(k: int) -> None:
+        clock.now += 0.055 if k == 3 else 0.001  # cycle 3 stalls for 5.5 periods
+
+    rep = loop_mod.run_loop(step, 12, rate=100)
+    # cycle 3 starts at 30 ms and ends at 85 ms: slots 4..8 are skipped, cycle 4 runs at 90 ms
+    assert rep.missed == 5
+    assert rep.overruns == 1
+    assert rep.period_p50 == pytest.approx(0.01, abs=2e-4)
+    assert rep.period_p99 > 0.05  # the one 60 ms period (interpolated percentile of 11)
+    assert rep.rate == pytest.approx(11 / 0.16, rel=1e-2)  # 12 starts from 0 to 160 ms

@@ -79,7 +79,9 @@ def test_scan_read_write_loop_against_a_server(
     capsys: pytest.CaptureFixture[str], serve: Callable[..., Server]
 ) -> None:
     srv = serve("--robot", "gymnast")
-    rc, out, _ = run(capsys, "bus", "scan", "--port", srv.address, "--ids", "0-13", "--json")
+    rc, out, _ = run(
+        capsys, "bus", "scan", "--port", srv.address, "--ids", "0-13", "--timeout", "0.3", "--json"
+    )
     assert rc == 0
     found = json.loads(out)["servos"]
     assert [s["id"] for s in found] == [1, 2, 11, 12] and {s["model_number"] for s in found} == {12}
@@ -107,7 +109,9 @@ def test_scan_read_write_loop_against_a_server(
         "--json",
     )
     rep = json.loads(out)
-    assert rc == 0 and rep["cycles"] == 30 and rep["rate"] == pytest.approx(100, rel=0.1)
+    # absolute deadlines: the median period is the asked one and the rate never exceeds it
+    assert rc == 0 and rep["cycles"] == 30 and rep["period_p50"] == pytest.approx(0.01, rel=0.1)
+    assert rep["rate"] <= 100 * 1.01
     assert 0 < rep["latency_p50"] < 0.05
 
 

@@ -63,4 +63,5 @@ def test_dynamixel_realtime_round_trip_is_paced(serve: Callable[..., Server]) ->
     floor = units.line_time_s(16, 57600)
     assert rep.latency_p50 >= floor
     assert rep.latency_p50 < floor + 0.01
-    assert rep.rate == pytest.approx(50, rel=0.05)
+    assert rep.period_p50 == pytest.approx(0.02, rel=0.05)
+    assert rep.rate <= 50 * 1.01

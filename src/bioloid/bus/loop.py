@@ -33,6 +33,9 @@ class LoopReport:
         Round trip of a cycle's bus transaction(s) (s).
     overruns
         Cycles whose transaction took longer than the period.
+    missed
+        Periods skipped because the loop woke more than a whole period late (a fixed-rate
+        loop does not run the missed cycles back to back; it resumes on the next slot).
     """
 
     cycles: int
@@ -46,10 +49,11 @@ class LoopReport:
     latency_p99: float
     latency_mean: float
     overruns: int
+    missed: int = 0
 
 
 def _report(
-    starts: Sequence[float], latencies: Sequence[float], nominal: float | None
+    starts: Sequence[float], latencies: Sequence[float], nominal: float | None, missed: int = 0
 ) -> LoopReport:
     t = np.asarray(starts)
     lat = np.asarray(latencies)
@@ -70,6 +74,7 @@ def _report(
         latency_p99=float(np.percentile(lat, 99)),
         latency_mean=float(lat.mean()),
         overruns=int(np.sum(lat > ref)) if nominal else 0,
+        missed=missed,
     )
 
 
@@ -83,6 +88,10 @@ def _sleep_until(deadline: float) -> None:
 
 def run_loop(step: Callable[[int], object], cycles: int, rate: float | None = 100.0) -> LoopReport:
     """Call ``step(k)`` ``cycles`` times at ``rate`` Hz (absolute deadlines), or free-running.
+
+    Deadlines are absolute (``t0 + k / rate``), so sleep errors do not accumulate; a cycle
+    that starts more than a whole period late skips the missed slots (counted in
+    ``missed``) rather than running them back to back.
 
     Parameters
     ----------
@@ -102,14 +111,23 @@ def run_loop(step: Callable[[int], object], cycles: int, rate: float | None = 10
     starts: list[float] = []
     lat: list[float] = []
     t0 = time.monotonic()
+    slot = missed = 0
     for k in range(cycles):
         if period:
-            _sleep_until(t0 + k * period)
+            deadline = t0 + slot * period
+            late = time.monotonic() - deadline
+            if late > period:  # a whole period late or more: resume on the next free slot
+                skip = math.ceil(late / period)
+                missed += skip
+                slot += skip
+                deadline = t0 + slot * period
+            _sleep_until(deadline)
         s = time.monotonic()
         step(k)
         starts.append(s)
         lat.append(time.monotonic() - s)
-    return _report(starts, lat, rate or None)
+        slot += 1
+    return _report(starts, lat, rate or None, missed)
 
 
 def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopReport:

@@ -206,6 +206,8 @@ def register(app: typer.Typer) -> None:
 
         on_stop = store.save if store is not None else None
         what = f"{len(servos)} virtual AX-12 ({mode}, {servo_model} model, ids {ids or robot})"
+        if physics == "none" and clock != "realtime":
+            raise InputError(f"--clock {clock!r} needs --physics mujoco or planar")
         if physics != "none":
             from bioloid.cli.run_cmd import physics_bus
 
