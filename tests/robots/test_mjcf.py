@@ -96,7 +96,7 @@ def test_humanoid_loads_and_stands_on_the_floor() -> None:
     mujoco.mj_step(model, data, nstep=1000)  # 2 s
     assert data.ncon >= 4  # both feet on the floor
     up = data.xmat[torso].reshape(3, 3)[:, 1]  # the data frame's y (up) in the world
-    assert up[2] > 0.85
+    assert up[2] > math.cos(math.radians(10.0))
     assert data.qpos[2] > 0.85 * z0
     # without the floor's contacts the same robot falls through it
     free = mujoco.MjModel.from_xml_string(

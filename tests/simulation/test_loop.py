@@ -141,7 +141,8 @@ def test_sensors_quantise_as_chapter_4_says() -> None:
     assert steps == pytest.approx(round(steps)) and abs(m.gyro - 0.26) <= math.radians(5)
     assert m.qd[0] == pytest.approx(m.gyro - m.qd[1])
     ideal = Sensors(SensorConfig(), np.array([False, True, True])).measure(0.0, q, qd)
-    assert_allclose(ideal.q, q) and assert_allclose(ideal.qd, qd)  # type: ignore[func-returns-value]
+    assert_allclose(ideal.q, q)
+    assert_allclose(ideal.qd, qd)
 
 
 def test_servo_actuator_dead_zone_and_saturation() -> None:

@@ -316,7 +316,7 @@ def humanoid_mjcf(
     robot: HumanoidRobot | str | None = None,
     *,
     timestep: float = 2e-3,
-    kp: float = 3.0,
+    kp: float = 6.0,
     height: float | None = None,
 ) -> str:
     """The 19-block walking humanoid standing on a floor, as MJCF.
