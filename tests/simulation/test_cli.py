@@ -86,6 +86,8 @@ def test_simulate_composes_options(capsys: pytest.CaptureFixture[str], tmp_path:
         (["--compensation", "lots"], "--compensation"),
         (["--plot", "x.jpg"], "--plot"),
         (["--out", "/nonexistent/dir/t.csv"], "does not exist"),
+        (["--video", "v.avi"], "video format"),
+        (["--html", "page.txt"], "page format"),
     ],
 )
 def test_simulate_bad_input_exits_2(
@@ -159,3 +161,12 @@ def test_model_export_bad_format_writes_nothing(
     path = tmp_path / "g.sdf"
     assert main(["model", "export", "gymnast", "--format", "sdf", "-o", str(path)]) == 2
     assert "--format" in capsys.readouterr().err and not path.exists()
+
+
+def test_simulate_writes_the_html_animation(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    page = tmp_path / "run.html"
+    data = _json(capsys, "simulate", "handstand", "--duration", "0.5", "--html", str(page))
+    assert data["files"]["html"] == str(page)
+    assert "<html" in page.read_text(encoding="utf-8").lower()

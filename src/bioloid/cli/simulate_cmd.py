@@ -94,6 +94,14 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
             raise InputError(
                 f"--plot {outputs['plot']}: expected a file ending in {', '.join(FIGURE_FORMATS)}"
             )
+    if outputs["video"] is not None:
+        from bioloid.viz.video import check_video_path
+
+        check_video_path(Path(outputs["video"]))
+    if outputs["html"] is not None:
+        from bioloid.viz.html import check_html_path
+
+        check_html_path(Path(outputs["html"]))
     seed = int(opts.get("seed") or 0)
     result = run_scenario(sc, seed=seed)
     traj, out = result.trajectory, result.outcome
