@@ -17,7 +17,8 @@ Each cycle (one every ``1/rate`` seconds, absolute deadlines):
 The run stops at the end of ``duration``, or early — torque disabled on every servo with a
 broadcast WRITE of Torque Enable = 0 (best effort), the reason in the log — on a lost reply
 (after the bus's bounded retries), a status packet with error bits, a corrupt answer, a
-fall (the estimated CoG past ``fall_angle``), a non-finite controller output, SIGINT or
+fall (the estimated CoG past ``fall_angle``), an actuated joint past its limit (§4.1, as the
+direct simulation checks), a non-finite controller output, SIGINT or
 SIGTERM.
 """
 
@@ -65,7 +66,7 @@ class RunReport:
     ok
         True when the run lasted its whole duration.
     stop
-        ``"completed"``, ``"fell"``, ``"timeout"``, ``"servo-error"``, ``"bus-error"``,
+        ``"completed"``, ``"fell"``, ``"limit"``, ``"timeout"``, ``"servo-error"``, ``"bus-error"``,
         ``"protocol-error"``, ``"diverged"``, ``"sigint"`` or ``"sigterm"``.
     reason
         One line saying why it stopped.
@@ -228,6 +229,7 @@ class HandstandRunner:
         )
         self.gyro_step = robot.gyro_resolution
         self.cog = PlanarChain(robot.view("real", friction=False))
+        self.lower, self.upper = robot.lower, robot.upper
         self._moving_speed = register("moving_speed")
 
     # ------------------------------------------------------------------ pieces
@@ -357,6 +359,15 @@ class HandstandRunner:
                         f"fell at {t:.2f} s: estimated CoG {math.degrees(phi):+.0f}° from the "
                         f"vertical (limit {math.degrees(self.fall_angle):.0f}°)",
                     )
+                bad = np.flatnonzero(self.act & ((meas.q < self.lower) | (meas.q > self.upper)))
+                if bad.size:
+                    j = int(bad[0])
+                    raise _Stop(
+                        "limit",
+                        f"{self.robot.joints[j].name} past its limit at {t:.2f} s "
+                        f"({math.degrees(meas.q[j]):.1f}° outside "
+                        f"{math.degrees(self.lower[j]):.1f}°…{math.degrees(self.upper[j]):.1f}°)",
+                    )
                 u = np.asarray(self.controller.compute(t, meas), dtype=float).reshape(-1)
                 if not np.all(np.isfinite(u)):
                     raise _Stop("diverged", f"controller output not finite at {t:.3f} s")
@@ -378,7 +389,7 @@ class HandstandRunner:
                     row += [cmd[i] for i in self.ids]
                     fh.write(",".join(repr(v) for v in row) + "\n")
                     fh.flush()
-            reason = f"completed {cycles} cycles ({(cycles - 1) / self.rate:g} s)"
+            reason = f"ran {cycles} cycles ({(cycles - 1) / self.rate:g} s)"
         except _Stop as exc:
             stop, reason = exc.stop, exc.reason
         except BusTimeoutError as exc:
@@ -389,6 +400,11 @@ class HandstandRunner:
             stop, reason = "protocol-error", f"corrupt answer: {exc}"
         except BusError as exc:
             stop, reason = "bus-error", f"bus failed: {exc}"
+        except Exception as exc:  # a bug or bad data: torque off first, then let it surface
+            torque = self.torque_off()
+            if fh is not None:
+                fh.write(f"# stop: error: {exc!r}; torque off: {torque}\n")
+            raise
         torque = self.torque_off()
         loop = loop_report(starts, lats, self.rate) if len(starts) >= 2 else None
         phi = self.cog_angle(q_last) if np.all(np.isfinite(q_last)) else math.nan
@@ -416,7 +432,7 @@ def read_log(path: str | Path) -> tuple[dict[str, FloatArray], str]:
         raise InputError(f"{path}: empty run log")
     head = lines[0].split(",")
     rows = [ln.split(",") for ln in lines[1:] if ln and not ln.startswith("#")]
-    stop = next((ln[2:] for ln in lines if ln.startswith("# stop:")), "")
+    stop = next((ln[len("# stop: ") :] for ln in lines if ln.startswith("# stop: ")), "")
     data = np.array([[float(v) for v in r] for r in rows]) if rows else np.zeros((0, len(head)))
     return {h: data[:, i] for i, h in enumerate(head)}, stop
 
