@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -112,7 +111,6 @@ def test_sigterm_removes_the_link_and_state_survives_kill_9(
 ) -> None:
     state = tmp_path / "eeprom.json"
     srv = serve("--ids", "1,2", "--state", str(state))
-    link = Path(srv.address)
     with Bus.open(srv.address) as bus:
         bus.write_raw(2, "return_delay_time", 7)  # EEPROM
         bus.write_raw(2, "led", 1)  # RAM
@@ -125,8 +123,7 @@ def test_sigterm_removes_the_link_and_state_survives_kill_9(
         assert bus.read_raw(2, "led") == 0  # RAM did not
         assert bus.read_raw(1, "return_delay_time") == 250
     assert srv2.stop(signal.SIGTERM) == 0
-    assert not Path(srv2.address).exists()
-    del link
+    assert not Path(srv2.address).exists()  # SIGTERM removed the symlink
 
 
 def test_ids_change_with_the_id_register(serve: Callable[..., Server]) -> None:
@@ -136,4 +133,3 @@ def test_ids_change_with_the_id_register(serve: Callable[..., Server]) -> None:
         assert bus.ping(9) == 0
         with pytest.raises(BusTimeoutError):
             bus.ping(1)
-    time.sleep(0)
