@@ -204,6 +204,17 @@ def write_run_record(
 def read_run_record(path: str | Path) -> dict[str, Any]:
     """Read a record written by :func:`write_run_record`.
 
+    Parameters
+    ----------
+    path
+        The record's JSON file.
+
+    Returns
+    -------
+    dict
+        The record: ``format``, ``created``, ``command``, ``versions``, ``seed``, ``config``,
+        ``results``.
+
     Raises
     ------
     ConfigError

@@ -177,3 +177,12 @@ def test_page_in_headless_chromium(tmp_path: Path) -> None:
     cx0 = np.nonzero(legs0)[1].mean()
     cx1 = np.nonzero(legs1)[1].mean()
     assert cx1 - cx0 > 20, (cx0, cx1)
+
+
+def test_title_tells_the_outcome(swing) -> None:
+    from bioloid.simulation.trajectory import Trajectory
+
+    done = Trajectory(t=swing.t, q=swing.q, qd=swing.qd, u=swing.u, u_cmd=swing.u_cmd,
+                      joint_names=swing.joint_names, actuated=swing.actuated,
+                      meta={"scenario": "deadzone", "reason": "fell at 0.52 s"})
+    assert figure(done).layout.title.text.startswith("gymnast: deadzone (fell at 0.52 s)")

@@ -64,6 +64,11 @@ _POST_SCRIPT = """
 def chain_geometry(traj: Trajectory) -> tuple[FloatArray, FloatArray, Any]:
     """Joint and CoG positions of every sample, in the chain plane (m).
 
+    Parameters
+    ----------
+    traj
+        A trajectory of a planar chain robot (``traj.robot``: ``"gymnast"`` or a chain TOML).
+
     Returns
     -------
     joints, cogs, robot
@@ -291,6 +296,16 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
 
 def check_html_path(path: str | Path) -> Path:
     """Fail early, before a long simulation, on a page path :func:`write_html` would refuse.
+
+    Parameters
+    ----------
+    path
+        The page the command will write.
+
+    Returns
+    -------
+    Path
+        ``path``.
 
     Raises
     ------

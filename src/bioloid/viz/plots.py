@@ -82,6 +82,20 @@ def _label(name: str, given: str | None) -> str:
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 150) -> Path:
     """Save ``fig`` to ``path`` atomically; the suffix picks the format.
 
+    Parameters
+    ----------
+    fig
+        The figure.
+    path
+        The file: ``.png``, ``.pdf`` or ``.svg``.
+    dpi
+        Resolution of raster formats (dots per inch).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
     Raises
     ------
     InputError
@@ -162,6 +176,18 @@ def basin_of_attraction(offset: ArrayLike, success: ArrayLike) -> float:
     The radius r such that every sample with ``|offset| <= r`` succeeded: the largest
     successful ``|offset|`` below the smallest failing ``|offset|``. ``0.0`` when the
     sample closest to the equilibrium failed; ``max |offset|`` when none failed.
+
+    Parameters
+    ----------
+    offset
+        The initial offset of each sample from the equilibrium (e.g. the lean, rad).
+    success
+        Whether each sample succeeded.
+
+    Returns
+    -------
+    float
+        The radius, in the unit of ``offset``.
     """
     a = np.abs(np.asarray(offset, dtype=float).reshape(-1))
     s = np.asarray(success, dtype=bool).reshape(-1)

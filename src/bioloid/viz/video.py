@@ -106,6 +106,13 @@ def qpos_of(traj: Trajectory, model: Any) -> NDArray[np.float64]:
     ``traj.qpos`` when recorded; otherwise ``model.qpos0`` with each of the trajectory's
     joints (by name) set to its angle ``traj.q[:, i]``.
 
+    Parameters
+    ----------
+    traj
+        The trajectory.
+    model
+        The ``mujoco.MjModel`` that draws it (:func:`load_model`).
+
     Raises
     ------
     InputError
@@ -141,6 +148,18 @@ def frame_times(t: NDArray[np.float64], fps: float) -> tuple[NDArray[np.float64]
     """Video frame times at ``fps`` over ``t`` and the sample shown in each frame.
 
     Each frame shows the latest sample at or before its time (zero-order hold).
+
+    Parameters
+    ----------
+    t
+        Sample times (s), increasing.
+    fps
+        Frames per second of simulated time.
+
+    Returns
+    -------
+    times, index
+        The frame times ``t[0] + k/fps`` up to ``t[-1]``, and the sample shown in each.
     """
     t = np.asarray(t, dtype=float)
     n = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
@@ -238,6 +257,16 @@ def render_frames(
 
 def check_video_path(path: str | Path) -> Path:
     """Fail early, before a long simulation, on a video path :func:`render_video` would refuse.
+
+    Parameters
+    ----------
+    path
+        The video file the command will write.
+
+    Returns
+    -------
+    Path
+        ``path``.
 
     Raises
     ------
