@@ -124,3 +124,31 @@ def test_view_info_json_is_the_robot_data(capsys) -> None:
     assert info["actuators"] == [j.name for j in robot.joints if j.actuated]
     assert info["total_mass"] == pytest.approx(sum(lk.mass for lk in robot.links), rel=1e-9)
     assert "side" in info["cameras"]
+
+
+WITH_CONFIG = [(p, c) for p, c in LEAVES if any(par.name == "config" for par in c.params)]
+
+
+@pytest.mark.parametrize(("path", "cmd"), WITH_CONFIG, ids=_ids(WITH_CONFIG))
+def test_config_files_take_every_option_a_flag_has(path, cmd, tmp_path, monkeypatch) -> None:
+    """What the command allows in its --config file is every one of its flags."""
+    import bioloid.config
+
+    seen: dict[str, set[str]] = {}
+
+    class _Stop(Exception):
+        pass
+
+    def spy(file, allowed, section=None):  # stands in for load_config, records `allowed`
+        seen["allowed"] = {a.replace("-", "_") for a in allowed}
+        raise _Stop
+
+    monkeypatch.setattr(bioloid.config, "load_config", spy)
+    exp = tmp_path / "exp.toml"
+    exp.write_text("", encoding="utf-8")
+    with pytest.raises(_Stop):
+        main([*path, "--config", str(exp)])
+    flags = {p.name for p in cmd.params if p.name not in ("config", "json_out", "json", "help")
+             and getattr(p, "opts", None) and p.opts[0].startswith("--")}
+    missing = flags - seen["allowed"]
+    assert not missing, f"`bioloid {' '.join(path)} --config` cannot set {sorted(missing)}"

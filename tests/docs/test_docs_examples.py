@@ -90,7 +90,13 @@ def _run_console(page: Path, block: Block, capsys: pytest.CaptureFixture[str]) -
             assert out.err.count("\n") == 1, f"{where}: the error is not one line: {out.err!r}"
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if _runnable(p)], ids=lambda p: p.name)
+SLOW_PAGES = {"tutorial.md"}  # simulations, a video and a page: ~15 s on 2 cores
+
+
+@pytest.mark.parametrize("page", [
+    pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW_PAGES else p
+    for p in PAGES if _runnable(p)
+], ids=lambda p: p.name)
 def test_examples_run(page: Path, tmp_path: Path, monkeypatch, capsys) -> None:
     monkeypatch.chdir(tmp_path)
     namespace: dict[str, object] = {"__name__": f"docs.{page.stem}"}
