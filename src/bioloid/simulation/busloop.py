@@ -29,14 +29,14 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from bioloid import units
 from bioloid.bus import Bus, LoopReport
@@ -51,6 +51,13 @@ from bioloid.servo.ax12 import JointActuator
 from bioloid.simulation.loop import FALL_ANGLE
 
 FloatArray = NDArray[np.float64]
+
+try:  # a vanished pseudo-terminal raises termios.error from pyserial's buffer flush
+    import termios
+
+    _PORT_ERRORS: tuple[type[BaseException], ...] = (OSError, termios.error)
+except ImportError:  # pragma: no cover - not POSIX
+    _PORT_ERRORS = (OSError,)
 
 READ_ADDRESS = 36
 """Every cycle reads 4 bytes here: Present Position and Present Speed (servo) or the hands'
@@ -116,7 +123,7 @@ class RunReport:
         }
 
 
-def loop_report(starts: Sequence[float], latencies: Sequence[float], rate: float) -> LoopReport:
+def loop_report(starts: ArrayLike, latencies: ArrayLike, rate: float) -> LoopReport:
     """Rate, period and jitter percentiles, latency, as :func:`bioloid.bus.run_loop` reports
     them (jitter = |period − 1/rate|; an overrun is a round trip longer than the period)."""
     t = np.asarray(starts, dtype=float)
@@ -288,6 +295,8 @@ class HandstandRunner:
             self.bus.broadcast_write("torque_enable", 0, raw=True)
         except BusError as exc:
             return f"failed: {exc}"
+        except _PORT_ERRORS as exc:
+            return f"failed: the port failed: {exc}"
         return "sent"
 
     def cog_angle(self, q: FloatArray) -> float:
@@ -400,6 +409,8 @@ class HandstandRunner:
             stop, reason = "protocol-error", f"corrupt answer: {exc}"
         except BusError as exc:
             stop, reason = "bus-error", f"bus failed: {exc}"
+        except _PORT_ERRORS as exc:
+            stop, reason = "bus-error", f"bus failed: the port failed: {exc}"
         except Exception as exc:  # a bug or bad data: torque off first, then let it surface
             torque = self.torque_off()
             if fh is not None:
