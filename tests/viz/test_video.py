@@ -187,3 +187,35 @@ def test_bad_settings(tmp_path: Path, swing: Trajectory, kw: dict, match: str) -
     with pytest.raises(InputError, match=match):
         render_video(swing, tmp_path / "swing.mp4", **kw)
     assert os.listdir(tmp_path) == []
+
+
+def _fresh_python(code: str) -> str:
+    """Run ``code`` in a new interpreter without MUJOCO_GL or a display; its stdout."""
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY",
+                                                            "WAYLAND_DISPLAY")}
+    run = subprocess.run([sys.executable, "-W", "ignore", "-c", code], env=env,
+                         capture_output=True, text=True, timeout=120, check=True)
+    return run.stdout.strip()
+
+
+def test_the_command_line_renders_headless_by_default() -> None:
+    """`bioloid` sets MUJOCO_GL=egl before any subsystem imports MuJoCo."""
+    assert _fresh_python("import os, bioloid.cli.main; print(os.environ['MUJOCO_GL'])") == "egl"
+
+
+def test_mujoco_imported_first_without_a_back_end_is_explained() -> None:
+    out = _fresh_python(
+        "import mujoco, numpy as np\n"
+        "from bioloid.simulation.trajectory import Trajectory\n"
+        "from bioloid.viz.video import render_frames\n"
+        "z = np.zeros((2, 2)); q = np.full((2, 3), 1.5)\n"
+        "tr = Trajectory(t=np.array([0.0, 0.1]), q=q, qd=q, u=z, u_cmd=z,\n"
+        "    joint_names=('hands', 'shoulders', 'hips'), actuated=(False, True, True))\n"
+        "try:\n    list(render_frames(tr, width=32, height=32))\n"
+        "except Exception as e:\n    print(type(e).__name__, e)\n"
+    )
+    assert out.startswith("SimulationError cannot render offscreen with MUJOCO_GL unset"), out
+    assert out.endswith("set MUJOCO_GL=egl (or osmesa) in the environment before starting")

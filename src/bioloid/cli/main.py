@@ -6,8 +6,13 @@ simulation failure), 2 bad input (a value, a file, an option). Errors print one 
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Any
+
+# MuJoCo picks its offscreen OpenGL back-end once, when first imported (by a plant, the
+# renderer, the viewer): headless EGL unless the user chose one.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import click
 import typer

@@ -14,6 +14,7 @@ Rendering is headless with ``MUJOCO_GL=egl`` (set when unset, before MuJoCo is i
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -43,8 +44,17 @@ VIDEO_FORMATS = (".mp4", ".gif")
 _CAMERAS = ("side", "front")
 
 
+_GL_AT_IMPORT: list[str | None] = []  # MUJOCO_GL when MuJoCo was first imported, if known
+
+
 def _mujoco() -> Any:
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    if "mujoco" not in sys.modules:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        _GL_AT_IMPORT.append(os.environ["MUJOCO_GL"])
+    elif not _GL_AT_IMPORT:
+        # imported elsewhere first: the back-end is what MUJOCO_GL said then (unset: GLFW)
+        _GL_AT_IMPORT.append(os.environ.get("MUJOCO_GL"))
+        os.environ.setdefault("MUJOCO_GL", "egl")
     import mujoco
 
     return mujoco
@@ -236,10 +246,12 @@ def render_frames(
     try:
         renderer = mujoco.Renderer(model, height=height, width=width)
     except Exception as exc:  # the GL back-ends raise assorted types
-        gl = os.environ.get("MUJOCO_GL", "")
+        gl = _GL_AT_IMPORT[0] if _GL_AT_IMPORT else os.environ.get("MUJOCO_GL")
+        used = f"MUJOCO_GL={gl!r}" if gl else "MUJOCO_GL unset when MuJoCo was imported (GLFW)"
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise SimulationError(
-            f"cannot render offscreen with MUJOCO_GL={gl!r}: {msg} (try MUJOCO_GL=egl or osmesa)"
+            f"cannot render offscreen with {used}: {msg}; set MUJOCO_GL=egl (or osmesa) in "
+            "the environment before starting"
         ) from None
     font = _font(height)
     label = str(traj.meta.get("scenario", "") or "")
