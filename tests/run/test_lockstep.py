@@ -22,6 +22,7 @@ from bioloid import units
 from bioloid.bus import Bus, MemoryTransport
 from bioloid.cli.run_cmd import physics_bus
 from bioloid.control.registry import make_controller
+from bioloid.dynamics import PlanarChain
 from bioloid.robots import load_chain_robot
 from bioloid.simulation.busloop import HandstandRunner, read_log
 from bioloid.simulation.scenarios import get_scenario, run_scenario
@@ -116,3 +117,22 @@ def test_planar_physics_in_memory_equals_direct_simulation(scenario: str, deadzo
     if not rep.ok:  # Fig. 6.6d: not stabilised, on the bus as in the direct simulation
         assert rep.stop == "limit" and direct.outcome.reason.startswith("hips past its limit")
         assert abs(rep.duration - direct.outcome.duration) <= 0.05
+
+
+def test_hands_integrated_from_the_gyro_hold_10s_in_lockstep() -> None:
+    """A real robot has no encoder on the hands: q1 from the integrated KRG3 rate holds too."""
+    make, _, _ = physics_bus("gymnast", "mujoco", "lockstep")
+    ep = make()
+    robot = load_chain_robot("gymnast")
+    ctrl = make_controller("dlqr", robot, ts=0.01, compensation="table")
+    bus = Bus(MemoryTransport(ep), retries=0)
+    runner = HandstandRunner(bus, ctrl, robot, pace=False, hands="gyro")
+    rep = runner.run(10.0)
+    assert rep.ok and rep.cycles == 1001
+    true = np.array([s.q for s in ep.world.samples])
+    chain = PlanarChain(robot.view("real", friction=False))
+    x, y = chain.com(true).T
+    assert np.max(np.abs(np.arctan2(x, y))) < math.radians(30.0)
+    # the estimate is not the direct simulation's (it drifts with the integrated 10 °/s
+    # quantisation error) but stays within 0.05 rad of the true hands' angle over 10 s
+    assert abs(rep.final_q[0] - true[-1, 0]) < 0.05

@@ -129,6 +129,14 @@ def register(app: typer.Typer) -> None:
             0.02, "--latency", help="Timeout allowance for the adapter and the OS (s)."
         ),
         board_id: int = typer.Option(100, "--board-id", help="The sensor board's (gyro's) id."),
+        hands: str = typer.Option(
+            "board",
+            "--hands",
+            help="q1 from the board's angle channel (board) or integrated from the gyro (gyro).",
+        ),
+        hands_start: float = typer.Option(
+            0.08, "--hands-start", help="--hands gyro: q1 − π/2 at the start (rad)."
+        ),
         pace: bool = typer.Option(
             True,
             "--pace/--no-pace",
@@ -156,6 +164,8 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
         if not 0 <= board_id <= 253:
             raise InputError(f"--board-id {board_id!r}: expected an id in 0..253")
+        if hands not in ("board", "gyro"):
+            raise InputError(f"--hands {hands!r}: expected board or gyro")
         if controller not in CONTROLLERS:
             raise InputError(f"--controller {controller!r}: expected one of {sorted(CONTROLLERS)}")
         robot = load_chain_robot("gymnast")
@@ -172,7 +182,16 @@ def register(app: typer.Typer) -> None:
             check_writable(Path(log))
         bus = Bus(SerialTransport(port, baud), baud=baud, retries=retries, latency=latency)
         try:
-            runner = HandstandRunner(bus, ctrl, robot, rate=rate, board_id=board_id, pace=pace)
+            runner = HandstandRunner(
+                bus,
+                ctrl,
+                robot,
+                rate=rate,
+                board_id=board_id,
+                pace=pace,
+                hands="gyro" if hands == "gyro" else "board",
+                hands_start=math.pi / 2 + hands_start,
+            )
             rep = runner.run(duration, log)
         finally:
             bus.close()

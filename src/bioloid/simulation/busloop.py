@@ -6,7 +6,8 @@ Each cycle (one every ``1/rate`` seconds, absolute deadlines):
    sensor board (:mod:`bioloid.bus.physics`: the hands' angle and the KRG3 gyro rate);
 2. estimate the state exactly as :class:`bioloid.simulation.sensors.Sensors` does with
    quantised encoders and gyro: joint angles and rates from the servos (the mean of a joint's
-   servos), the hands' angle from the board, q̇1 = gyro − (q̇2 + … up to the gyro's link);
+   servos), the hands' angle from the board (or integrated from the gyro: ``hands="gyro"``),
+   q̇1 = gyro − (q̇2 + … up to the gyro's link);
 3. ``controller.compute(k/rate, measurement)`` — the same :class:`Controller` objects the
    simulator runs, unchanged;
 4. torques → wheel-mode speed units by :meth:`bioloid.servo.ax12.JointActuator.command`
@@ -33,7 +34,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any, TextIO
+from typing import Any, Literal, TextIO
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +50,7 @@ from bioloid.protocol.table import register
 from bioloid.robots import ChainRobot
 from bioloid.servo.ax12 import JointActuator
 from bioloid.simulation.loop import FALL_ANGLE
+from bioloid.simulation.scenarios import DEFAULT_X0
 
 FloatArray = NDArray[np.float64]
 
@@ -192,6 +194,14 @@ class HandstandRunner:
         Loop rate (Hz).
     board_id
         The sensor board's id.
+    hands
+        Where the hands' angle q1 comes from: ``"board"`` — the sensor board's angle channel
+        (the virtual gymnast has it: the simulator's q1, as the thesis's simulator fed its
+        controller); ``"gyro"`` — the torso's absolute angle integrated from the gyro rate
+        (q1 = θ̂ − q2, θ̂ advanced by ``rate reading / rate`` each cycle), from ``hands_start``:
+        what a real robot, with no encoder on the hands, can do.
+    hands_start
+        ``hands="gyro"``: q1 at the first cycle (rad; the scenarios start at π/2 + 0.08).
     fall_angle
         Estimated CoG angle from the vertical that ends the run (rad).
     pace
@@ -209,6 +219,8 @@ class HandstandRunner:
         board_id: int = BOARD_ID,
         fall_angle: float = FALL_ANGLE,
         pace: bool = True,
+        hands: Literal["board", "gyro"] = "board",
+        hands_start: float = math.pi / 2 + DEFAULT_X0[0],
     ) -> None:
         if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
             raise InputError(f"--rate {rate!r}: expected a positive loop rate in Hz")
@@ -224,6 +236,14 @@ class HandstandRunner:
         self.board_id = board_id
         self.fall_angle = fall_angle
         self.pace = pace
+        if hands not in ("board", "gyro"):
+            raise InputError(f"--hands {hands!r}: expected board or gyro")
+        if not math.isfinite(hands_start):
+            raise InputError(f"--hands-start {hands_start!r}: expected an angle in rad")
+        self.hands = hands
+        self.hands_start = float(hands_start)
+        self._torso: float | None = None
+        self._last_gyro = 0.0
         self.act = np.array([j.actuated for j in robot.joints])
         self.joint_ids = [tuple(j.servo_ids) for j in robot.joints if j.actuated]
         if any(not ids for ids in self.joint_ids):
@@ -273,10 +293,19 @@ class HandstandRunner:
             q[j] = float(np.mean(angles))
             qd[j] = float(np.mean(rates))
         b = raw[self.board_id]
-        q[0] = int.from_bytes(b[PRESENT_ANGLE - READ_ADDRESS : 2], "little", signed=True)
-        q[0] *= units.RAD_PER_TICK
         gyro = units.decode_signed(int.from_bytes(b[2:4], "little")) * self.gyro_step
         k = self.gyro_link
+        if self.hands == "board":
+            q[0] = int.from_bytes(b[PRESENT_ANGLE - READ_ADDRESS : 2], "little", signed=True)
+            q[0] *= units.RAD_PER_TICK
+        else:
+            up = float(q[1 : k + 1].sum())  # the gyro body's angle relative to the arms
+            if self._torso is None:
+                self._torso = self.hands_start + up
+            else:
+                self._torso += self._last_gyro * self.period
+            self._last_gyro = gyro
+            q[0] = self._torso - up
         qd[0] = gyro - float(qd[1 : k + 1].sum())
         return Measurement(t=t, q=q, qd=qd, encoders=q[self.act].copy(), gyro=float(gyro))
 
@@ -348,6 +377,7 @@ class HandstandRunner:
         q_last = np.full(self.robot.n, math.nan)
         cycles = 0
         self.controller.reset()
+        self._torso, self._last_gyro = None, 0.0
         try:
             self.setup()
             t0 = time.monotonic()
