@@ -13,7 +13,7 @@ from bioloid.errors import InputError, RunFailed
 
 
 def _model_xml(robot: str) -> tuple[str, str | None]:
-    """The MJCF of ``robot`` and the keyframe to start from."""
+    """The MJCF of a built-in robot or a chain TOML, and the keyframe to start from."""
     from bioloid.robots.mjcf import gymnast_mjcf, humanoid_mjcf
 
     if robot == "gymnast":
@@ -21,13 +21,6 @@ def _model_xml(robot: str) -> tuple[str, str | None]:
     if robot == "humanoid":
         return humanoid_mjcf(), "stand"
     path = Path(robot)
-    if path.suffix.lower() in (".xml", ".mjcf"):
-        try:
-            return path.read_text(encoding="utf-8"), None
-        except FileNotFoundError:
-            raise InputError(f"MJCF file {path} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"MJCF file {path} cannot be read: {exc}") from None
     if path.suffix.lower() == ".toml":
         return gymnast_mjcf(str(path)), "handstand"
     raise InputError(
@@ -38,9 +31,18 @@ def _model_xml(robot: str) -> tuple[str, str | None]:
 def _load(robot: str) -> tuple[Any, Any]:
     import mujoco
 
-    xml, key = _model_xml(robot)
+    path = Path(robot)
+    key: str | None = None
     try:
-        model = mujoco.MjModel.from_xml_string(xml)
+        if path.suffix.lower() in (".xml", ".mjcf"):
+            if not path.is_file():
+                raise InputError(f"MJCF file {path} does not exist")
+            model = mujoco.MjModel.from_xml_path(str(path))  # includes resolve beside it
+        else:
+            xml, key = _model_xml(robot)
+            model = mujoco.MjModel.from_xml_string(xml)
+    except InputError:
+        raise
     except ValueError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else "invalid MJCF"
         raise InputError(f"MuJoCo cannot load {robot!r}: {first}") from None

@@ -78,18 +78,14 @@ def load_model(robot: str, mjcf: str | Path | None = None) -> Any:
     """
     mujoco = _mujoco()
     xml: str
-    if mjcf is not None:
-        text = str(mjcf)
-        if text.lstrip().startswith("<"):
-            xml = text
-        else:
-            xml = _read_mjcf(Path(text))
+    if mjcf is not None and str(mjcf).lstrip().startswith("<"):
+        xml = str(mjcf)
+    elif mjcf is not None or robot.lower().endswith((".xml", ".mjcf")):
+        return _load_mjcf_file(mujoco, Path(str(mjcf if mjcf is not None else robot)))
     elif robot == "humanoid":
         from bioloid.robots.mjcf import humanoid_mjcf
 
         xml = humanoid_mjcf()
-    elif robot.lower().endswith((".xml", ".mjcf")):
-        xml = _read_mjcf(Path(robot))
     else:
         from bioloid.robots.mjcf import gymnast_mjcf
 
@@ -101,13 +97,15 @@ def load_model(robot: str, mjcf: str | Path | None = None) -> Any:
         raise InputError(f"MuJoCo cannot load the model of {robot!r}: {first}") from None
 
 
-def _read_mjcf(path: Path) -> str:
+def _load_mjcf_file(mujoco: Any, path: Path) -> Any:
+    """Compile an MJCF file from its path (so its includes and meshes resolve beside it)."""
+    if not path.is_file():
+        raise InputError(f"MJCF file {path} does not exist")
     try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"MJCF file {path} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"MJCF file {path} cannot be read: {exc}") from None
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "invalid MJCF"
+        raise InputError(f"MuJoCo cannot load {path}: {first}") from None
 
 
 def qpos_of(traj: Trajectory, model: Any) -> NDArray[np.float64]:
