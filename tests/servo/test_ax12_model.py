@@ -11,7 +11,7 @@ from numpy.testing import assert_allclose
 
 from bioloid.errors import InputError
 from bioloid.servo import ServoModel
-from bioloid.servo.ax12 import AX12Model, load_parameters
+from bioloid.servo.ax12 import AX12Model, _EigenZOH, load_parameters, position_model_continuous
 from bioloid.servo.interface import ServoCommand
 from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
 
@@ -95,22 +95,23 @@ def test_motor_torque_is_limited() -> None:
     assert s.velocity < 0  # 5 N·m back-drives a servo limited to 0.5 N·m
 
 
-def test_joint_mode_reaches_goal_within_compliance() -> None:
+@pytest.mark.parametrize("goal_tick", [300, 420, 600, 700])
+def test_joint_mode_reaches_goal_within_compliance(goal_tick: int) -> None:
     cmd = ServoCommand(
         torque_enabled=True,
-        goal_position=0.8,
+        goal_position=(goal_tick - 512) * RAD_PER_TICK,
         cw_margin=RAD_PER_TICK,
         ccw_margin=RAD_PER_TICK,
         cw_slope=32 * RAD_PER_TICK,
         ccw_slope=32 * RAD_PER_TICK,
         punch=32 / 1023,
     )
-    m = AX12Model()
-    for _ in range(400):
+    m = AX12Model()  # the wheel-mode dead zone does not stop the position loop
+    for _ in range(200):
         s = m.step(TS, cmd)
-    # stalls where the output fraction falls below the 10 % dead zone
-    err_stall = RAD_PER_TICK + (0.10 - 32 / 1023) / (1 - 32 / 1023) * 32 * RAD_PER_TICK
-    assert abs(m.true_position - 0.8) <= err_stall + 1e-9
+    # within the compliance margin (1 tick), read to the nearest tick
+    assert abs(round(s.position / RAD_PER_TICK) + 512 - goal_tick) <= 1
+    assert abs(m.true_position - cmd.goal_position) <= 1.5 * RAD_PER_TICK
     assert not s.moving
     assert s.position / RAD_PER_TICK == pytest.approx(round(s.position / RAD_PER_TICK), abs=1e-9)
 
@@ -150,3 +151,12 @@ def test_torque_off_stays_put_and_bad_dt_rejected() -> None:
         m.step(0.0, ServoCommand())
     with pytest.raises(InputError, match="deadzone"):
         AX12Model(deadzone=2.0)
+
+
+@pytest.mark.parametrize("dt", [1e-4, 0.0037, 0.01, 0.25])
+def test_eigen_zoh_equals_the_matrix_exponential(dt: float) -> None:
+    cont = position_model_continuous()
+    ad, bd = cont.discretize(dt)
+    ad2, bd2 = _EigenZOH(cont)(dt)
+    assert_allclose(np.array(ad2), ad, rtol=1e-9, atol=1e-12)
+    assert_allclose(np.array(bd2), bd[:, 0], rtol=1e-9, atol=1e-12)

@@ -16,6 +16,7 @@ its source):
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -187,6 +188,7 @@ class AX12Parameters:
         return float(sum(self.tf_b) / sum(self.tf_f))
 
 
+@functools.lru_cache(maxsize=1)
 def load_parameters() -> AX12Parameters:
     """The AX-12 parameters from the package data ``servo/data/ax12.toml``."""
     ts, lim, dz = _RAW["torque_speed"], _RAW["limits"], _RAW["deadzone"]
@@ -348,13 +350,38 @@ class ContinuousPositionModel:
     ts: float
 
     def discretize(self, dt: float) -> tuple[FloatArray, FloatArray]:
-        """Exact zero-order-hold ``(Ad, Bd)`` for a step of ``dt`` seconds."""
+        """Exact zero-order-hold ``(Ad, Bd)`` for a step of ``dt`` seconds (matrix exponential)."""
         n = self.a.shape[0]
         big = np.zeros((n + 1, n + 1))
         big[:n, :n] = self.a * dt
         big[:n, n:] = self.b * dt
         e = scipy.linalg.expm(big)
         return np.asarray(e[:n, :n]), np.asarray(e[:n, n:])
+
+
+class _EigenZOH:
+    """Zero-order hold for any ``dt`` from one eigendecomposition of ``a`` (distinct poles).
+
+    ``Ad = V·e^{Λdt}·V⁻¹`` and ``Bd = V·diag((e^{λdt} − 1)/λ)·V⁻¹·b`` (``dt`` where λ = 0):
+    the same numbers as :meth:`ContinuousPositionModel.discretize`, at a fraction of the cost,
+    for a virtual bus that steps the model by whatever time has passed.
+    """
+
+    def __init__(self, model: ContinuousPositionModel) -> None:
+        lam, vec = np.linalg.eig(model.a)
+        self.lam = lam
+        self.vec = vec
+        self.vinv = np.linalg.inv(vec)
+        self.vinv_b = self.vinv @ model.b[:, 0]
+        self.small = np.abs(lam) < 1e-9
+
+    def __call__(self, dt: float) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
+        ex = np.exp(self.lam * dt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            phi = np.where(self.small, dt, np.expm1(self.lam * dt) / self.lam)
+        ad = np.real((self.vec * ex) @ self.vinv)
+        bd = np.real((self.vec * phi) @ self.vinv_b)
+        return tuple(tuple(float(v) for v in row) for row in ad), tuple(float(v) for v in bd)
 
 
 def position_model_continuous(params: AX12Parameters | None = None) -> ContinuousPositionModel:
@@ -364,7 +391,11 @@ def position_model_continuous(params: AX12Parameters | None = None) -> Continuou
     canonical realisation ``(Ad, Bd)`` is mapped back to continuous time by the matrix
     logarithm of ``[[Ad, Bd], [0, 1]]``.
     """
-    p = params if params is not None else load_parameters()
+    return _position_model(params if params is not None else load_parameters())
+
+
+@functools.lru_cache(maxsize=8)
+def _position_model(p: AX12Parameters) -> ContinuousPositionModel:
     b = np.asarray(p.tf_b, dtype=float) * p.tf_ts
     f = np.convolve(np.asarray(p.tf_f, dtype=float), [1.0, -1.0])
     n = len(f) - 1
@@ -384,7 +415,10 @@ def position_model_continuous(params: AX12Parameters | None = None) -> Continuou
     if np.max(np.abs(np.imag(log))) > 1e-9:  # pragma: no cover - only for a TF with a negative pole
         raise ConfigError("eq. 3.5 has no real continuous-time equivalent (negative real pole)")
     log = np.real(log)
-    return ContinuousPositionModel(a=log[:n, :n], b=log[:n, n:], c=cd, ts=p.tf_ts)
+    a, b_c = log[:n, :n].copy(), log[:n, n:].copy()
+    for arr in (a, b_c, cd):
+        arr.setflags(write=False)  # shared by every model (cached)
+    return ContinuousPositionModel(a=a, b=b_c, c=cd, ts=p.tf_ts)
 
 
 class AX12Model:
@@ -400,7 +434,9 @@ class AX12Model:
     * joint mode (§3.2.3, the internal position loop): the output fraction is 0 inside the
       compliance margin, ``punch`` at its edge, ramping to full output over the compliance
       slope; a non-zero Moving Speed caps the steady speed;
-    * the stiction dead zone (§3.2.5): an output fraction below ``deadzone`` gives no motion;
+    * the stiction dead zone (§3.2.5): in wheel mode, where the thesis measured it, an output
+      fraction below ``deadzone`` gives no motion (in joint mode the servo's own punch and
+      compliance take the shaft to within the margin, as a real AX-12 does);
     * the supply voltage (§3.2.6): the drive scales with ``V / 10 V`` (PWM of the supply);
     * the torque–speed relation (eq. 3.3): an external torque ``τ`` acts like ``τ/slope``
       speed units on the drive (a DC motor is linear in voltage and load, eq. 3.1); the motor
@@ -429,10 +465,17 @@ class AX12Model:
         dz = self.params.deadzone if deadzone is None else deadzone
         self.deadzone = _check_fraction("deadzone", dz)
         self._cont = position_model_continuous(self.params)
-        self._cache: dict[float, tuple[FloatArray, FloatArray]] = {}
+        self._zoh = _EigenZOH(self._cont)
+        self._cache: dict[float, tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]] = {}
         self._full_rads = self.params.speed_units * RADS_PER_SPEED_UNIT
         self._slope = self.params.torque_speed.slope
-        self._x = np.zeros(self._cont.a.shape[0])
+        self._n = int(self._cont.a.shape[0])
+        if np.any(self._cont.c[0, 1:] != 0.0):  # pragma: no cover - the canonical form's c
+            raise ConfigError("the position realisation must read its first state only")
+        self._c0 = float(self._cont.c[0, 0])
+        self._csum = float(np.sum(self._cont.c))
+        self._x: list[float] = [0.0] * self._n
+        self._resting = True
         self._theta = 0.0
         self._omega = 0.0
         self._load = 0.0
@@ -445,12 +488,15 @@ class AX12Model:
         """Put the output shaft at ``position`` (rad), at rest."""
         if not math.isfinite(position):
             raise InputError(f"position must be finite, got {position!r}")
-        self._x = np.zeros(self._cont.a.shape[0])
-        # at rest, θ = c·x; x = θ·(1,1,1)/Σc is a rest state of the realisation (f(1)=0 pole)
-        self._x[:] = position / float(np.sum(self._cont.c))
+        self._set_rest(float(position))
         self._theta = float(position)
         self._omega = 0.0
         self._load = 0.0
+        self._resting = True
+
+    def _set_rest(self, theta: float) -> None:
+        # at rest, θ = c·x; x = θ·(1,1,1)/Σc is a rest state of the realisation (pole at 1)
+        self._x = [theta / self._csum] * self._n
 
     @property
     def true_position(self) -> float:
@@ -500,17 +546,18 @@ class AX12Model:
                 frac = _clip(frac, -cap, cap)
         limit = _clip(float(command.torque_limit), 0.0, 1.0)
         frac = _clip(frac, -limit, limit)
-        if abs(frac) < self.deadzone:  # stiction (§3.2.5)
+        if command.wheel_mode and abs(frac) < self.deadzone:  # stiction (§3.2.5)
             return 0.0
         return frac
 
-    def _discrete(self, dt: float) -> tuple[FloatArray, FloatArray]:
-        key = round(dt, 12)
-        if key not in self._cache:
+    def _discrete(self, dt: float) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
+        hit = self._cache.get(dt)
+        if hit is None:
             if len(self._cache) > 16:
                 self._cache.clear()
-            self._cache[key] = self._cont.discretize(dt)
-        return self._cache[key]
+            hit = self._zoh(dt)
+            self._cache[dt] = hit
+        return hit
 
     def step(self, dt: float, command: ServoCommand, external_torque: float = 0.0) -> ServoState:
         """Advance by ``dt`` (s) under ``command`` and an external shaft torque (N·m)."""
@@ -531,10 +578,28 @@ class AX12Model:
         torque = self._slope * (units - back)
         self._load = _clip(torque / self.params.max_torque, -1.0, 1.0)
         drive = (units + external_torque / self._slope) * RADS_PER_SPEED_UNIT
+        if drive == 0.0 and self._resting:  # at rest and nothing drives it: nothing changes
+            return self.state
         ad, bd = self._discrete(dt)
-        self._x = ad @ self._x + bd[:, 0] * drive
-        theta = float(self._cont.c[0] @ self._x)
+        x = self._x
+        if self._n == 3:  # eq. 3.5's size, unrolled (the virtual bus steps this every 5 ms)
+            x0, x1, x2 = x
+            r0, r1, r2 = ad
+            self._x = [
+                r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + bd[0] * drive,
+                r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + bd[1] * drive,
+                r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + bd[2] * drive,
+            ]
+        else:
+            self._x = [
+                math.fsum(a * xi for a, xi in zip(row, x, strict=True)) + b * drive
+                for row, b in zip(ad, bd, strict=True)
+            ]
+        theta = self._c0 * self._x[0]
         self._omega = (theta - self._theta) / dt
+        self._resting = drive == 0.0 and abs(theta - self._theta) < 1e-13
+        if self._resting:
+            self._set_rest(theta)
         self._theta = theta
         return self.state
 
