@@ -133,3 +133,14 @@ def test_save_figure_refuses_and_leaves_nothing(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"cannot write .*fit\.png: folder .*nowhere"):
         save_figure(fig, tmp_path / "nowhere" / "fit.png")
     assert os.listdir(tmp_path) == []
+
+
+def test_none_outcomes_are_left_out_of_the_histogram() -> None:
+    records = [{"lean": 0.01, "success": True, "fell_at": None},
+               {"lean": 0.2, "success": False, "fell_at": 1.5},
+               {"lean": 0.3, "success": False, "fell_at": 0.5}]
+    fig = plot_montecarlo({"DLQR": records}, hist="fell_at")
+    (step,) = fig.axes[2].patches  # the histogram of the two falls, one per bin
+    assert step.get_path().vertices[:, 1].max() == pytest.approx(1.0)
+    assert fig.axes[2].get_xlabel() == "time of fall (s)"
+    assert fig.bioloid_summary["DLQR"]["basin"] == pytest.approx(0.01)

@@ -227,6 +227,9 @@ def _column(samples: Any, key: str, label: str) -> FloatArray:
                     f"plot_montecarlo: {label!r} sample {i} is a {type(rec).__name__}; "
                     f"expected a mapping or an object with attribute {key!r}"
                 )
+            if v is None:  # e.g. fell_at of a sample that did not fall
+                out.append(math.nan)
+                continue
             arr = np.asarray(v, dtype=float).reshape(-1)
             out.append(float(np.max(np.abs(arr))) if arr.size > 1 else float(arr[0]))
         return np.asarray(out, dtype=float)
@@ -259,7 +262,8 @@ def plot_montecarlo(
         Each value is either a mapping of columns (``{"lean": array, "success": array,
         ...}``) or a sequence of samples, each a mapping or an object (a dataclass) with the
         named fields. A field holding one value per actuated joint (``peak_torque``) is
-        reduced to its largest magnitude.
+        reduced to its largest magnitude; ``None`` (``fell_at`` of a sample that did not
+        fall) is NaN, left out of the histogram.
     x
         The field on the horizontal axis of the basin panel (e.g. the initial lean, rad).
     y
