@@ -130,7 +130,7 @@ def register(app: typer.Typer) -> None:
             None, "--state", help="Keep the servos' EEPROM in this file (atomic)."
         ),
         servo_model: str = typer.Option(
-            "simple", "--servo-model", help="simple or ax12 (the identified model)."
+            "ax12", "--servo-model", help="simple or ax12 (the identified model)."
         ),
         mode: str = typer.Option(
             "dynamixel", "--mode", help="dynamixel (Protocol 1.0) or cm5 (the thesis's relay)."
