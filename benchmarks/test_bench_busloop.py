@@ -16,10 +16,9 @@ from pathlib import Path
 import pytest
 
 from bioloid.bus import Bus, MemoryTransport
-from bioloid.cli.run_cmd import physics_bus
 from bioloid.control.registry import make_controller
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.busloop import HandstandRunner
+from bioloid.simulation.busloop import HandstandRunner, virtual_gymnast
 from bioloid.simulation.scenarios import get_scenario, run_scenario
 
 from .conftest import best_time
@@ -62,8 +61,7 @@ def test_bench_busloop_in_memory(benchmark: pytest.FixtureRequest) -> None:
     base = _direct()
 
     def once() -> None:
-        make, _, _ = physics_bus("gymnast", "mujoco", "lockstep")
-        _run(Bus(MemoryTransport(make()), retries=0))
+        _run(Bus(MemoryTransport(virtual_gymnast("mujoco").endpoint()), retries=0))
 
     benchmark.pedantic(once, rounds=3, iterations=1)  # type: ignore[attr-defined]
     cycle = benchmark.stats.stats.min / CYCLES  # type: ignore[attr-defined]

@@ -20,11 +20,10 @@ import pytest
 
 from bioloid import units
 from bioloid.bus import Bus, MemoryTransport
-from bioloid.cli.run_cmd import physics_bus
 from bioloid.control.registry import make_controller
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.busloop import HandstandRunner, read_log
+from bioloid.simulation.busloop import HandstandRunner, read_log, virtual_gymnast
 from bioloid.simulation.scenarios import get_scenario, run_scenario
 
 from .conftest import BIOLOID, ENV, Proc
@@ -94,8 +93,7 @@ def test_planar_physics_in_memory_equals_direct_simulation(scenario: str, deadzo
     """The planar plant, and the thesis's dead zone (Fig. 6.6d: it fails in both)."""
     duration = 2.0 if deadzone == 0 else 6.0  # the dead zone fails after 4-5 s
     sc = get_scenario(scenario).replace(duration=duration)
-    make, _, _ = physics_bus("gymnast", "planar", "lockstep", deadzone=deadzone)
-    ep = make()
+    ep = virtual_gymnast("planar", "lockstep", deadzone=deadzone).endpoint()
     robot = load_chain_robot("gymnast")
     ctrl = make_controller("dlqr", robot, ts=0.01, compensation="table")
     rep = HandstandRunner(Bus(MemoryTransport(ep), retries=0), ctrl, robot, pace=False).run(
@@ -121,8 +119,7 @@ def test_planar_physics_in_memory_equals_direct_simulation(scenario: str, deadzo
 
 def test_hands_integrated_from_the_gyro_hold_10s_in_lockstep() -> None:
     """A real robot has no encoder on the hands: q1 from the integrated KRG3 rate holds too."""
-    make, _, _ = physics_bus("gymnast", "mujoco", "lockstep")
-    ep = make()
+    ep = virtual_gymnast("mujoco", "lockstep").endpoint()
     robot = load_chain_robot("gymnast")
     ctrl = make_controller("dlqr", robot, ts=0.01, compensation="table")
     bus = Bus(MemoryTransport(ep), retries=0)

@@ -48,49 +48,28 @@ def physics_bus(
     Returns the endpoint factory for :class:`~bioloid.bus.BusServer`, a function to call
     when the server stops (writes ``record``), and a one-line description.
     """
-    from bioloid.bus import VirtualBus
-    from bioloid.bus.physics import GymnastWorld, PhysicsEndpoint, world_csv
+    from bioloid.bus.physics import world_csv
     from bioloid.io import atomic_write_text, check_writable
-    from bioloid.robots import load_chain_robot
-    from bioloid.servo.ax12 import JointActuator
-    from bioloid.simulation.plants import make_plant
+    from bioloid.simulation.busloop import virtual_gymnast
     from bioloid.simulation.scenarios import DEFAULT_X0
 
-    if physics not in ("mujoco", "planar"):
-        raise InputError(f"--physics {physics!r}: expected none, mujoco or planar")
-    if clock not in ("realtime", "lockstep"):
-        raise InputError(f"--clock {clock!r}: expected realtime or lockstep")
     if robot_name != "gymnast":
         raise InputError(f"--physics needs --robot gymnast, got --robot {robot_name!r}")
-    if not (math.isfinite(period) and period > 0):
-        raise InputError(f"--period {period!r}: expected a positive number of seconds")
-    if not 0.0 <= deadzone < 1.0:
-        raise InputError(f"--deadzone {deadzone!r}: expected a fraction in [0, 1)")
     if record is not None:
         check_writable(Path(record))
-    state = _floats(x0, 6, "--x0") if x0 is not None else DEFAULT_X0
-    robot = load_chain_robot("gymnast")
-    plant = make_plant("mujoco" if physics == "mujoco" else "planar", robot, friction=friction)
-    one = JointActuator(servos=1, deadzone=deadzone)
-
-    def servo_torque(u: float) -> float:
-        return float(one.output([u]))
-
-    q0 = list(state[:3])
-    q0[0] += math.pi / 2
-    world = GymnastWorld(
-        plant,
-        [j.servo_ids for j in robot.joints if j.actuated],
-        servo_torque,
-        q0=q0,
-        qd0=state[3:],
-        rate_step=robot.gyro_resolution,
-        supply_voltage=voltage,
+    vg = virtual_gymnast(
+        physics,  # type: ignore[arg-type]
+        clock,  # type: ignore[arg-type]
+        period=period,
+        x0=_floats(x0, 6, "--x0") if x0 is not None else DEFAULT_X0,
+        deadzone=deadzone,
+        friction=friction,
+        voltage=voltage,
     )
-    vbus = VirtualBus(world.devices(), clock="lockstep" if clock == "lockstep" else "wall")
+    world = vg.world
 
     def make() -> Any:
-        return PhysicsEndpoint(vbus, world, period)
+        return vg.endpoint()
 
     def on_stop() -> None:
         if record is not None:
