@@ -219,3 +219,18 @@ def test_mujoco_imported_first_without_a_back_end_is_explained() -> None:
     )
     assert out.startswith("SimulationError cannot render offscreen with MUJOCO_GL unset"), out
     assert out.endswith("set MUJOCO_GL=egl (or osmesa) in the environment before starting")
+
+
+def test_a_terminal_sees_the_frames_counted(tmp_path: Path, monkeypatch) -> None:
+    import io
+    import sys
+
+    class _Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    tty = _Tty()
+    monkeypatch.setattr(sys, "stderr", tty)
+    monkeypatch.delenv("CI", raising=False)
+    render_video(make_traj(duration=0.2), tmp_path / "s.gif", fps=10, width=64, height=48)
+    assert "rendering s.gif" in tty.getvalue() and "3/3" in tty.getvalue()

@@ -336,6 +336,11 @@ def render_video(
     SimulationError
         If no offscreen OpenGL context can be made.
 
+    Notes
+    -----
+    On a terminal a progress bar counts the frames (:func:`bioloid.viz.progress.progress`);
+    in a pipe nothing is printed.
+
     Examples
     --------
     >>> render_video(traj, "handstand.mp4")  # doctest: +SKIP
@@ -348,7 +353,13 @@ def render_video(
             raise InputError(f"video {name} must be an even number of pixels in 16…4096, got {v!r}")
     if not (isinstance(fps, (int, float)) and 1 <= fps <= 240):
         raise InputError(f"video fps must be in 1…240, got {fps!r}")
-    frames = render_frames(traj, fps=fps, width=width, height=height, camera=camera, mjcf=mjcf)
+    from bioloid.viz.progress import progress
+
+    frames = progress(
+        render_frames(traj, fps=fps, width=width, height=height, camera=camera, mjcf=mjcf),
+        f"rendering {path.name}",
+        total=len(frame_times(traj.t, fps)[0]) if len(traj) else None,
+    )
     with atomic_path(path) as tmp:
         if suffix == ".mp4":
             _write_mp4(tmp, frames, fps)
