@@ -25,6 +25,9 @@ def test_bj_recovers_eq_3_5_within_2_percent_and_fits_validation(
     assert_allclose(m.D, D_TRUE, atol=0.05)
     uv, yv = bj_validation
     assert m.fit_percent(yv, uv) > 90.0
+    # and as good as eq. 3.5 itself: the noise, not the model, limits the fit
+    ceiling = fit_percent(yv, scipy.signal.lfilter(B_TRUE, F_TRUE, uv))
+    assert m.fit_percent(yv, uv) >= ceiling - 0.1
     assert m.dc_gain == pytest.approx(0.06217 / (1 - 1.469 + 0.5544), rel=0.02)
     # innovations variance: the noise std was 0.01
     assert m.noise_variance == pytest.approx(1e-4, rel=0.1)
