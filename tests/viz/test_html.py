@@ -186,3 +186,16 @@ def test_title_tells_the_outcome(swing) -> None:
                       joint_names=swing.joint_names, actuated=swing.actuated,
                       meta={"scenario": "deadzone", "reason": "fell at 0.52 s"})
     assert figure(done).layout.title.text.startswith("gymnast: deadzone (fell at 0.52 s)")
+
+
+def test_frames_have_distinct_names_at_any_sample_rate() -> None:
+    traj = make_traj(duration=0.002, dt=1e-7)  # 20001 samples, 0.1 µs apart
+    fig = figure(traj, max_frames=50)
+    names = [fr.name for fr in fig.frames]
+    assert len(names) == len(set(names)) == len(fig.layout.sliders[0].steps)
+    assert 40 <= len(names) <= 50
+    assert [float(n) for n in names] == sorted(float(n) for n in names)
+    labels = [st.label for st in fig.layout.sliders[0].steps]
+    assert len(set(labels)) == len(labels)  # the slider's labels tell the frames apart
+    coarse = [st.label for st in figure(make_traj(), max_frames=50).layout.sliders[0].steps]
+    assert all(re.fullmatch(r"\d\.\d\d", lb) for lb in coarse)  # 10 ms apart: 2 decimals

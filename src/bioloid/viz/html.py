@@ -96,12 +96,19 @@ def chain_geometry(traj: Trajectory) -> tuple[FloatArray, FloatArray, Any]:
     return chain.joint_positions(traj.q), chain.com_positions(traj.q), robot
 
 
+def _frame_name(t: float) -> str:
+    return f"{t:.6f}"
+
+
 def _pick_frames(t: FloatArray, max_frames: int) -> NDArray[np.intp]:
+    """At most ``max_frames`` samples evenly spaced in time, with distinct frame names."""
     if t.size <= max_frames:
-        return np.arange(t.size)
-    times = np.linspace(t[0], t[-1], max_frames)
-    idx = np.clip(np.searchsorted(t, times, side="left"), 0, t.size - 1)
-    return np.unique(idx)
+        idx = np.arange(t.size)
+    else:
+        times = np.linspace(t[0], t[-1], max_frames)
+        idx = np.unique(np.clip(np.searchsorted(t, times, side="left"), 0, t.size - 1))
+    _, first = np.unique([_frame_name(float(v)) for v in t[idx]], return_index=True)
+    return np.asarray(idx[np.sort(first)], dtype=np.intp)
 
 
 def _ladder(p0: FloatArray, p1: FloatArray) -> tuple[list[float | None], ...]:
@@ -237,7 +244,7 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     frames = []
     for k in pick:
         cursors = [go.Scatter(x=[t[k], t[k]], y=[lo, hi]) for lo, hi in spans]
-        frames.append(go.Frame(name=f"{t[k]:.4f}", data=robot_traces(int(k)) + cursors,
+        frames.append(go.Frame(name=_frame_name(float(t[k])), data=robot_traces(int(k)) + cursors,
                                traces=trace_ids))
     fig.frames = frames
     step_ms = 1000.0 * float(t[pick[-1]] - t[pick[0]]) / max(len(pick) - 1, 1) or 50.0
@@ -245,6 +252,11 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
             "transition": {"duration": 0}, "mode": "immediate"}
     pause = {"frame": {"duration": 0, "redraw": False}, "mode": "immediate",
              "transition": {"duration": 0}}
+    seek = {"mode": "immediate", "transition": {"duration": 0},
+            "frame": {"duration": 0, "redraw": True}}
+    # enough decimals in the slider's labels to tell the frames apart (at least 2)
+    gap = float(np.min(np.diff(t[pick]))) if len(pick) > 1 else 1.0
+    decimals = min(6, max(2, math.ceil(-math.log10(gap)) if gap > 0 else 6))
     fig.update_layout(
         updatemenus=[{
             "type": "buttons", "direction": "left", "x": 0.0, "y": -0.02, "xanchor": "left",
@@ -261,9 +273,8 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
             "font": {"color": "rgba(0,0,0,0)"}, "ticklen": 0, "minorticklen": 0,
             "pad": {"t": 8},
             "steps": [
-                {"label": f"{t[k]:.2f}", "method": "animate",
-                 "args": [[f"{t[k]:.4f}"], {"mode": "immediate", "transition": {"duration": 0},
-                                            "frame": {"duration": 0, "redraw": True}}]}
+                {"label": f"{t[k]:.{decimals}f}", "method": "animate",
+                 "args": [[_frame_name(float(t[k]))], seek]}
                 for k in pick
             ],
         }],
