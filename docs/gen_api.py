@@ -25,8 +25,21 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "api.md"
 SKIP_PREFIXES = ("bioloid.cli",)
 # the layers, bottom-up (STYLE.md); modules outside them come after, by name
-LAYERS = ("errors", "units", "io", "config", "protocol", "bus", "servo", "robots", "dynamics",
-          "control", "identification", "simulation", "viz")
+LAYERS = (
+    "errors",
+    "units",
+    "io",
+    "config",
+    "protocol",
+    "bus",
+    "servo",
+    "robots",
+    "dynamics",
+    "control",
+    "identification",
+    "simulation",
+    "viz",
+)
 
 HEADER = """# API reference
 
@@ -63,6 +76,7 @@ def _modules() -> list[ModuleType]:
         if last.startswith("_") or info.name.startswith(SKIP_PREFIXES):
             continue
         names.append(info.name)
+
     def key(name: str) -> tuple[int, str]:
         parts = name.split(".")
         if len(parts) == 1:
@@ -76,7 +90,8 @@ def _public(mod: ModuleType) -> list[tuple[str, Any]]:
     names = getattr(mod, "__all__", None)
     if names is None:
         names = [
-            n for n, v in vars(mod).items()
+            n
+            for n, v in vars(mod).items()
             if not n.startswith("_")
             and (inspect.isfunction(v) or inspect.isclass(v))
             and getattr(v, "__module__", None) == mod.__name__

@@ -68,8 +68,9 @@ def test_groups_have_help(path: tuple[str, ...], cmd: Any, capsys) -> None:
 
 @pytest.mark.parametrize(("path", "cmd"), LEAVES, ids=_ids(LEAVES))
 def test_commands_that_print_results_take_json(path: tuple[str, ...], cmd: Any) -> None:
-    opts = {o for p in cmd.params for o in (*getattr(p, "opts", ()),
-                                             *getattr(p, "secondary_opts", ()))}
+    opts = {
+        o for p in cmd.params for o in (*getattr(p, "opts", ()), *getattr(p, "secondary_opts", ()))
+    }
     key = " ".join(path)
     if key in NO_RESULTS:
         assert "--json" not in opts, f"{key} has --json now: remove it from NO_RESULTS"
@@ -90,8 +91,9 @@ def test_version(capsys) -> None:
     assert capsys.readouterr().out.strip() == f"bioloid {bioloid.__version__}"
 
 
-@pytest.mark.parametrize("argv", [["view", "--bogus"], ["view"], ["no-such-command"],
-                                  ["lqr", "--bogus-option", "1"]])
+@pytest.mark.parametrize(
+    "argv", [["view", "--bogus"], ["view"], ["no-such-command"], ["lqr", "--bogus-option", "1"]]
+)
 def test_usage_errors_exit_2_with_one_error_line(argv: list[str], capsys) -> None:
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -148,7 +150,12 @@ def test_config_files_take_every_option_a_flag_has(path, cmd, tmp_path, monkeypa
     exp.write_text("", encoding="utf-8")
     with pytest.raises(_Stop):
         main([*path, "--config", str(exp)])
-    flags = {p.name for p in cmd.params if p.name not in ("config", "json_out", "json", "help")
-             and getattr(p, "opts", None) and p.opts[0].startswith("--")}
+    flags = {
+        p.name
+        for p in cmd.params
+        if p.name not in ("config", "json_out", "json", "help")
+        and getattr(p, "opts", None)
+        and p.opts[0].startswith("--")
+    }
     missing = flags - seen["allowed"]
     assert not missing, f"`bioloid {' '.join(path)} --config` cannot set {sorted(missing)}"

@@ -28,9 +28,17 @@ def test_api_reference_is_up_to_date() -> None:
     if fresh != committed:
         import difflib
 
-        diff = "".join(list(difflib.unified_diff(
-            committed.splitlines(keepends=True), fresh.splitlines(keepends=True),
-            "docs/api.md (committed)", "docs/api.md (from the docstrings)", n=1))[:60])
+        diff = "".join(
+            list(
+                difflib.unified_diff(
+                    committed.splitlines(keepends=True),
+                    fresh.splitlines(keepends=True),
+                    "docs/api.md (committed)",
+                    "docs/api.md (from the docstrings)",
+                    n=1,
+                )
+            )[:60]
+        )
         pytest.fail(f"docs/api.md is stale: run `python docs/gen_api.py`\n{diff}")
 
 
@@ -47,8 +55,13 @@ def test_reference_covers_every_public_module() -> None:
     assert "### `render_video(traj: 'Trajectory', path: 'str | Path', *, fps: 'int' = 30" in text
 
 
-MINE = ["bioloid.viz.video", "bioloid.viz.html", "bioloid.viz.plots", "bioloid.viz.progress",
-        "bioloid.config"]
+MINE = [
+    "bioloid.viz.video",
+    "bioloid.viz.html",
+    "bioloid.viz.plots",
+    "bioloid.viz.progress",
+    "bioloid.config",
+]
 
 
 def _documented(doc: str) -> set[str]:
@@ -71,8 +84,11 @@ def test_every_public_argument_is_documented(modname: str) -> None:
             continue
         doc = inspect.getdoc(obj) or ""
         assert doc, f"{modname}.{name} has no docstring"
-        params = [p for p in inspect.signature(obj).parameters.values()
-                  if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+        params = [
+            p
+            for p in inspect.signature(obj).parameters.values()
+            if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+        ]
         if not params:
             continue
         if "Parameters are those of" in doc:

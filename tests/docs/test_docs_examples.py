@@ -49,7 +49,7 @@ def blocks(page: Path) -> list[Block]:
         j = i + 1
         while j < len(lines) and lines[j].strip() != ticks:
             ln = lines[j]
-            body.append(ln[len(indent):] if ln.startswith(indent) else ln.lstrip())
+            body.append(ln[len(indent) :] if ln.startswith(indent) else ln.lstrip())
             j += 1
         if j == len(lines):
             raise AssertionError(f"{page.name}:{i + 1}: unclosed code fence")
@@ -60,7 +60,8 @@ def blocks(page: Path) -> list[Block]:
 
 def _runnable(page: Path) -> bool:
     return any(
-        (b.info.split()[:1] == ["python"] and not b.not_run) or b.info.startswith("console")
+        (b.info.split()[:1] == ["python"] and not b.not_run)
+        or b.info.startswith("console")
         or b.info.startswith("toml file=")
         for b in blocks(page)
     )
@@ -93,10 +94,15 @@ def _run_console(page: Path, block: Block, capsys: pytest.CaptureFixture[str]) -
 SLOW_PAGES = {"tutorial.md"}  # simulations, a video and a page: ~15 s on 2 cores
 
 
-@pytest.mark.parametrize("page", [
-    pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW_PAGES else p
-    for p in PAGES if _runnable(p)
-], ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "page",
+    [
+        pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW_PAGES else p
+        for p in PAGES
+        if _runnable(p)
+    ],
+    ids=lambda p: p.name,
+)
 def test_examples_run(page: Path, tmp_path: Path, monkeypatch, capsys) -> None:
     monkeypatch.chdir(tmp_path)
     namespace: dict[str, object] = {"__name__": f"docs.{page.stem}"}
@@ -148,5 +154,8 @@ def test_the_rules_are_kept_by_the_parser(tmp_path: Path) -> None:
     )
     got = blocks(page)
     assert [(b.info, b.not_run, b.line) for b in got] == [
-        ("python", False, 3), ("python", True, 8), ("console", False, 14)]
+        ("python", False, 3),
+        ("python", True, 8),
+        ("console", False, 14),
+    ]
     assert got[2].text == "$ bioloid --version\n"

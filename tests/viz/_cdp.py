@@ -43,9 +43,16 @@ class Browser:
 
     def __init__(self, exe: str, profile: Path, width: int = 1400, height: int = 800) -> None:
         self.proc = subprocess.Popen(
-            [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
-             f"--window-size={width},{height}", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            [
+                exe,
+                *CHROMIUM_FLAGS,
+                f"--user-data-dir={profile}",
+                "--remote-debugging-port=0",
+                f"--window-size={width},{height}",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
         )
         try:
             self._attach(profile, width, height)
@@ -67,8 +74,13 @@ class Browser:
         self.ws.__enter__()  # used directly, closed in close()
         self._id = 0
         self.events: list[dict[str, Any]] = []
-        self.send("Emulation.setDeviceMetricsOverride",
-                  width=width, height=height, deviceScaleFactor=1, mobile=False)
+        self.send(
+            "Emulation.setDeviceMetricsOverride",
+            width=width,
+            height=height,
+            deviceScaleFactor=1,
+            mobile=False,
+        )
 
     def send(self, method: str, **params: Any) -> dict[str, Any]:
         """Call a CDP method and return its result (events in between go to ``events``)."""
@@ -85,8 +97,9 @@ class Browser:
 
     def evaluate(self, expression: str) -> Any:
         """Evaluate JavaScript in the page (promises awaited) and return its value."""
-        res = self.send("Runtime.evaluate", expression=expression, returnByValue=True,
-                        awaitPromise=True)
+        res = self.send(
+            "Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True
+        )
         if "exceptionDetails" in res:
             raise RuntimeError(f"JavaScript failed: {res['exceptionDetails']}")
         return res.get("result", {}).get("value")

@@ -25,19 +25,32 @@ def make_traj(
     t = np.arange(0.0, duration + 1e-12, dt)
     s = 0.5 - 0.5 * np.cos(math.pi * t / duration)  # 0 → 1 smoothly
     sd = 0.5 * math.pi / duration * np.sin(math.pi * t / duration)
-    q = np.column_stack([
-        math.pi / 2 + lean0 + (lean1 - lean0) * s,
-        0.6 * np.sin(math.pi * s),
-        0.5 * np.sin(math.pi * s),
-    ])
-    qd = np.column_stack([
-        (lean1 - lean0) * sd,
-        0.6 * math.pi * np.cos(math.pi * s) * sd,
-        0.5 * math.pi * np.cos(math.pi * s) * sd,
-    ])
+    q = np.column_stack(
+        [
+            math.pi / 2 + lean0 + (lean1 - lean0) * s,
+            0.6 * np.sin(math.pi * s),
+            0.5 * np.sin(math.pi * s),
+        ]
+    )
+    qd = np.column_stack(
+        [
+            (lean1 - lean0) * sd,
+            0.6 * math.pi * np.cos(math.pi * s) * sd,
+            0.5 * math.pi * np.cos(math.pi * s) * sd,
+        ]
+    )
     u = np.column_stack([np.sin(2 * math.pi * t), 0.5 * np.cos(2 * math.pi * t)])
-    return Trajectory(t=t, q=q, qd=qd, u=u, u_cmd=1.1 * u, joint_names=JOINTS,
-                      actuated=(False, True, True), robot=robot, meta={"scenario": scenario})
+    return Trajectory(
+        t=t,
+        q=q,
+        qd=qd,
+        u=u,
+        u_cmd=1.1 * u,
+        joint_names=JOINTS,
+        actuated=(False, True, True),
+        robot=robot,
+        meta={"scenario": scenario},
+    )
 
 
 @pytest.fixture

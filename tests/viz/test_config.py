@@ -27,16 +27,22 @@ def _write(tmp_path: Path, text: str, name: str = "exp.toml") -> Path:
 
 
 def test_every_option_round_trips_through_toml(tmp_path: Path) -> None:
-    options = {"scenario": "compensated-all", "duration": 10.0, "seed": 7,
-               "x0": [0.05, 0.0, 0.0, 0.0, 0.0, 0.0], "encoder": False, "plant": "mujoco",
-               "ts": 0.01}
+    options = {
+        "scenario": "compensated-all",
+        "duration": 10.0,
+        "seed": 7,
+        "x0": [0.05, 0.0, 0.0, 0.0, 0.0, 0.0],
+        "encoder": False,
+        "plant": "mujoco",
+        "ts": 0.01,
+    }
     p = tmp_path / "exp.toml"
     p.write_text(tomli_w.dumps(options), encoding="utf-8")  # an independent TOML writer
     assert load_config(p, ALLOWED) == options
 
 
 def test_dashes_and_underscores_are_the_same_option(tmp_path: Path) -> None:
-    p = _write(tmp_path, 'dead-zone = 0.1\nbar_friction = 0.3\n')
+    p = _write(tmp_path, "dead-zone = 0.1\nbar_friction = 0.3\n")
     assert load_config(p, {"dead_zone", "bar-friction"}) == {"dead_zone": 0.1, "bar-friction": 0.3}
 
 
@@ -63,14 +69,17 @@ def test_sections(tmp_path: Path) -> None:
     assert load_config(p, ALLOWED, section="swingup") == {"plant": "planar"}
     with pytest.raises(ConfigError, match="unknown option 'handstand'"):
         load_config(p, ALLOWED)  # a table is not an option
-    flat = _write(tmp_path, 'seed = 3\n', "flat.toml")
+    flat = _write(tmp_path, "seed = 3\n", "flat.toml")
     assert load_config(flat, ALLOWED, section="handstand") == {"seed": 3}
 
 
-@pytest.mark.parametrize(("setup", "match"), [
-    (lambda d: d / "missing.toml", r"missing\.toml does not exist"),
-    (lambda d: d, "is a folder"),
-])
+@pytest.mark.parametrize(
+    ("setup", "match"),
+    [
+        (lambda d: d / "missing.toml", r"missing\.toml does not exist"),
+        (lambda d: d, "is a folder"),
+    ],
+)
 def test_unreadable_files(tmp_path: Path, setup, match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         load_config(setup(tmp_path), ALLOWED)

@@ -118,13 +118,20 @@ def test_page_in_headless_chromium(tmp_path: Path) -> None:
     try:
         browser.send("Page.enable")
         browser.send("Network.enable")
-        browser.send("Network.emulateNetworkConditions", offline=True, latency=0,
-                     downloadThroughput=-1, uploadThroughput=-1)
+        browser.send(
+            "Network.emulateNetworkConditions",
+            offline=True,
+            latency=0,
+            downloadThroughput=-1,
+            uploadThroughput=-1,
+        )
         browser.send("Page.navigate", url=page.as_uri())
-        browser.wait_for("!!(window.Plotly && document.querySelector('#bioloid-view')"
-                         " && document.querySelector('#bioloid-view')._fullLayout"
-                         " && document.querySelector('.slider-rail-rect')"
-                         " && document.querySelector('#bioloid-view canvas'))")
+        browser.wait_for(
+            "!!(window.Plotly && document.querySelector('#bioloid-view')"
+            " && document.querySelector('#bioloid-view')._fullLayout"
+            " && document.querySelector('.slider-rail-rect')"
+            " && document.querySelector('#bioloid-view canvas'))"
+        )
         # the 3D scene's box on the page
         box = browser.evaluate(
             "(() => { const gd = document.querySelector('#bioloid-view');"
@@ -148,9 +155,10 @@ def test_page_in_headless_chromium(tmp_path: Path) -> None:
         active = browser.wait_for(
             "document.querySelector('#bioloid-view')._fullLayout.sliders[0].active || 0"
         )
-        n_steps = len(traj_steps := browser.evaluate(
+        traj_steps = browser.evaluate(
             "document.querySelector('#bioloid-view')._fullLayout.sliders[0].steps.map(s => s.label)"
-        ))
+        )
+        n_steps = len(traj_steps)
         assert abs(active - 0.9 * (n_steps - 1)) <= 2, (active, n_steps)
         shown = browser.wait_for(
             "(() => { const gd = document.querySelector('#bioloid-view');"
@@ -159,11 +167,16 @@ def test_page_in_headless_chromium(tmp_path: Path) -> None:
             ".map(e => e.textContent).find(s => s.startsWith('t = ')); })()"
         )
         assert shown == f"t = {traj_steps[active]} s"
-        browser.evaluate("new Promise(r => setTimeout(() => requestAnimationFrame("
-                         "() => requestAnimationFrame(r)), 300))")
+        browser.evaluate(
+            "new Promise(r => setTimeout(() => requestAnimationFrame("
+            "() => requestAnimationFrame(r)), 300))"
+        )
         after = _scene_pixels(browser.screenshot(), tuple(box))
-        requests = [e["params"]["request"]["url"] for e in browser.events
-                    if e.get("method") == "Network.requestWillBeSent"]
+        requests = [
+            e["params"]["request"]["url"]
+            for e in browser.events
+            if e.get("method") == "Network.requestWillBeSent"
+        ]
     finally:
         browser.close()
 
@@ -182,9 +195,16 @@ def test_page_in_headless_chromium(tmp_path: Path) -> None:
 def test_title_tells_the_outcome(swing) -> None:
     from bioloid.simulation.trajectory import Trajectory
 
-    done = Trajectory(t=swing.t, q=swing.q, qd=swing.qd, u=swing.u, u_cmd=swing.u_cmd,
-                      joint_names=swing.joint_names, actuated=swing.actuated,
-                      meta={"scenario": "deadzone", "reason": "fell at 0.52 s"})
+    done = Trajectory(
+        t=swing.t,
+        q=swing.q,
+        qd=swing.qd,
+        u=swing.u,
+        u_cmd=swing.u_cmd,
+        joint_names=swing.joint_names,
+        actuated=swing.actuated,
+        meta={"scenario": "deadzone", "reason": "fell at 0.52 s"},
+    )
     assert figure(done).layout.title.text.startswith("gymnast: deadzone (fell at 0.52 s)")
 
 

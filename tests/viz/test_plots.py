@@ -64,8 +64,11 @@ def test_plot_montecarlo_takes_columns_records_or_dataclasses(rng, tmp_path: Pat
     columns = {"lean": lean, "deadzone": dz, "success": ok, "peak_torque": peak}
     records = [dict(zip(columns, v, strict=True)) for v in zip(*columns.values(), strict=True)]
     objects = [_Sample(a, b, c, (d, d / 2)) for a, b, c, d in zip(lean, dz, ok, peak, strict=True)]
-    fig = plot_montecarlo({"columns": columns, "records": records, "dataclasses": objects},
-                          hist="peak_torque", path=tmp_path / "mc.png")
+    fig = plot_montecarlo(
+        {"columns": columns, "records": records, "dataclasses": objects},
+        hist="peak_torque",
+        path=tmp_path / "mc.png",
+    )
     summ = fig.bioloid_summary
     expected_basin = basin_of_attraction(lean, ok)
     for label in ("columns", "records", "dataclasses"):
@@ -136,9 +139,11 @@ def test_save_figure_refuses_and_leaves_nothing(tmp_path: Path) -> None:
 
 
 def test_none_outcomes_are_left_out_of_the_histogram() -> None:
-    records = [{"lean": 0.01, "success": True, "fell_at": None},
-               {"lean": 0.2, "success": False, "fell_at": 1.5},
-               {"lean": 0.3, "success": False, "fell_at": 0.5}]
+    records = [
+        {"lean": 0.01, "success": True, "fell_at": None},
+        {"lean": 0.2, "success": False, "fell_at": 1.5},
+        {"lean": 0.3, "success": False, "fell_at": 0.5},
+    ]
     fig = plot_montecarlo({"DLQR": records}, hist="fell_at")
     (step,) = fig.axes[2].patches  # the histogram of the two falls, one per bin
     assert step.get_path().vertices[:, 1].max() == pytest.approx(1.0)

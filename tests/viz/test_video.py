@@ -35,8 +35,20 @@ def _decode(path: Path) -> tuple[np.ndarray, dict]:
     import imageio_ffmpeg
 
     run = subprocess.run(
-        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path), "-f", "rawvideo",
-         "-pix_fmt", "rgb24", "-"], capture_output=True, check=True, timeout=60,
+        [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-hide_banner",
+            "-i",
+            str(path),
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-",
+        ],
+        capture_output=True,
+        check=True,
+        timeout=60,
     )
     info = run.stderr.decode()
     m = re.search(r"Video: (\w+).*?, (\d+)x(\d+).*?, ([\d.]+) fps", info)
@@ -114,8 +126,15 @@ def test_time_is_stamped_on_every_frame() -> None:
     t = np.arange(0.0, 0.31, 0.01)
     q = np.tile([math.pi / 2, 0.2, 0.1], (t.size, 1))
     z = np.zeros((t.size, 2))
-    traj = Trajectory(t=t, q=q, qd=np.zeros_like(q), u=z, u_cmd=z,
-                      joint_names=("hands", "shoulders", "hips"), actuated=(False, True, True))
+    traj = Trajectory(
+        t=t,
+        q=q,
+        qd=np.zeros_like(q),
+        u=z,
+        u_cmd=z,
+        joint_names=("hands", "shoulders", "hips"),
+        actuated=(False, True, True),
+    )
     frames = list(render_frames(traj, fps=10, width=320, height=240))
     assert len(frames) == 4
     for a, b in itertools.pairwise(frames):
@@ -145,8 +164,17 @@ def test_humanoid_from_recorded_qpos(tmp_path: Path) -> None:
     qpos = np.tile(model.key_qpos[key], (3, 1))
     qpos[:, 2] += np.array([0.0, 0.05, 0.10])  # lifted 5 cm per frame
     z = np.zeros((3, 0))
-    traj = Trajectory(t=np.array([0.0, 0.1, 0.2]), q=z, qd=z, u=z, u_cmd=z, joint_names=(),
-                      actuated=(), qpos=qpos, robot="humanoid")
+    traj = Trajectory(
+        t=np.array([0.0, 0.1, 0.2]),
+        q=z,
+        qd=z,
+        u=z,
+        u_cmd=z,
+        joint_names=(),
+        actuated=(),
+        qpos=qpos,
+        robot="humanoid",
+    )
     frames = list(render_frames(traj, fps=10, width=160, height=120))
     assert len(frames) == 3
     assert not np.array_equal(frames[0][40:], frames[2][40:])
@@ -168,21 +196,31 @@ def test_unwritable_folder_is_named(tmp_path: Path, swing: Trajectory) -> None:
 def test_failure_mid_render_keeps_the_old_file(tmp_path: Path, swing: Trajectory) -> None:
     out = tmp_path / "swing.mp4"
     out.write_bytes(b"old video")
-    bad = Trajectory(t=swing.t, q=swing.q, qd=swing.qd, u=swing.u, u_cmd=swing.u_cmd,
-                     joint_names=swing.joint_names, actuated=swing.actuated,
-                     qpos=np.zeros((len(swing), 7)))
+    bad = Trajectory(
+        t=swing.t,
+        q=swing.q,
+        qd=swing.qd,
+        u=swing.u,
+        u_cmd=swing.u_cmd,
+        joint_names=swing.joint_names,
+        actuated=swing.actuated,
+        qpos=np.zeros((len(swing), 7)),
+    )
     with pytest.raises(InputError, match=r"qpos has shape \(101, 7\), expected \(101, 3\)"):
         render_video(bad, out)
     assert out.read_bytes() == b"old video"
     assert os.listdir(tmp_path) == ["swing.mp4"]
 
 
-@pytest.mark.parametrize(("kw", "match"), [
-    ({"width": 321}, "video width must be an even number"),
-    ({"height": 8}, "video height must be an even number"),
-    ({"fps": 0}, "video fps must be in"),
-    ({"camera": "nope"}, "camera 'nope' is not in the model"),
-])
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"width": 321}, "video width must be an even number"),
+        ({"height": 8}, "video height must be an even number"),
+        ({"fps": 0}, "video fps must be in"),
+        ({"camera": "nope"}, "camera 'nope' is not in the model"),
+    ],
+)
 def test_bad_settings(tmp_path: Path, swing: Trajectory, kw: dict, match: str) -> None:
     with pytest.raises(InputError, match=match):
         render_video(swing, tmp_path / "swing.mp4", **kw)
@@ -194,10 +232,17 @@ def _fresh_python(code: str) -> str:
     import subprocess
     import sys
 
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY",
-                                                            "WAYLAND_DISPLAY")}
-    run = subprocess.run([sys.executable, "-W", "ignore", "-c", code], env=env,
-                         capture_output=True, text=True, timeout=120, check=True)
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")
+    }
+    run = subprocess.run(
+        [sys.executable, "-W", "ignore", "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
     return run.stdout.strip()
 
 

@@ -51,8 +51,16 @@ def test_video_of_a_file_model(pendulum: Path) -> None:
     t = np.array([0.0, 0.1])
     q = np.array([[0.0], [1.0]])  # the pendulum swings 1 rad
     z = np.zeros((2, 0))
-    traj = Trajectory(t=t, q=q, qd=np.zeros_like(q), u=z, u_cmd=z, joint_names=("swing",),
-                      actuated=(False,), robot=str(pendulum))
+    traj = Trajectory(
+        t=t,
+        q=q,
+        qd=np.zeros_like(q),
+        u=z,
+        u_cmd=z,
+        joint_names=("swing",),
+        actuated=(False,),
+        robot=str(pendulum),
+    )
     frames = list(render_frames(traj, fps=10, width=96, height=96))
     red = [(f[..., 0] > 90) & (f[..., 0].astype(int) > 3 * f[..., 1].astype(int)) for f in frames]
     assert len(frames) == 2 and min(int(m.sum()) for m in red) > 20
@@ -62,12 +70,16 @@ def test_video_of_a_file_model(pendulum: Path) -> None:
     assert load_model("x", mjcf=pendulum).njnt == 1
 
 
-@pytest.mark.parametrize(("robot", "match"), [
-    ("walker", "error: unknown robot 'walker'; expected gymnast, humanoid"),
-    ("broken.mjcf", "error: MuJoCo cannot load "),
-])
-def test_bad_models_are_refused_in_one_line(robot: str, match: str, tmp_path: Path,
-                                            capsys, monkeypatch) -> None:
+@pytest.mark.parametrize(
+    ("robot", "match"),
+    [
+        ("walker", "error: unknown robot 'walker'; expected gymnast, humanoid"),
+        ("broken.mjcf", "error: MuJoCo cannot load "),
+    ],
+)
+def test_bad_models_are_refused_in_one_line(
+    robot: str, match: str, tmp_path: Path, capsys, monkeypatch
+) -> None:
     monkeypatch.chdir(tmp_path)
     (tmp_path / "broken.mjcf").write_text("<mujoco><worldbody><body>", encoding="utf-8")
     assert main(["view", robot, "--info"]) == 2

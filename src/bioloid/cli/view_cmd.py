@@ -99,9 +99,11 @@ def view(
             return
         for key in ("bodies", "joints", "actuators", "cameras"):
             console.print(f"{key}: {', '.join(summary[key]) or '(none)'}")
-        console.print(f"nq = {summary['nq']}, nv = {summary['nv']}, "
-                      f"timestep = {summary['timestep']:g} s, "
-                      f"mass = {summary['total_mass']:.4f} kg")
+        console.print(
+            f"nq = {summary['nq']}, nv = {summary['nv']}, "
+            f"timestep = {summary['timestep']:g} s, "
+            f"mass = {summary['total_mass']:.4f} kg"
+        )
         return
     if not has_display():
         raise RunFailed(

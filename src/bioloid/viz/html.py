@@ -118,7 +118,10 @@ def _ladder(p0: FloatArray, p1: FloatArray) -> tuple[list[float | None], ...]:
     ys: list[float | None] = []
     zs: list[float | None] = []
     for a, b, ya, yb in (
-        (p0, p1, -w, -w), (p0, p1, w, w), (p0, p0, -w, w), (p1, p1, -w, w),
+        (p0, p1, -w, -w),
+        (p0, p1, w, w),
+        (p0, p0, -w, w),
+        (p1, p1, -w, w),
     ):
         xs += [float(a[0]), float(b[0]), None]
         ys += [ya, yb, None]
@@ -158,41 +161,73 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     lim = 1.08 * reach
 
     fig = make_subplots(
-        rows=3, cols=2, column_widths=[0.55, 0.45], horizontal_spacing=0.06,
+        rows=3,
+        cols=2,
+        column_widths=[0.55, 0.45],
+        horizontal_spacing=0.06,
         vertical_spacing=0.08,
-        specs=[[{"type": "scene", "rowspan": 3}, {"type": "xy"}],
-               [None, {"type": "xy"}], [None, {"type": "xy"}]],
+        specs=[
+            [{"type": "scene", "rowspan": 3}, {"type": "xy"}],
+            [None, {"type": "xy"}],
+            [None, {"type": "xy"}],
+        ],
         subplot_titles=("", "joint angles", "joint rates", "torques at the actuated joints"),
     )
 
     # --- static 3D: the bar and its posts
-    fig.add_trace(go.Scatter3d(
-        x=[0, 0, None, 0, 0, None, 0, 0], y=[-_BAR_HALF, _BAR_HALF, None, -_BAR_HALF,
-                                             -_BAR_HALF, None, _BAR_HALF, _BAR_HALF],
-        z=[0, 0, None, 0, -lim, None, 0, -lim], mode="lines",
-        line={"color": "#7f7f7f", "width": 9}, name="high bar", hoverinfo="name",
-    ), row=1, col=1)
+    fig.add_trace(
+        go.Scatter3d(
+            x=[0, 0, None, 0, 0, None, 0, 0],
+            y=[-_BAR_HALF, _BAR_HALF, None, -_BAR_HALF, -_BAR_HALF, None, _BAR_HALF, _BAR_HALF],
+            z=[0, 0, None, 0, -lim, None, 0, -lim],
+            mode="lines",
+            line={"color": "#7f7f7f", "width": 9},
+            name="high bar",
+            hoverinfo="name",
+        ),
+        row=1,
+        col=1,
+    )
 
     def robot_traces(k: int) -> list[Any]:
         out = []
         for i in range(n):
             xs, ys, zs = _ladder(joints[k, i], joints[k, i + 1])
-            out.append(go.Scatter3d(
-                x=xs, y=ys, z=zs, mode="lines", name=robot.links[i].name,
-                line={"color": _LINK_COLOURS[i % len(_LINK_COLOURS)], "width": 12},
-                hoverinfo="name",
-            ))
+            out.append(
+                go.Scatter3d(
+                    x=xs,
+                    y=ys,
+                    z=zs,
+                    mode="lines",
+                    name=robot.links[i].name,
+                    line={"color": _LINK_COLOURS[i % len(_LINK_COLOURS)], "width": 12},
+                    hoverinfo="name",
+                )
+            )
         jx = joints[k, :n, 0]
         jz = joints[k, :n, 1]
-        out.append(go.Scatter3d(
-            x=np.concatenate([jx, jx]), y=[-_HALF_WIDTH] * n + [_HALF_WIDTH] * n,
-            z=np.concatenate([jz, jz]), mode="markers", name="joints (servos)",
-            marker={"size": 6, "color": "#222222"}, hoverinfo="name",
-        ))
-        out.append(go.Scatter3d(
-            x=cogs[k, :, 0], y=[0.0] * n, z=cogs[k, :, 1], mode="markers", name="CoGs",
-            marker={"size": 4, "color": "#17becf", "symbol": "diamond"}, hoverinfo="name",
-        ))
+        out.append(
+            go.Scatter3d(
+                x=np.concatenate([jx, jx]),
+                y=[-_HALF_WIDTH] * n + [_HALF_WIDTH] * n,
+                z=np.concatenate([jz, jz]),
+                mode="markers",
+                name="joints (servos)",
+                marker={"size": 6, "color": "#222222"},
+                hoverinfo="name",
+            )
+        )
+        out.append(
+            go.Scatter3d(
+                x=cogs[k, :, 0],
+                y=[0.0] * n,
+                z=cogs[k, :, 1],
+                mode="markers",
+                name="CoGs",
+                marker={"size": 4, "color": "#17becf", "symbol": "diamond"},
+                hoverinfo="name",
+            )
+        )
         return out
 
     first_robot = len(fig.data)
@@ -203,18 +238,53 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     # --- 2D plots
     for i, nm in enumerate(names):
         c = _JOINT_COLOURS[i % len(_JOINT_COLOURS)]
-        fig.add_trace(go.Scatter(x=t, y=traj.q[:, i], name=f"q{i + 1} {nm}", legendgroup="q",
-                                 line={"color": c, "width": 1.5}), row=1, col=2)
-        fig.add_trace(go.Scatter(x=t, y=traj.qd[:, i], name=f"q̇{i + 1} {nm}",
-                                 legendgroup="qd", showlegend=False,
-                                 line={"color": c, "width": 1.2}), row=2, col=2)
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=traj.q[:, i],
+                name=f"q{i + 1} {nm}",
+                legendgroup="q",
+                line={"color": c, "width": 1.5},
+            ),
+            row=1,
+            col=2,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=traj.qd[:, i],
+                name=f"q̇{i + 1} {nm}",
+                legendgroup="qd",
+                showlegend=False,
+                line={"color": c, "width": 1.2},
+            ),
+            row=2,
+            col=2,
+        )
     for j, nm in enumerate(act_names):
         c = _JOINT_COLOURS[names.index(nm) % len(_JOINT_COLOURS)]
-        fig.add_trace(go.Scatter(x=t, y=traj.u[:, j], name=f"u {nm} (applied)",
-                                 legendgroup="u", line={"color": c, "width": 1.5}), row=3, col=2)
-        fig.add_trace(go.Scatter(x=t, y=traj.u_cmd[:, j], name=f"u {nm} (commanded)",
-                                 legendgroup="u", line={"color": c, "width": 1, "dash": "dot"}),
-                      row=3, col=2)
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=traj.u[:, j],
+                name=f"u {nm} (applied)",
+                legendgroup="u",
+                line={"color": c, "width": 1.5},
+            ),
+            row=3,
+            col=2,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=t,
+                y=traj.u_cmd[:, j],
+                name=f"u {nm} (commanded)",
+                legendgroup="u",
+                line={"color": c, "width": 1, "dash": "dot"},
+            ),
+            row=3,
+            col=2,
+        )
 
     def span(a: FloatArray) -> tuple[float, float]:
         if a.size == 0 or not np.isfinite(a).any():
@@ -226,16 +296,30 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     spans = [span(traj.q), span(traj.qd), span(np.concatenate([traj.u, traj.u_cmd], axis=1))]
     first_cursor = len(fig.data)
     for r, (lo, hi) in enumerate(spans, start=1):
-        fig.add_trace(go.Scatter(x=[t[0], t[0]], y=[lo, hi], mode="lines", showlegend=False,
-                                 line={"color": "black", "width": 1, "dash": "dash"},
-                                 hoverinfo="skip", name="now"), row=r, col=2)
+        fig.add_trace(
+            go.Scatter(
+                x=[t[0], t[0]],
+                y=[lo, hi],
+                mode="lines",
+                showlegend=False,
+                line={"color": "black", "width": 1, "dash": "dash"},
+                hoverinfo="skip",
+                name="now",
+            ),
+            row=r,
+            col=2,
+        )
         fig.update_yaxes(range=[lo, hi], row=r, col=2)
     fig.update_yaxes(title_text="angle (rad)", row=1, col=2)
     fig.update_yaxes(title_text="rate (rad/s)", row=2, col=2)
     fig.update_yaxes(title_text="torque (N·m)", row=3, col=2)
     for r in (1, 2, 3):
-        fig.update_xaxes(range=[float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1],
-                         row=r, col=2, title_text="time (s)" if r == 3 else None)
+        fig.update_xaxes(
+            range=[float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1],
+            row=r,
+            col=2,
+            title_text="time (s)" if r == 3 else None,
+        )
 
     # --- animation frames, play/pause, slider
     pick = _pick_frames(t, max_frames)
@@ -244,46 +328,84 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     frames = []
     for k in pick:
         cursors = [go.Scatter(x=[t[k], t[k]], y=[lo, hi]) for lo, hi in spans]
-        frames.append(go.Frame(name=_frame_name(float(t[k])), data=robot_traces(int(k)) + cursors,
-                               traces=trace_ids))
+        frames.append(
+            go.Frame(
+                name=_frame_name(float(t[k])), data=robot_traces(int(k)) + cursors, traces=trace_ids
+            )
+        )
     fig.frames = frames
     step_ms = 1000.0 * float(t[pick[-1]] - t[pick[0]]) / max(len(pick) - 1, 1) or 50.0
-    play = {"frame": {"duration": step_ms, "redraw": True}, "fromcurrent": True,
-            "transition": {"duration": 0}, "mode": "immediate"}
-    pause = {"frame": {"duration": 0, "redraw": False}, "mode": "immediate",
-             "transition": {"duration": 0}}
-    seek = {"mode": "immediate", "transition": {"duration": 0},
-            "frame": {"duration": 0, "redraw": True}}
+    play = {
+        "frame": {"duration": step_ms, "redraw": True},
+        "fromcurrent": True,
+        "transition": {"duration": 0},
+        "mode": "immediate",
+    }
+    pause = {
+        "frame": {"duration": 0, "redraw": False},
+        "mode": "immediate",
+        "transition": {"duration": 0},
+    }
+    seek = {
+        "mode": "immediate",
+        "transition": {"duration": 0},
+        "frame": {"duration": 0, "redraw": True},
+    }
     # enough decimals in the slider's labels to tell the frames apart (at least 2)
     gap = float(np.min(np.diff(t[pick]))) if len(pick) > 1 else 1.0
     decimals = min(6, max(2, math.ceil(-math.log10(gap)) if gap > 0 else 6))
     fig.update_layout(
-        updatemenus=[{
-            "type": "buttons", "direction": "left", "x": 0.0, "y": -0.02, "xanchor": "left",
-            "yanchor": "top", "pad": {"r": 8, "t": 8}, "showactive": False,
-            "buttons": [
-                {"label": "▶ play", "method": "animate", "args": [None, play]},
-                {"label": "❚❚ pause", "method": "animate", "args": [[None], pause]},
-            ],
-        }],
-        sliders=[{
-            "active": 0, "x": 0.17, "y": -0.02, "len": 0.38, "xanchor": "left", "yanchor": "top",
-            "currentvalue": {"prefix": "t = ", "suffix": " s", "visible": True,
-                             "font": {"color": "#222222", "size": 14}},
-            "font": {"color": "rgba(0,0,0,0)"}, "ticklen": 0, "minorticklen": 0,
-            "pad": {"t": 8},
-            "steps": [
-                {"label": f"{t[k]:.{decimals}f}", "method": "animate",
-                 "args": [[_frame_name(float(t[k]))], seek]}
-                for k in pick
-            ],
-        }],
+        updatemenus=[
+            {
+                "type": "buttons",
+                "direction": "left",
+                "x": 0.0,
+                "y": -0.02,
+                "xanchor": "left",
+                "yanchor": "top",
+                "pad": {"r": 8, "t": 8},
+                "showactive": False,
+                "buttons": [
+                    {"label": "▶ play", "method": "animate", "args": [None, play]},
+                    {"label": "❚❚ pause", "method": "animate", "args": [[None], pause]},
+                ],
+            }
+        ],
+        sliders=[
+            {
+                "active": 0,
+                "x": 0.17,
+                "y": -0.02,
+                "len": 0.38,
+                "xanchor": "left",
+                "yanchor": "top",
+                "currentvalue": {
+                    "prefix": "t = ",
+                    "suffix": " s",
+                    "visible": True,
+                    "font": {"color": "#222222", "size": 14},
+                },
+                "font": {"color": "rgba(0,0,0,0)"},
+                "ticklen": 0,
+                "minorticklen": 0,
+                "pad": {"t": 8},
+                "steps": [
+                    {
+                        "label": f"{t[k]:.{decimals}f}",
+                        "method": "animate",
+                        "args": [[_frame_name(float(t[k]))], seek],
+                    }
+                    for k in pick
+                ],
+            }
+        ],
     )
     axis = {"range": [-lim, lim], "showbackground": True, "backgroundcolor": "#f2f4f7"}
     fig.update_scenes(
-        xaxis={**axis, "title": "x (m)"}, yaxis={**axis, "range": [-lim / 2, lim / 2],
-                                                   "title": "along the bar (m)"},
-        zaxis={**axis, "title": "height (m)"}, aspectmode="manual",
+        xaxis={**axis, "title": "x (m)"},
+        yaxis={**axis, "range": [-lim / 2, lim / 2], "title": "along the bar (m)"},
+        zaxis={**axis, "title": "height (m)"},
+        aspectmode="manual",
         aspectratio={"x": 1, "y": 0.5, "z": 1},
         camera={"eye": {"x": 0.9, "y": -1.6, "z": 0.45}, "up": {"x": 0, "y": 0, "z": 1}},
         uirevision="keep",
@@ -297,9 +419,17 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
         title += " (balanced)" if traj.meta["balanced"] else " (fell)"
     fig.update_layout(
         title={"text": _html.escape(title) + " — drag to orbit, scroll to zoom", "x": 0.01},
-        height=720, margin={"l": 10, "r": 10, "t": 60, "b": 80}, template="plotly_white",
-        legend={"orientation": "v", "y": 1.0, "x": 1.01, "xanchor": "left", "yanchor": "top",
-                "font": {"size": 11}},
+        height=720,
+        margin={"l": 10, "r": 10, "t": 60, "b": 80},
+        template="plotly_white",
+        legend={
+            "orientation": "v",
+            "y": 1.0,
+            "x": 1.01,
+            "xanchor": "left",
+            "yanchor": "top",
+            "font": {"size": 11},
+        },
         uirevision="keep",
     )
     return fig
@@ -366,8 +496,13 @@ def write_html(traj: Trajectory, path: str | Path, *, max_frames: int = 200) -> 
     path = check_html_path(path)
     fig = figure(traj, max_frames=max_frames)
     page = pio.to_html(
-        fig, include_plotlyjs=True, full_html=True, auto_play=False, post_script=_POST_SCRIPT,
-        config={"displaylogo": False, "responsive": True}, default_height="720px",
+        fig,
+        include_plotlyjs=True,
+        full_html=True,
+        auto_play=False,
+        post_script=_POST_SCRIPT,
+        config={"displaylogo": False, "responsive": True},
+        default_height="720px",
         div_id="bioloid-view",
     )
     page = page.replace("<head>", f"<head><title>{_html.escape(_page_title(traj))}</title>", 1)

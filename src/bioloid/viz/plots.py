@@ -326,12 +326,22 @@ def plot_montecarlo(
         ok = cols["success"].astype(bool)
         p, lo, hi = success_rate(ok)
         basin = basin_of_attraction(cols["x"], ok)
-        summary[label] = {"n": float(ok.size), "success_rate": p, "low": lo, "high": hi,
-                          "basin": basin}
+        summary[label] = {
+            "n": float(ok.size),
+            "success_rate": p,
+            "low": lo,
+            "high": hi,
+            "basin": basin,
+        }
         ax.bar(i, 100 * p, color=colours[i % len(colours)], alpha=0.8, label=label)
         ax.errorbar(i, 100 * p, yerr=[[100 * (p - lo)], [100 * (hi - p)]], color="k", capsize=4)
-        ax.annotate(f"{int(ok.sum())}/{ok.size}", (i, 100 * hi), textcoords="offset points",
-                    xytext=(0, 6), ha="center")
+        ax.annotate(
+            f"{int(ok.sum())}/{ok.size}",
+            (i, 100 * hi),
+            textcoords="offset points",
+            xytext=(0, 6),
+            ha="center",
+        )
     ax.set_xticks(range(len(data)), list(data), rotation=15)
     ax.set_ylim(0, 110)
     ax.set_ylabel("success rate, Wilson 95 % interval (%)")
@@ -354,8 +364,13 @@ def plot_montecarlo(
                     rates.append(100 * float(ok[sel].mean()))
             c = colours[i % len(colours)]
             ax.plot(centres, rates, "o-", color=c, label=label)
-            ax.axvline(summary[label]["basin"], color=c, ls="--", lw=1,
-                       label=f"basin of {label}: {summary[label]['basin']:.3g}")
+            ax.axvline(
+                summary[label]["basin"],
+                color=c,
+                ls="--",
+                lw=1,
+                label=f"basin of {label}: {summary[label]['basin']:.3g}",
+            )
         unit = _unit_of(xl)
         bare = xl[: xl.rindex("(")].strip() if xl.endswith(")") and "(" in xl else xl
         ax.set_xlabel(f"|{bare}| ({unit})")
@@ -369,10 +384,12 @@ def plot_montecarlo(
         for i, (label, cols) in enumerate(data.items()):
             ax = axes[1 + i]
             ok = cols["success"].astype(bool)
-            ax.scatter(cols["x"][ok], cols["y"][ok], s=14, marker="o", color="tab:green",
-                       label="balanced")
-            ax.scatter(cols["x"][~ok], cols["y"][~ok], s=18, marker="x", color="tab:red",
-                       label="fell")
+            ax.scatter(
+                cols["x"][ok], cols["y"][ok], s=14, marker="o", color="tab:green", label="balanced"
+            )
+            ax.scatter(
+                cols["x"][~ok], cols["y"][~ok], s=18, marker="x", color="tab:red", label="fell"
+            )
             ax.set_xlabel(xl)
             ax.set_ylabel(yl)
             ax.set_title(f"basin of attraction: {label}")
@@ -388,8 +405,15 @@ def plot_montecarlo(
             rng = (rng[0] - 0.5, rng[1] + 0.5)
         for i, (label, cols) in enumerate(data.items()):
             v = cols["hist"][np.isfinite(cols["hist"])]
-            ax.hist(v, bins=bins, range=rng, histtype="step", lw=1.5,
-                    color=colours[i % len(colours)], label=label)
+            ax.hist(
+                v,
+                bins=bins,
+                range=rng,
+                histtype="step",
+                lw=1.5,
+                color=colours[i % len(colours)],
+                label=label,
+            )
         ax.set_xlabel(_label(hist, hist_label))
         ax.set_ylabel("samples (count)")
         ax.set_title(f"distribution of {hist.replace('_', ' ')}")
@@ -401,4 +425,3 @@ def plot_montecarlo(
     if path is not None:
         save_figure(fig, path)
     return fig
-

@@ -377,9 +377,16 @@ def _write_mp4(tmp: Path, frames: Iterator[NDArray[np.uint8]], fps: float) -> No
             if writer is None:
                 h, w = frame.shape[:2]
                 writer = imageio_ffmpeg.write_frames(
-                    str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24",
-                    pix_fmt_out="yuv420p", quality=7, macro_block_size=2,
-                    output_params=["-movflags", "+faststart"], ffmpeg_log_level="error",
+                    str(tmp),
+                    (w, h),
+                    fps=fps,
+                    codec="libx264",
+                    pix_fmt_in="rgb24",
+                    pix_fmt_out="yuv420p",
+                    quality=7,
+                    macro_block_size=2,
+                    output_params=["-movflags", "+faststart"],
+                    ffmpeg_log_level="error",
                 )
                 writer.send(None)
             writer.send(np.ascontiguousarray(frame))
@@ -393,6 +400,11 @@ def _write_gif(tmp: Path, frames: Iterator[NDArray[np.uint8]], fps: float) -> No
 
     images = [Image.fromarray(f).quantize(colors=128, dither=Image.Dither.NONE) for f in frames]
     images[0].save(
-        tmp, format="GIF", save_all=True, append_images=images[1:],
-        duration=round(1000 / fps), loop=0, optimize=False,
+        tmp,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000 / fps),
+        loop=0,
+        optimize=False,
     )
