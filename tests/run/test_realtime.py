@@ -21,27 +21,31 @@ from bioloid.simulation.busloop import loop_report, read_log
 from .conftest import BIOLOID, ENV, Proc
 
 
-def _sleep_jitter_p99(seconds: float = 2.0) -> float:
-    """p99 of |period − 10 ms| of a bare 100 Hz sleep loop on this machine (s)."""
+def _sleep_jitter(seconds: float = 2.0) -> tuple[float, float]:
+    """p99 and max of |period − 10 ms| of a bare 100 Hz sleep loop on this machine (s)."""
     t0 = time.monotonic()
     starts = []
     for k in range(round(seconds * 100)):
         while (left := t0 + 0.01 * k - time.monotonic()) > 0:
             time.sleep(left - 0.0005 if left > 0.001 else 0)
         starts.append(time.monotonic())
-    return float(np.percentile(np.abs(np.diff(starts) - 0.01), 99))
+    dev = np.abs(np.diff(starts) - 0.01)
+    return float(np.percentile(dev, 99)), float(dev.max())
 
 
 @pytest.mark.slow
 def test_realtime_100hz_handstand_holds_for_10s(
     gymnast: Callable[..., Proc], tmp_path: Path
 ) -> None:
-    jitter = _sleep_jitter_p99()
-    if jitter > 0.004:
+    # The quantised-gyro handstand survives a few ms of delay and jitter, but not the
+    # 20-100 ms stalls of an overloaded machine (the torques are held all the while); see
+    # docs/run.md. A machine that cannot keep a bare sleep loop on time cannot test this.
+    p99, worst = _sleep_jitter()
+    if p99 > 0.002 or worst > 0.01:
         pytest.skip(
-            f"this machine cannot keep a 10 ms period (a bare sleep loop's jitter p99 is "
-            f"{1e3 * jitter:.1f} ms: an overloaded or throttled CPU); the real-time run "
-            "needs one that can"
+            f"this machine cannot keep a 10 ms period: a bare 100 Hz sleep loop is late by "
+            f"{1e3 * p99:.1f} ms at p99 and {1e3 * worst:.1f} ms at worst (an overloaded or "
+            "throttled CPU); the real-time handstand needs one that can"
         )
     rec, log = tmp_path / "true.csv", tmp_path / "run.csv"
     srv = gymnast("--physics", "mujoco", "--clock", "realtime", "--realtime", "--record", str(rec))
@@ -61,7 +65,7 @@ def test_realtime_100hz_handstand_holds_for_10s(
         f"{1e3 * lp['latency_p50']:.3f} ms p99 {1e3 * lp['latency_p99']:.3f} ms; "
         f"overruns {lp['overruns']}"
     )
-    assert run.returncode == 0, run.stderr
+    assert run.returncode == 0, f"{run.stderr.strip()} (loop: {lp})"
     assert rep["ok"] and rep["cycles"] == lp["cycles"] == 1001
     assert 1.0 / lp["period_p50"] == pytest.approx(100.0, rel=0.01)
     assert lp["rate"] == pytest.approx(100.0, rel=0.02)

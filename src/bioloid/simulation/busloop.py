@@ -256,6 +256,14 @@ class HandstandRunner:
             names.index(robot.gyro_body) if robot.gyro_body in names else min(1, robot.n - 1)
         )
         self.gyro_step = robot.gyro_resolution
+        # q̇1 = gyro − q̇2: the board is read in the middle of the servos of the joints below
+        # the gyro's body, so that the mean time of their readings is the gyro's (the reads
+        # are ~0.4 ms apart in real time, and a skew of ~2 ms between the gyro and the
+        # shoulder rate was enough to topple the quantised-gyro handstand)
+        below = [i for ids in self.joint_ids[: self.gyro_link] for i in ids]
+        rest = [i for i in self.ids if i not in below]
+        half = (len(below) + 1) // 2
+        self.read_order = [*below[:half], board_id, *below[half:], *rest]
         self.cog = PlanarChain(robot.view("real", friction=False))
         self.lower, self.upper = robot.lower, robot.upper
         self._moving_speed = register("moving_speed")
@@ -279,8 +287,9 @@ class HandstandRunner:
             self.bus.write_raw(ident, "torque_enable", 1)
 
     def read(self) -> dict[int, bytes]:
-        """One cycle's READs: 4 bytes at :data:`READ_ADDRESS` of every servo and the board."""
-        return {i: self.bus.read_bytes(i, READ_ADDRESS, 4) for i in [*self.ids, self.board_id]}
+        """One cycle's READs: 4 bytes at :data:`READ_ADDRESS` of every servo and the board,
+        in :attr:`read_order`."""
+        return {i: self.bus.read_bytes(i, READ_ADDRESS, 4) for i in self.read_order}
 
     def estimate(self, t: float, raw: dict[int, bytes]) -> Measurement:
         """The measurement, as the simulator's quantised sensors make it."""
@@ -377,10 +386,15 @@ class HandstandRunner:
         stop, reason = "completed", ""
         q_last = np.full(self.robot.n, math.nan)
         cycles = 0
-        self.controller.reset()
-        self._torso, self._last_gyro = None, 0.0
         try:
             self.setup()
+            # warm up (first calls of numpy/MuJoCo paths cost ~10 ms) while the gymnast is
+            # still held, then start from a clean controller and estimator
+            meas = self.estimate(0.0, self.read())
+            self.cog_angle(meas.q)
+            self.commands(np.asarray(self.controller.compute(0.0, meas), dtype=float))
+            self.controller.reset()
+            self._torso, self._last_gyro = None, 0.0
             t0 = time.monotonic()
             for k in range(n_cycles):
                 if flag:
