@@ -12,6 +12,7 @@ from typing import Any
 
 from bioloid.control.base import Controller
 from bioloid.control.controllers import dlqr_controller, lqr_controller
+from bioloid.control.robust import robust_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot
 
@@ -21,6 +22,7 @@ ControllerFactory = Callable[..., Controller]
 CONTROLLERS: dict[str, ControllerFactory] = {
     "lqr": lqr_controller,
     "dlqr": dlqr_controller,
+    "robust": robust_controller,
 }
 
 

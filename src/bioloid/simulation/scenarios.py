@@ -223,6 +223,19 @@ SCENARIOS: Mapping[str, Scenario] = {
             thesis_balanced=False,
             thesis_outcome="destabilises completely in less than 6 s",
         ),
+        Scenario(
+            "all-nonidealities",
+            "-",
+            "every non-ideality at once: encoders, gyro, 10 % dead zone, friction (issue 7)",
+            compensation="table",
+            encoder=True,
+            gyro=True,
+            deadzone=0.10,
+            friction=True,
+            duration=30.0,
+            thesis_balanced=False,
+            thesis_outcome="not run in the thesis; its DLQR fails each part (Figs. 6.6d, 6.7)",
+        ),
     )
 }
 

@@ -1,0 +1,56 @@
+"""Monte Carlo throughput: rollouts per second on 2 workers, local processes and Dask.
+
+Baseline in the same process: the same samples run serially in this process (one worker,
+no pool), so ``ratio_speedup`` = serial time / parallel time says what the engine gives on
+2 cores (ideal 2; process start and pickling take their share). Each rollout is one
+controller on one sample: 2 s of the all-non-idealities handstand on the planar plant.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks.conftest import best_time
+from bioloid.simulation.montecarlo import MonteCarloConfig, run_montecarlo
+
+CONFIG = MonteCarloConfig(samples=16, seed=0, duration=2.0)
+CONTROLLERS = ("robust", "dlqr")
+
+
+@pytest.mark.parametrize("engine", ["local", "dask"])
+def test_montecarlo_throughput(benchmark, engine: str) -> None:  # type: ignore[no-untyped-def]
+    def serial() -> None:
+        run_montecarlo(CONTROLLERS, CONFIG, workers=1)
+
+    base = best_time(serial, repeat=1)
+    if engine == "dask":
+        from distributed import Client, LocalCluster
+
+        with (
+            LocalCluster(
+                n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+            ) as cluster,
+            Client(cluster) as client,
+        ):
+            client.run(lambda: __import__("bioloid.simulation.montecarlo"))  # warm imports
+            result = benchmark.pedantic(
+                run_montecarlo,
+                args=(CONTROLLERS, CONFIG),
+                kwargs={"workers": 2, "engine": "dask", "client": client},
+                rounds=2,
+                iterations=1,
+            )
+    else:
+        result = benchmark.pedantic(
+            run_montecarlo,
+            args=(CONTROLLERS, CONFIG),
+            kwargs={"workers": 2},
+            rounds=2,
+            iterations=1,
+        )
+    rollouts = CONFIG.samples * len(CONTROLLERS)
+    assert sum(len(v) for v in result.results.values()) == rollouts
+    wall = benchmark.stats.stats.min
+    benchmark.extra_info["rollouts_per_second"] = rollouts / wall
+    benchmark.extra_info["serial_rollouts_per_second"] = rollouts / base
+    benchmark.extra_info["ratio_speedup"] = base / wall

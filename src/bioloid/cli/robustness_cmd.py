@@ -1,0 +1,121 @@
+"""``bioloid robustness``: Monte Carlo robustness of a balance controller beside the DLQR baseline.
+
+Exit code 0 when the sweep completed (the rates are data); 2 for bad input.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from bioloid.cli.common import console, emit_json
+from bioloid.errors import InputError
+from bioloid.io import check_writable
+
+#: The initial leans (rad) of the basin sweep.
+BASIN_LEANS = (-0.06, -0.05, -0.04, -0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the top-level ``robustness`` command."""
+
+    @app.command("robustness")
+    def robustness(
+        controller: str = typer.Option("robust", "--controller", help="Controller to test."),
+        samples: int = typer.Option(100, "--samples", help="Monte Carlo samples."),
+        workers: int = typer.Option(1, "--workers", help="Worker processes."),
+        engine: str = typer.Option("local", "--engine", help="local (processes) or dask."),
+        scheduler: str | None = typer.Option(
+            None, "--scheduler", help="Dask scheduler address (default: a LocalCluster)."
+        ),
+        duration: float = typer.Option(5.0, "--duration", help="Simulated seconds per sample."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the draws."),
+        baseline: str = typer.Option("dlqr", "--baseline", help="Baseline run beside it."),
+        basin: bool = typer.Option(True, "--basin/--no-basin", help="Sweep the initial lean."),
+        plot: str | None = typer.Option(None, "--plot", help="Write the basin plot (.png/.svg)."),
+        json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
+    ) -> None:
+        """Monte Carlo over masses, inertias, lengths (±10 %), friction, dead zone and start.
+
+        Every non-ideality is on; the DLQR baseline runs on the same samples.
+
+        Example: bioloid robustness --controller robust --samples 200 --workers 2 --json
+        """
+        from bioloid.control.registry import CONTROLLERS
+        from bioloid.simulation.montecarlo import (
+            MonteCarloConfig,
+            basin_of_attraction,
+            run_montecarlo,
+        )
+
+        for name, what in ((controller, "--controller"), (baseline, "--baseline")):
+            if name not in CONTROLLERS:
+                raise InputError(
+                    f"{what} {name!r} is unknown; expected one of {sorted(CONTROLLERS)}"
+                )
+        if engine not in ("local", "dask"):
+            raise InputError(f"--engine must be 'local' or 'dask', got {engine!r}")
+        if workers < 1:
+            raise InputError(f"--workers must be >= 1, got {workers}")
+        if plot is not None:
+            check_writable(plot)
+        names = (controller,) if baseline == controller else (controller, baseline)
+        cfg = MonteCarloConfig(samples=samples, seed=seed, duration=duration)
+        mc = run_montecarlo(
+            names,
+            cfg,
+            workers=workers,
+            engine=engine,  # type: ignore[arg-type]
+            client=scheduler,
+        )
+        basins = {}
+        if basin:
+            for nm in names:
+                basins[nm] = basin_of_attraction(nm, BASIN_LEANS, duration=duration)
+        result: dict[str, Any] = mc.to_dict()
+        for nm, b in basins.items():
+            result["controllers"][nm]["basin"] = b.radius
+            result["controllers"][nm]["basin_leans"] = b.leans.tolist()
+            result["controllers"][nm]["basin_success"] = b.success.tolist()
+        if plot is not None:
+            from bioloid.viz.plots import plot_montecarlo
+
+            runs = {}
+            for nm in names:
+                cols = mc.columns(nm)
+                if nm in basins:  # the sweep's points join the random samples
+                    import numpy as np
+
+                    cols = {
+                        "lean": np.r_[cols["lean"], basins[nm].leans],
+                        "success": np.r_[cols["success"], basins[nm].success.astype(float)],
+                        "peak_torque": np.r_[
+                            cols["peak_torque"], np.full(basins[nm].leans.size, np.nan)
+                        ],
+                    }
+                runs[nm] = {k: cols[k] for k in ("lean", "success")}
+            plot_montecarlo(
+                runs,
+                x="lean",
+                x_label="initial lean (rad)",
+                title=f"handstand robustness, {samples} samples, all non-idealities",
+                path=plot,
+            )
+        if json_out:
+            emit_json(result)
+            return
+        t = Table(title=f"Monte Carlo: {samples} samples, {duration:g} s each ({engine})")
+        for col in ("controller", "success rate", "peak torque (N·m)", "basin (rad)"):
+            t.add_column(col)
+        for nm in names:
+            s = mc.summary[nm]
+            t.add_row(
+                nm,
+                f"{100 * s.success_rate:.1f} % ({s.successes}/{s.samples})",
+                ", ".join(f"{v:.2f}" for v in s.peak_torque),
+                f"{basins[nm].radius:.3f}" if nm in basins else "-",
+            )
+        console.print(t)
+        console.print(f"{mc.rollouts_per_second:.2f} rollouts/s on {workers} worker(s)")

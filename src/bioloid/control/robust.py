@@ -1,0 +1,384 @@
+"""A handstand balance controller that survives the real servos (issue 7).
+
+The thesis's DLQR (§6.3) fails once the servo dead zone and the hand–bar friction are on
+(Figs. 6.6d, 6.7). :class:`RobustBalance` keeps its linear-quadratic core and adds what the
+thesis found missing, each part switchable so that its worth can be measured:
+
+* **a model with the hand–bar friction** (§4.2, 0.3 N·m·s/rad): the linearised chain of
+  eq. 5.27 with the viscous term −M⁻¹D of ``linearize``;
+* **a Kalman filter fusing encoders and gyroscope** (:mod:`bioloid.control.estimators`): the
+  measurement noise is the quantisation variance step²/12 of the 0.293° encoders, of the
+  servos' speed reading and of the 10 °/s gyroscope that gives q̇1;
+* **integral action for the CoG offsets** (LQI): integrators of the shoulder and hip angle
+  errors join the state of the DLQR design. The real CoG offsets (Table 4.1) that the
+  controller model (Table 5.1) does not know leave the plain DLQR with a torque bias and a
+  bent posture; the integrators remove the bias on the actuated joints, and with their
+  angles held the only equilibrium of the passive hands is the one with the real CoG over
+  the bar: the thesis's "angle compensation" (Table 6.1) found by the loop, not by trial;
+* **dead-zone compensation**: the AX-12 pair delivers ``sign(τ)·max(0, |τ| − τ_dz)``
+  (``bioloid.servo.ax12.JointActuator``); the controller adds ``τ_dz·sat(τ/ε)`` to its
+  request, the smoothed inverse of that dead zone;
+* **saturation awareness**: the request is clipped at what the joint can deliver with the
+  dead zone in the way, and the filter predicts with the clipped torque.
+
+The control law is ``u = u* − K·[x̂ − x*; ξ]`` with the DLQR gain of the friction model
+augmented with the integrators ξ (conditional integration: ξ holds while a joint saturates).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bioloid.control.base import Measurement
+from bioloid.control.controllers import Compensation, compensation_angles
+from bioloid.control.estimators import KalmanFilter, kalman_gain, quantization_variance
+from bioloid.control.lqr import LQRResult, dlqr
+from bioloid.dynamics import PlanarChain, linearize
+from bioloid.errors import InputError
+from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.robots.model import ChainView
+from bioloid.servo.ax12 import JointActuator
+from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
+
+FloatArray = NDArray[np.float64]
+
+#: Default posture of the shoulders and hips in the handstand (rad): hips bent 0.1 rad
+#: forward keeps a margin from their −11.7° stop (§4.1).
+DEFAULT_POSTURE = (0.0, 0.1)
+
+
+def _fraction(name: str, value: float, upper: float = 1.0) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value < upper):
+        raise InputError(f"{name} must be a fraction in [0, {upper:g}), got {value!r}")
+    return float(value)
+
+
+def _positive(name: str, value: float) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise InputError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def plant_family(
+    robot: ChainRobot,
+    *,
+    friction: Sequence[float] = (0.0, 0.125, 0.25, 0.375, 0.5),
+    spread: float = 0.10,
+    cog_offset: float = 0.15,
+    draws: int = 12,
+    posture: Sequence[float] = (0.0, 0.0),
+    ts: float = 0.01,
+    seed: int = 0,
+    view: ChainView = "controller",
+) -> list[tuple[FloatArray, FloatArray]]:
+    """ZOH models (Ad, Bd) of the uncertainty set the robust gain must stabilise.
+
+    Built from the ``view`` of the data (default the controller's, CoGs on the link axes;
+    ``"real"`` uses the measured offsets of Table 4.1): the nominal chain, and
+    ``draws`` chains with masses, inertias and lengths ×(1 ± ``spread``) and CoGs moved
+    across their link axes by up to ±``cog_offset``·lc (offsets the controller does not
+    know), each with every hand–bar friction of ``friction``. Each is linearised where it
+    balances with ``posture``.
+    """
+    from bioloid.control.swingup import upright_equilibrium
+
+    base = robot.view(view, friction=True)
+    rng = np.random.default_rng(seed)
+    n = base.n
+    variants = [(np.ones(n), np.ones(n), np.ones(n), np.zeros(n))]
+    for _ in range(draws):
+        variants.append(
+            (
+                rng.uniform(1 - spread, 1 + spread, n),
+                rng.uniform(1 - spread, 1 + spread, n),
+                rng.uniform(1 - spread, 1 + spread, n),
+                rng.uniform(-cog_offset, cog_offset, n),
+            )
+        )
+    models = []
+    for mass, inertia, length, across in variants:
+        for f in friction:
+            fr = base.friction.copy()
+            fr[~base.actuated] = f
+            params = dataclasses.replace(
+                base,
+                mass=base.mass * mass,
+                inertia=base.inertia * inertia,
+                length=base.length * length,
+                com_along=base.com_along * length,
+                com_across=(base.com_across + base.com_along * across) * length,
+                friction=fr,
+            )
+            chain = PlanarChain(params)
+            lin = linearize(chain, upright_equilibrium(chain, posture)).discretize(ts)
+            models.append((lin.A, lin.B))
+    return models
+
+
+def spectral_radius(models: Sequence[tuple[FloatArray, FloatArray]], K: FloatArray) -> float:
+    """The largest closed-loop spectral radius of u = −K·x over ``models``."""
+    return max(float(np.abs(np.linalg.eigvals(a - b @ K)).max()) for a, b in models)
+
+
+#: Robust gains already designed in this process (the search takes seconds).
+_GAINS: dict[tuple[object, ...], FloatArray] = {}
+
+
+def minimax_gain(
+    models: Sequence[tuple[FloatArray, FloatArray]],
+    K0: ArrayLike,
+    *,
+    rounds: int = 3,
+    max_iter: int = 3000,
+) -> FloatArray:
+    """Static gain minimising the worst closed-loop spectral radius over ``models``.
+
+    A derivative-free (Nelder–Mead) search from the LQR gain ``K0``, restarted ``rounds``
+    times: the multi-model robust design of a static state feedback.
+    """
+    from scipy.optimize import minimize
+
+    k0 = np.asarray(K0, dtype=float)
+    shape = k0.shape
+
+    def worst(k: FloatArray) -> float:
+        return spectral_radius(models, k.reshape(shape))
+
+    best = k0.ravel()
+    for _ in range(rounds):
+        res = minimize(
+            worst,
+            best,
+            method="Nelder-Mead",
+            options={"maxiter": max_iter, "xatol": 1e-4, "fatol": 1e-6},
+        )
+        best = np.asarray(res.x)
+    return best.reshape(shape)
+
+
+class RobustBalance:
+    """Kalman filter + integral action (LQI) + dead-zone compensation, on a DLQR core.
+
+    A :class:`~bioloid.control.base.Controller`. Build it with :func:`robust_controller`.
+
+    Parameters
+    ----------
+    robot
+        The robot data; the controller uses its *controller* view (CoGs on the link axes,
+        Table 5.1), never the real offsets.
+    ts
+        Sample time (s).
+    Q, R
+        DLQR weights on x = [q − q*, q̇] and u.
+    Qi
+        Weight of the integrators of the actuated joints' angle errors.
+    posture
+        Shoulder and hip angles to hold (rad); the model is linearised where the controller
+        model balances with them.
+    friction
+        Put the hand–bar friction of the robot data into the model.
+    kalman
+        Estimate the state with the Kalman filter (else use the measurement as it comes).
+    integral
+        Integral action on the actuated joints' angles; else a fixed set point with the
+        ``compensation`` of the thesis.
+    deadzone
+        Dead zone to compensate, as a fraction of the servo's speed range (the thesis's
+        0.10); 0 turns the compensation off.
+    smoothing
+        Width ε (N·m) of the compensation's transition through zero torque.
+    compensation
+        Angle compensation of the set point (names of
+        :func:`bioloid.control.controllers.compensation_angles`): all three angles when
+        ``integral`` is off; with it on only the hands' α1 (the integrators hold the posture).
+    process_noise
+        Kalman process noise: standard deviation per sample of the rates' model error (rad/s).
+    """
+
+    def __init__(
+        self,
+        robot: ChainRobot,
+        *,
+        ts: float = 0.01,
+        Q: float | ArrayLike = 100.0,
+        R: float | ArrayLike = 10.0,
+        Qi: float = 100.0,
+        posture: Sequence[float] = DEFAULT_POSTURE,
+        friction: bool = True,
+        kalman: bool = True,
+        integral: bool = False,
+        deadzone: float = 0.10,
+        smoothing: float = 0.05,
+        compensation: Compensation = "hands",
+        process_noise: float = 0.5,
+        gain: str = "lqr",
+        model: str = "controller",
+    ) -> None:
+        from bioloid.control.swingup import upright_equilibrium
+
+        self.ts = _positive("ts", ts)
+        self.name = "robust"
+        n = robot.n
+        post = np.asarray(posture, dtype=float).reshape(-1)
+        if post.size != n - 1 or not np.all(np.isfinite(post)):
+            raise InputError(
+                f"posture must have {n - 1} finite angles (rad), got {list(posture)!r}"
+            )
+        if not (math.isfinite(Qi) and Qi >= 0):
+            raise InputError(f"Qi must be a finite weight >= 0, got {Qi!r}")
+        self.kalman = bool(kalman)
+        self.integral = bool(integral)
+        self.smoothing = _positive("smoothing", smoothing)
+        self.deadzone = _fraction("deadzone", deadzone)
+        self.process_noise = _positive("process_noise", process_noise)
+        self.n = n
+        self.posture = post
+        if model not in ("controller", "real"):
+            raise InputError(f"model must be 'controller' or 'real', got {model!r}")
+        self.model = model
+        chain = PlanarChain(robot.view(model, friction=friction))  # type: ignore[arg-type]
+        self.chain = chain
+        cont = linearize(chain, upright_equilibrium(chain, post))
+        self.q_star = cont.q_eq.copy()
+        self.u_star = np.asarray(cont.u_eq, dtype=float)
+        disc = cont.discretize(self.ts)
+        ad, bd = disc.A, disc.B
+        m, l_in = bd.shape
+        self._act = np.flatnonzero(chain.params.actuated)
+        qm = np.asarray(Q, dtype=float)
+        qm = qm * np.eye(m) if qm.ndim == 0 else qm
+        if integral:
+            # ξ⁺ = ξ + ts·(q_act − q_act*): the augmented DLQR (LQI)
+            a_aug = np.zeros((m + l_in, m + l_in))
+            a_aug[:m, :m] = ad
+            a_aug[m:, m:] = np.eye(l_in)
+            a_aug[m + np.arange(l_in), self._act] = self.ts
+            b_aug = np.vstack([bd, np.zeros((l_in, l_in))])
+            q_aug = np.zeros((m + l_in, m + l_in))
+            q_aug[:m, :m] = qm
+            q_aug[m:, m:] = Qi * np.eye(l_in)
+            self.design: LQRResult = dlqr(a_aug, b_aug, q_aug, R, self.ts)
+        else:
+            self.design = dlqr(ad, bd, qm, R, self.ts)
+        self.K = self.design.K
+        self.gain = gain
+        if gain == "minimax":
+            if integral:
+                raise InputError("the minimax gain is a static state feedback: use integral=False")
+            key = (
+                json.dumps(robot.to_dict(), sort_keys=True, default=str),
+                self.ts,
+                tuple(post),
+                float(np.sum(qm)),
+                json.dumps(np.asarray(R).tolist()),
+                model,
+            )
+            if key not in _GAINS:
+                family = plant_family(
+                    robot,
+                    ts=self.ts,
+                    posture=tuple(float(v) for v in post),
+                    view=model,  # type: ignore[arg-type]
+                    draws=0 if model == "real" else 12,
+                    cog_offset=0.0 if model == "real" else 0.15,
+                )
+                _GAINS[key] = minimax_gain(family, self.K)
+            self.K = _GAINS[key]
+        elif gain != "lqr":
+            raise InputError(f"gain must be 'lqr' or 'minimax', got {gain!r}")
+        # actuators: what a joint can deliver with the dead zone, and the dead zone's torque
+        act = [
+            JointActuator(servos=max(j.servos, 1), deadzone=self.deadzone)
+            for j in robot.joints
+            if j.actuated
+        ]
+        self.u_max = np.array([a.joint_max_torque for a in act])
+        self.tau_dz = np.array([a.deadzone_units * a.resolution for a in act])
+        # fixed set point (integral off): the thesis's compensation about the handstand
+        alpha = compensation_angles(robot, compensation)
+        q_fixed = alpha.copy()
+        q_fixed[0] += math.pi / 2
+        self._dx_fixed = np.concatenate([q_fixed - self.q_star, np.zeros(n)])
+        if integral:  # the posture is held by the integrators; q1 starts from α1
+            self._dx_fixed[1:n] = 0.0
+        # Kalman filter on δx; measurement noise = quantisation variances
+        rn = np.diag(
+            [quantization_variance(RAD_PER_TICK)] * n
+            + [
+                quantization_variance(robot.gyro_resolution)
+                + quantization_variance(RADS_PER_SPEED_UNIT)
+            ]
+            + [quantization_variance(RADS_PER_SPEED_UNIT)] * (n - 1)
+        )
+        qn = np.zeros((m, m))
+        qn[n:, n:] = np.eye(n) * self.process_noise**2
+        qn[:n, :n] = np.eye(n) * (self.process_noise * self.ts) ** 2
+        self.kalman_design = kalman_gain(ad, np.eye(m), qn, rn)
+        self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
+        self._xi = np.zeros(l_in)
+        self._u_prev = np.zeros(l_in)
+        self._first = True
+
+    @property
+    def q_ref(self) -> FloatArray:
+        """The set point of the model (rad): where the loop's final error is measured from."""
+        return np.asarray(self.q_star + self._dx_fixed[: self.n])
+
+    def reset(self) -> None:
+        """Forget the estimate, the integrators and the last input."""
+        self._u_prev = np.zeros_like(self._u_prev)
+        self._xi = np.zeros_like(self._xi)
+        self._first = True
+
+    def compensate(self, u: ArrayLike) -> FloatArray:
+        """Add the smoothed inverse of the dead zone to a torque request (N·m)."""
+        u_arr = np.asarray(u, dtype=float)
+        return np.asarray(u_arr + self.tau_dz * np.clip(u_arr / self.smoothing, -1.0, 1.0))
+
+    def compute(self, t: float, meas: Measurement) -> FloatArray:
+        """Torque requests (N·m) of the actuated joints."""
+        n = self.n
+        dx_meas = meas.state - np.concatenate([self.q_star, np.zeros(n)])
+        if self.kalman:
+            if self._first:
+                self._kf.reset(dx_meas)
+            dx = self._kf.update(dx_meas, self._u_prev)
+        else:
+            dx = dx_meas
+        self._first = False
+        err = dx - self._dx_fixed
+        if self.integral:
+            raw = self.u_star - self.K @ np.concatenate([err, self._xi])
+        else:
+            raw = self.u_star - self.K @ err
+        u = np.clip(raw, -self.u_max, self.u_max)
+        if self.integral:
+            # conditional integration: a saturated joint's integrator holds (anti-windup)
+            free = np.abs(raw) < self.u_max
+            self._xi = self._xi + np.where(free, self.ts * dx[self._act], 0.0)
+        self._u_prev = u - self.u_star
+        if self.deadzone > 0:
+            return self.compensate(u)
+        return np.asarray(u)
+
+
+def robust_controller(
+    robot: ChainRobot | None = None,
+    *,
+    ts: float = 0.01,
+    compensation: Compensation = "hands",
+    **options: Any,
+) -> RobustBalance:
+    """The issue-7 balance controller (registry name ``robust``).
+
+    Options as :class:`RobustBalance`.
+    """
+    robot = robot if robot is not None else load_chain_robot("gymnast")
+    return RobustBalance(robot, ts=ts, compensation=compensation, **options)

@@ -1,0 +1,523 @@
+"""Monte Carlo robustness of the handstand balance, on local processes or on Dask.
+
+Each sample draws a perturbed gymnast and a start, builds the plant from the perturbed data
+and the controller from the *nominal* data (the controller never knows the sample), and
+runs the closed loop of :func:`bioloid.simulation.loop.simulate` with every non-ideality on:
+quantised encoders and gyroscope, the servos' dead zone and 2 N·m saturation, hand–bar
+friction, 10 ms sampling and the real CoG offsets.
+
+What a sample draws (uniform, independently per link; :class:`MonteCarloConfig`):
+
+* mass, planar inertia, length of each link: ×(1 ± ``spread``) (the CoG distance scales
+  with the length, so the CoG stays at the same fraction of the link);
+* hand–bar friction in [0, 0.5] N·m·s/rad and servo dead zone in [0, 12 %];
+* the initial lean: q1 is the sample's own upright equilibrium (CoG over the bar) plus a
+  lean in ±``lean``; shoulders and hips start at ±``joint_offset``.
+
+Sample ``i`` of a run with seed ``s`` uses ``numpy.random.default_rng([s, i])``: the draws
+do not depend on the engine, the number of workers or the chunking, so a run is
+reproducible and the same samples go to every controller.
+
+Engines: ``"local"`` (``concurrent.futures.ProcessPoolExecutor``, the default; one worker
+runs in-process) and ``"dask"`` (``dask.distributed``: a given ``Client``, a scheduler
+address, or a ``LocalCluster`` started for the run). Dask rather than Ray: it is a pure
+Python dependency already in ``pyproject`` (``dask[distributed]``), its ``LocalCluster``
+runs the tests on the same machine and the same futures API scales to a cluster
+(``dask-jobqueue`` / ``dask-kubernetes``), while Ray needs its own heavy runtime.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bioloid.control.registry import make_controller
+from bioloid.errors import InputError
+from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.simulation.actuators import ServoActuator
+from bioloid.simulation.loop import FALL_ANGLE, simulate
+from bioloid.simulation.plants import make_plant
+from bioloid.simulation.sensors import SensorConfig
+
+FloatArray = NDArray[np.float64]
+Engine = Literal["local", "dask"]
+
+
+@dataclass(frozen=True)
+class MonteCarloConfig:
+    """What a Monte Carlo run perturbs and how long each sample runs.
+
+    Attributes
+    ----------
+    samples
+        Number of samples.
+    seed
+        Seed of the draws (sample i uses ``default_rng([seed, i])``).
+    duration
+        Simulated time per sample (s).
+    spread
+        Relative spread of masses, inertias and lengths (0.10: ±10 %).
+    friction
+        Range of the hand–bar friction (N·m·s/rad).
+    deadzone
+        Range of the servo dead zone (fraction of the speed range).
+    lean
+        Half-range of the initial lean about the sample's upright equilibrium (rad).
+    joint_offset
+        Half-range of the initial shoulder and hip angles (rad).
+    ts
+        Controller sample time (s).
+    plant_step
+        RK4 step of the planar plant (s).
+    plant
+        ``"planar"`` or ``"mujoco"``.
+    """
+
+    samples: int = 100
+    seed: int = 0
+    duration: float = 5.0
+    spread: float = 0.10
+    friction: tuple[float, float] = (0.0, 0.5)
+    deadzone: tuple[float, float] = (0.0, 0.12)
+    lean: float = 0.01
+    joint_offset: float = 0.01
+    ts: float = 0.01
+    plant_step: float = 2e-3
+    plant: str = "planar"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.samples, int) and self.samples >= 1):
+            raise InputError(f"samples must be a positive integer, got {self.samples!r}")
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise InputError(
+                f"duration must be a positive number of seconds, got {self.duration!r}"
+            )
+        if not (0 <= self.spread < 1):
+            raise InputError(f"spread must be a fraction in [0, 1), got {self.spread!r}")
+        lo, hi = self.friction
+        if not (0 <= lo <= hi):
+            raise InputError(f"friction range must satisfy 0 <= low <= high, got {self.friction!r}")
+        lo, hi = self.deadzone
+        if not (0 <= lo <= hi < 1):
+            raise InputError(f"deadzone range must lie in [0, 1), got {self.deadzone!r}")
+        if not (self.lean >= 0 and self.joint_offset >= 0):
+            raise InputError(
+                f"lean and joint_offset must be >= 0 rad, got {self.lean!r}, {self.joint_offset!r}"
+            )
+        if self.plant not in ("planar", "mujoco"):
+            raise InputError(f"plant must be 'planar' or 'mujoco', got {self.plant!r}")
+
+
+@dataclass(frozen=True)
+class SampleDraw:
+    """The perturbation of one sample."""
+
+    index: int
+    mass: tuple[float, ...]
+    inertia: tuple[float, ...]
+    length: tuple[float, ...]
+    friction: float
+    deadzone: float
+    lean: float
+    joint_offset: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """One controller's outcome on one sample (the fields ``plot_montecarlo`` reads)."""
+
+    index: int
+    controller: str
+    success: bool
+    fell_at: float | None
+    peak_torque: tuple[float, ...]
+    reason: str
+    lean: float
+    friction: float
+    deadzone: float
+
+
+@dataclass(frozen=True)
+class ControllerSummary:
+    """Aggregate of one controller over a run.
+
+    Attributes
+    ----------
+    success_rate
+        Fraction of samples balanced for the whole duration.
+    peak_torque
+        Largest delivered torque over the samples, per actuated joint (N·m).
+    peak_torque_p95
+        95th percentile of each sample's largest torque (N·m).
+    median_fell_at
+        Median time of the falls (s), ``None`` without falls.
+    """
+
+    controller: str
+    samples: int
+    successes: int
+    success_rate: float
+    peak_torque: tuple[float, ...]
+    peak_torque_p95: float
+    median_fell_at: float | None
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """A Monte Carlo run: configuration, every sample's outcome, and summaries."""
+
+    config: MonteCarloConfig
+    engine: str
+    workers: int
+    wall_time: float
+    results: dict[str, tuple[SampleResult, ...]]
+    summary: dict[str, ControllerSummary]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def rollouts_per_second(self) -> float:
+        """Closed-loop rollouts (samples × controllers) per wall-clock second."""
+        total = sum(len(v) for v in self.results.values())
+        return total / self.wall_time if self.wall_time > 0 else math.inf
+
+    def columns(self, controller: str) -> dict[str, FloatArray]:
+        """One controller's samples as columns (``lean``, ``success``, ``peak_torque``, …)."""
+        rs = self.results[controller]
+        return {
+            "lean": np.array([r.lean for r in rs]),
+            "success": np.array([r.success for r in rs], dtype=float),
+            "peak_torque": np.array([max(r.peak_torque) for r in rs]),
+            "friction": np.array([r.friction for r in rs]),
+            "deadzone": np.array([r.deadzone for r in rs]),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summaries and configuration as JSON-ready values."""
+        return {
+            "config": dataclasses.asdict(self.config),
+            "engine": self.engine,
+            "workers": self.workers,
+            "wall_time": self.wall_time,
+            "rollouts_per_second": self.rollouts_per_second,
+            "controllers": {k: dataclasses.asdict(v) for k, v in self.summary.items()},
+            **self.meta,
+        }
+
+
+# --------------------------------------------------------------------------- draws
+
+
+def draw_sample(config: MonteCarloConfig, index: int, n: int = 3) -> SampleDraw:
+    """The perturbation of sample ``index`` (independent of engine and chunking)."""
+    rng = np.random.default_rng([config.seed, index])
+    s = config.spread
+
+    def scale() -> tuple[float, ...]:
+        return tuple(float(v) for v in rng.uniform(1 - s, 1 + s, n))
+
+    mass, inertia, length = scale(), scale(), scale()
+    friction = float(rng.uniform(*config.friction))
+    deadzone = float(rng.uniform(*config.deadzone))
+    lean = float(rng.uniform(-config.lean, config.lean))
+    offs = tuple(float(v) for v in rng.uniform(-config.joint_offset, config.joint_offset, n - 1))
+    return SampleDraw(index, mass, inertia, length, friction, deadzone, lean, offs)
+
+
+def perturbed_robot(robot: ChainRobot, draw: SampleDraw) -> ChainRobot:
+    """The robot with the sample's masses, inertias, lengths and hand–bar friction."""
+    links = tuple(
+        dataclasses.replace(
+            lk,
+            mass=lk.mass * m,
+            inertia=lk.inertia * i,
+            length=lk.length * ln,
+            com_distance=lk.com_distance * ln,
+        )
+        for lk, m, i, ln in zip(robot.links, draw.mass, draw.inertia, draw.length, strict=True)
+    )
+    joints = tuple(
+        j if j.actuated else dataclasses.replace(j, friction=draw.friction) for j in robot.joints
+    )
+    return dataclasses.replace(robot, links=links, joints=joints)
+
+
+def upright_q1(robot: ChainRobot, posture: Sequence[float]) -> float:
+    """q1 that puts the robot's real CoG over the bar with the other joints at ``posture``."""
+    from bioloid.control.swingup import upright_equilibrium
+    from bioloid.dynamics import PlanarChain
+
+    chain = PlanarChain(robot.view("real", friction=False))
+    return float(upright_equilibrium(chain, posture)[0])
+
+
+# --------------------------------------------------------------------------- one sample
+
+
+def run_sample(
+    controller: str,
+    config: MonteCarloConfig,
+    index: int,
+    options: dict[str, Any] | None = None,
+    robot: ChainRobot | None = None,
+    draw: SampleDraw | None = None,
+) -> SampleResult:
+    """Run ``controller`` (a registry name) on sample ``index`` of ``config``."""
+    nominal = robot if robot is not None else load_chain_robot("gymnast")
+    d = draw if draw is not None else draw_sample(config, index, nominal.n)
+    real = perturbed_robot(nominal, d)
+    plant = make_plant(
+        "mujoco" if config.plant == "mujoco" else "planar",
+        real,
+        com="real",
+        friction=True,
+        h=config.plant_step,
+    )
+    ctrl = make_controller(controller, nominal, ts=config.ts, **(options or {}))
+    q0 = np.zeros(nominal.n)
+    q0[1:] = d.joint_offset
+    q0[0] = upright_q1(real, d.joint_offset) + d.lean
+    res = simulate(
+        plant,
+        ctrl,
+        duration=config.duration,
+        q0=q0,
+        sensors=SensorConfig(encoder=True, gyro=True),
+        actuator=ServoActuator(real, deadzone=d.deadzone),
+        seed=config.seed + index,
+        fall_angle=FALL_ANGLE,
+    )
+    out = res.outcome
+    return SampleResult(
+        index=index,
+        controller=controller,
+        success=bool(out.balanced),
+        fell_at=out.fell_at,
+        peak_torque=tuple(out.peak_torque),
+        reason=out.reason,
+        lean=d.lean,
+        friction=d.friction,
+        deadzone=d.deadzone,
+    )
+
+
+def _run_chunk(
+    controllers: tuple[str, ...],
+    config: MonteCarloConfig,
+    indices: tuple[int, ...],
+    options: dict[str, dict[str, Any]],
+) -> list[SampleResult]:
+    robot = load_chain_robot("gymnast")
+    out: list[SampleResult] = []
+    for i in indices:
+        d = draw_sample(config, i, robot.n)
+        for c in controllers:
+            out.append(run_sample(c, config, i, options.get(c), robot, d))
+    return out
+
+
+def _chunks(n: int, parts: int) -> list[tuple[int, ...]]:
+    parts = max(1, min(n, parts))
+    return [tuple(range(k, n, parts)) for k in range(parts)]
+
+
+def _summary(name: str, rs: Sequence[SampleResult]) -> ControllerSummary:
+    ok = sum(r.success for r in rs)
+    peaks = np.array([r.peak_torque for r in rs])
+    falls = [r.fell_at for r in rs if r.fell_at is not None]
+    return ControllerSummary(
+        controller=name,
+        samples=len(rs),
+        successes=ok,
+        success_rate=ok / len(rs),
+        peak_torque=tuple(float(v) for v in peaks.max(axis=0)),
+        peak_torque_p95=float(np.percentile(peaks.max(axis=1), 95)),
+        median_fell_at=float(np.median(falls)) if falls else None,
+    )
+
+
+def run_montecarlo(
+    controllers: Iterable[str],
+    config: MonteCarloConfig,
+    *,
+    workers: int = 1,
+    engine: Engine = "local",
+    client: Any = None,
+    options: dict[str, dict[str, Any]] | None = None,
+    chunks_per_worker: int = 4,
+    progress: Callable[[int, int], None] | None = None,
+) -> MonteCarloResult:
+    """Run every controller on the same ``config.samples`` samples.
+
+    Parameters
+    ----------
+    controllers
+        Registry names (:data:`bioloid.control.registry.CONTROLLERS`), e.g.
+        ``("robust", "dlqr")``.
+    config
+        The perturbations and the horizon.
+    workers
+        Processes (local) or, for Dask without a ``client``, LocalCluster workers.
+    engine
+        ``"local"`` or ``"dask"``.
+    client
+        For Dask: a ``distributed.Client`` or a scheduler address (``"tcp://host:8786"``);
+        ``None`` starts a ``LocalCluster(n_workers=workers, processes=True)`` for the run.
+    options
+        Per controller name, keyword options of its factory.
+    chunks_per_worker
+        Work units per worker (load balancing).
+    progress
+        Called with (chunks done, chunks total).
+    """
+    names = tuple(controllers)
+    if not names:
+        raise InputError("run_montecarlo: give at least one controller")
+    for nm in names:  # fail early, in this process, on an unknown name or option
+        make_controller(nm, None, ts=config.ts, **((options or {}).get(nm) or {}))
+    if not (isinstance(workers, int) and workers >= 1):
+        raise InputError(f"workers must be a positive integer, got {workers!r}")
+    if engine not in ("local", "dask"):
+        raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")
+    opts = dict(options or {})
+    parts = _chunks(config.samples, workers * max(1, chunks_per_worker))
+    t0 = time.perf_counter()
+    flat: list[SampleResult] = []
+    if engine == "local":
+        if workers == 1:
+            for k, idx in enumerate(parts):
+                flat.extend(_run_chunk(names, config, idx, opts))
+                if progress:
+                    progress(k + 1, len(parts))
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futs = [pool.submit(_run_chunk, names, config, idx, opts) for idx in parts]
+                for k, fut in enumerate(futs):
+                    flat.extend(fut.result())
+                    if progress:
+                        progress(k + 1, len(parts))
+    else:
+        flat = _run_dask(names, config, parts, opts, workers, client, progress)
+    wall = time.perf_counter() - t0
+    results = {
+        nm: tuple(sorted((r for r in flat if r.controller == nm), key=lambda r: r.index))
+        for nm in names
+    }
+    return MonteCarloResult(
+        config=config,
+        engine=engine,
+        workers=workers,
+        wall_time=wall,
+        results=results,
+        summary={nm: _summary(nm, rs) for nm, rs in results.items()},
+    )
+
+
+def _run_dask(
+    names: tuple[str, ...],
+    config: MonteCarloConfig,
+    parts: list[tuple[int, ...]],
+    opts: dict[str, dict[str, Any]],
+    workers: int,
+    client: Any,
+    progress: Callable[[int, int], None] | None,
+) -> list[SampleResult]:
+    from distributed import Client, LocalCluster, as_completed
+
+    own_cluster = None
+    own_client = None
+    if client is None:
+        own_cluster = LocalCluster(  # type: ignore[no-untyped-call]
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        own_client = Client(own_cluster)  # type: ignore[no-untyped-call]
+        cl = own_client
+    elif isinstance(client, str):
+        own_client = Client(client)  # type: ignore[no-untyped-call]
+        cl = own_client
+    else:
+        cl = client
+    try:
+        futs = [cl.submit(_run_chunk, names, config, idx, opts, pure=False) for idx in parts]
+        flat: list[SampleResult] = []
+        for k, fut in enumerate(as_completed(futs)):  # type: ignore[no-untyped-call]
+            flat.extend(fut.result())
+            if progress:
+                progress(k + 1, len(parts))
+        return flat
+    finally:
+        if own_client is not None:
+            own_client.close()  # type: ignore[no-untyped-call]
+        if own_cluster is not None:
+            own_cluster.close()
+
+
+# --------------------------------------------------------------------------- basin
+
+
+@dataclass(frozen=True)
+class BasinResult:
+    """Recovery against the initial lean, nominal robot, every non-ideality on.
+
+    Attributes
+    ----------
+    leans
+        The initial leans tried (rad, about the upright equilibrium).
+    success
+        Whether each recovered.
+    radius
+        The largest ``r`` such that every lean with ``|lean| <= r`` recovered.
+    """
+
+    controller: str
+    leans: FloatArray
+    success: NDArray[np.bool_]
+    radius: float
+
+
+def basin_radius(leans: FloatArray, success: NDArray[np.bool_]) -> float:
+    """The largest |lean| below the smallest failing |lean| (0 if the closest fails)."""
+    a = np.abs(np.asarray(leans, dtype=float))
+    s = np.asarray(success, dtype=bool)
+    if s.all():
+        return float(a.max())
+    first_fail = float(a[~s].min())
+    ok = a[s & (a < first_fail)]
+    return float(ok.max()) if ok.size else 0.0
+
+
+def basin_of_attraction(
+    controller: str,
+    leans: Sequence[float],
+    *,
+    duration: float = 5.0,
+    deadzone: float = 0.10,
+    options: dict[str, Any] | None = None,
+    plant_step: float = 2e-3,
+) -> BasinResult:
+    """Sweep the initial lean on the nominal robot with all non-idealities (10 % dead zone)."""
+    lv = np.asarray(leans, dtype=float)
+    cfg = MonteCarloConfig(samples=1, duration=duration, spread=0.0, plant_step=plant_step)
+    robot = load_chain_robot("gymnast")
+    ok = []
+    for k, lean in enumerate(lv):
+        d = SampleDraw(
+            k,
+            (1.0,) * 3,
+            (1.0,) * 3,
+            (1.0,) * 3,
+            robot.joints[0].friction,
+            deadzone,
+            float(lean),
+            (0.0,) * (robot.n - 1),
+        )
+        ok.append(run_sample(controller, cfg, k, options, robot, d).success)
+    s = np.array(ok, dtype=bool)
+    return BasinResult(controller, lv, s, basin_radius(lv, s))

@@ -1,0 +1,157 @@
+"""Monte Carlo robustness: reproducible draws, the same answers on every engine, the basin."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from bioloid.cli.main import main
+from bioloid.errors import InputError
+from bioloid.robots import load_chain_robot
+from bioloid.simulation.montecarlo import (
+    MonteCarloConfig,
+    basin_radius,
+    draw_sample,
+    perturbed_robot,
+    run_montecarlo,
+    upright_q1,
+)
+
+SMALL = MonteCarloConfig(samples=6, seed=3, duration=0.6)
+
+
+def _key(r: object) -> tuple[object, ...]:
+    return tuple(dataclasses.asdict(r).values())  # type: ignore[call-overload]
+
+
+def test_draws_are_reproducible_and_within_the_ranges() -> None:
+    cfg = MonteCarloConfig(samples=200, seed=7)
+    draws = [draw_sample(cfg, i) for i in range(200)]
+    assert draws[17] == draw_sample(cfg, 17)
+    assert draws[17] != draw_sample(dataclasses.replace(cfg, seed=8), 17)
+    m = np.array([d.mass for d in draws])
+    assert m.min() >= 0.9 and m.max() <= 1.1 and m.std() > 0.04  # uniform ±10 %: σ = 0.058
+    assert all(0 <= d.friction <= 0.5 and 0 <= d.deadzone <= 0.12 for d in draws)
+    assert max(abs(d.lean) for d in draws) <= cfg.lean
+
+
+def test_perturbed_robot_scales_the_data() -> None:
+    robot = load_chain_robot("gymnast")
+    d = draw_sample(MonteCarloConfig(seed=1), 0)
+    p = perturbed_robot(robot, d)
+    for a, b, m, i, ln in zip(robot.links, p.links, d.mass, d.inertia, d.length, strict=True):
+        assert_allclose(b.mass, a.mass * m)
+        assert_allclose(b.inertia, a.inertia * i)
+        assert_allclose([b.length, b.com_distance], [a.length * ln, a.com_distance * ln])
+    assert p.joints[0].friction == d.friction
+    # physics: the start is the sample's own balance point (its real CoG over the bar)
+    from bioloid.dynamics import PlanarChain
+
+    q1 = upright_q1(p, d.joint_offset)
+    cog = PlanarChain(p.view("real")).com(np.r_[q1, d.joint_offset])
+    assert abs(float(cog[0])) < 1e-12
+
+
+def test_local_processes_give_the_same_answers_as_one_process() -> None:
+    one = run_montecarlo(("robust", "dlqr"), SMALL, workers=1)
+    two = run_montecarlo(("robust", "dlqr"), SMALL, workers=2)
+    for name in ("robust", "dlqr"):
+        assert [_key(r) for r in one.results[name]] == [_key(r) for r in two.results[name]]
+    assert one.summary["robust"].samples == SMALL.samples
+
+
+def test_dask_local_cluster_gives_the_same_answers() -> None:
+    from distributed import Client, LocalCluster
+
+    local = run_montecarlo(("robust",), SMALL, workers=1)
+    with (
+        LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        dist = run_montecarlo(("robust",), SMALL, engine="dask", client=client, workers=2)
+    assert [_key(r) for r in dist.results["robust"]] == [_key(r) for r in local.results["robust"]]
+    assert dist.engine == "dask"
+
+
+def test_basin_radius_closed_form() -> None:
+    leans = np.array([-0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03])
+    assert basin_radius(leans, np.array([0, 1, 1, 1, 1, 0, 1], bool)) == pytest.approx(0.01)
+    assert basin_radius(leans, np.ones(7, bool)) == pytest.approx(0.03)
+    assert basin_radius(leans, np.array([1, 1, 1, 0, 1, 1, 1], bool)) == 0.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"samples": 0}, "samples must be a positive"),
+        ({"deadzone": (0.2, 0.1)}, "deadzone range"),
+        ({"friction": (-1.0, 0.5)}, "friction range"),
+        ({"plant": "moon"}, "plant must be"),
+    ],
+)
+def test_bad_configs_are_refused(kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(InputError, match=match):
+        MonteCarloConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_unknown_controller_is_refused_before_any_work() -> None:
+    with pytest.raises(InputError, match="unknown controller"):
+        run_montecarlo(("nope",), SMALL)
+
+
+def test_robustness_cli_json_and_plot(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    png = tmp_path / "basin.png"
+    argv = ["robustness", "--samples", "4", "--duration", "0.5", "--plot", str(png), "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    rob, base = out["controllers"]["robust"], out["controllers"]["dlqr"]
+    assert rob["samples"] == base["samples"] == 4
+    assert 0.0 <= rob["success_rate"] <= 1.0 and "basin" in rob and "basin" in base
+    assert out["rollouts_per_second"] > 0
+    assert png.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("argv", "word"),
+    [
+        (["robustness", "--controller", "nope"], "nope"),
+        (["robustness", "--workers", "0"], "--workers"),
+        (["robustness", "--engine", "ray"], "ray"),
+    ],
+)
+def test_robustness_cli_bad_input(
+    argv: list[str], word: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert word in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_monte_carlo_1000_samples_chosen_controller_beats_the_baseline() -> None:
+    cfg = MonteCarloConfig(samples=1000, seed=0, duration=HORIZON)
+    mc = run_montecarlo(("robust", "dlqr"), cfg, workers=2)
+    rob, base = mc.summary["robust"], mc.summary["dlqr"]
+    assert rob.samples == base.samples == 1000
+    # Wilson 95 % intervals do not overlap: the difference is not sampling noise
+    from bioloid.viz.plots import success_rate
+
+    _, rob_low, _ = success_rate([r.success for r in mc.results["robust"]])
+    _, _, base_high = success_rate([r.success for r in mc.results["dlqr"]])
+    assert rob_low > base_high
+    assert max(rob.peak_torque) <= 2.0
+    print(json.dumps(mc.to_dict()["controllers"], indent=1))
+
+
+#: The horizon of the 1000-sample test (s): see docs/control.md for the evidence that falls
+#: happen within it.
+HORIZON = 3.0
+assert math.isfinite(HORIZON)
