@@ -81,3 +81,62 @@ def test_realtime_100hz_handstand_holds_for_10s(
     chain = PlanarChain(load_chain_robot("gymnast").view("real", friction=False))
     x, y = chain.com(true[:, 1:4]).T
     assert np.max(np.abs(np.arctan2(x, y))) < math.radians(30.0)
+
+
+class _FakeClock:
+    """A clock for the wall-clock code paths: ``sleep`` moves it, each bus transaction costs
+    a seeded random time (what a pty at 1 Mbps costs on a healthy machine)."""
+
+    def __init__(self, seed: int, per_transaction: float, spread: float) -> None:
+        self.t = 1000.0
+        self.rng = np.random.default_rng(seed)
+        self.per_transaction = per_transaction
+        self.spread = spread
+
+    def monotonic(self) -> float:
+        return self.t
+
+    def sleep(self, dt: float) -> None:
+        self.t += max(1e-5, dt)  # a spin (sleep(0)) costs 10 µs
+
+    def transaction(self) -> None:
+        self.t += self.per_transaction + self.rng.uniform(-self.spread, self.spread)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_wall_clock_physics_holds_with_a_healthy_machines_timing(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The real-time code path (the physics brought up to the clock at every exchange, the
+    loop paced by absolute deadlines) on a simulated clock: 0.45 ± 0.15 ms a transaction
+    (six a cycle: ≈ 2.7 ms from the first read to the SYNC WRITE, the reads 0.45 ms apart, as
+    measured over a pty at 1 Mbps), deterministic. The handstand holds (5 s here, to keep
+    the suite fast; the slow test above runs 10 s on the real clock)."""
+    import bioloid.bus.virtual as virtual
+    import bioloid.simulation.busloop as busloop
+    from bioloid.bus import Bus, MemoryTransport
+    from bioloid.control.registry import make_controller
+    from bioloid.simulation.busloop import HandstandRunner, virtual_gymnast
+
+    clock = _FakeClock(seed, 0.45e-3, 0.15e-3)
+    monkeypatch.setattr(virtual, "time", clock)
+    monkeypatch.setattr(busloop, "time", clock)
+    vg = virtual_gymnast("mujoco", "realtime")
+    assert vg.bus.clock == "wall"
+
+    class Timed(MemoryTransport):
+        def write(self, data: bytes) -> None:
+            clock.transaction()
+            super().write(data)
+
+    robot = load_chain_robot("gymnast")
+    ctrl = make_controller("dlqr", robot, ts=0.01, compensation="table")
+    rep = HandstandRunner(Bus(Timed(vg.endpoint()), retries=0), ctrl, robot).run(5.0)
+    assert rep.ok, rep.reason
+    assert rep.loop is not None and rep.loop.latency_p50 == pytest.approx(2.7e-3, rel=0.1)
+    assert rep.loop.period_p99 == pytest.approx(0.01, abs=1e-9)  # paced on the fake clock
+    true = np.array([s.q for s in vg.world.samples])
+    assert vg.world.t == pytest.approx(5.0 + 2.7e-3, abs=2e-3)  # the physics kept time
+    chain = PlanarChain(robot.view("real", friction=False))
+    x, y = chain.com(true).T
+    assert np.max(np.abs(np.arctan2(x, y))) < math.radians(30.0)
