@@ -209,6 +209,20 @@ class SensorBoard:
             self.rate_counts()
         ).to_bytes(2, "little")
 
+    def _write(self, p: bytes) -> int:
+        """WRITE ``p[1:]`` at ``p[0]``: only id (≤ 253), return delay and status return level
+        (≤ 2) are writable; anything else is a range error and changes nothing."""
+        if len(p) < 2:
+            return ErrorBit.INSTRUCTION
+        start, data = p[0], p[1:]
+        limits = {3: 253, 5: 255, 16: 2}
+        for offset, value in enumerate(data):
+            top = limits.get(start + offset)
+            if top is None or value > top:
+                return ErrorBit.RANGE
+        self.mem[start : start + len(data)] = data
+        return 0
+
     def handle(self, packet: InstructionPacket) -> StatusPacket | None:
         """Obey PING, READ or WRITE; answer as a servo would."""
         ins, p = packet.instruction, packet.params
@@ -231,16 +245,7 @@ class SensorBoard:
                 self._refresh()
                 params = bytes(self.mem[p[0] : p[0] + p[1]])
         elif ins == Instruction.WRITE:
-            if len(p) < 2:
-                error = ErrorBit.INSTRUCTION
-            elif any(a not in (3, 5, 16) for a in range(p[0], p[0] + len(p) - 1)):
-                error = ErrorBit.RANGE
-            elif (3 in range(p[0], p[0] + len(p) - 1) and p[1 + 3 - p[0]] > 253) or (
-                16 in range(p[0], p[0] + len(p) - 1) and p[1 + 16 - p[0]] > 2
-            ):
-                error = ErrorBit.RANGE
-            else:
-                self.mem[p[0] : p[0] + len(p) - 1] = p[1:]
+            error = self._write(p)
         elif ins == Instruction.SYNC_WRITE:
             return None
         else:
@@ -321,6 +326,11 @@ class GymnastWorld:
                 row.append(servo)
             self.joints.append(row)
         self.board = SensorBoard(self, board_id, rate_step)
+
+    @property
+    def n(self) -> int:
+        """Number of joints of the chain."""
+        return int(self._q.size)
 
     @property
     def servos(self) -> list[VirtualAX12]:
@@ -426,7 +436,7 @@ class PhysicsEndpoint(DynamixelEndpoint):
 
 def world_csv(world: GymnastWorld) -> str:
     """The world's SYNC WRITE samples as CSV text: t, q*, qd*, tau* (round-trip floats)."""
-    n = len(world._q)
+    n = world.n
     m = len(world.joints)
     head = ["t", *(f"q{i + 1}" for i in range(n)), *(f"qd{i + 1}" for i in range(n))]
     head += [f"tau{j + 2}" for j in range(m)]
