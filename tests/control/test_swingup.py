@@ -57,11 +57,25 @@ def test_plan_obeys_torque_limits_and_physics(chain: PlanarChain) -> None:
             assert plan.x[:, i].max() <= j.upper + 1e-9
     assert_allclose(plan.x[0], [-math.pi / 2, 0, 0, 0, 0, 0], atol=1e-9)
     assert_allclose(plan.x[-1], plan.x_goal, atol=1e-9)
-    # energy balance: work of the motors − friction loss = ΔE (trapezoidal quadrature)
-    q, qd = plan.x[:, :3], plan.x[:, 3:]
-    e = chain.energy(q, qd).total
-    power = (plan.u * qd[:, 1:]).sum(axis=1) - chain.params.friction[0] * qd[:, 0] ** 2
-    work = np.trapezoid(power, plan.t)
+    # energy balance: work of the motors − friction loss = ΔE, integrated along the
+    # collocation's cubic (Hermite) state between nodes, the input linear between them
+    f = _casadi_dynamics(chain)
+    fd = np.array([np.asarray(f(x, u)).ravel() for x, u in zip(plan.x, plan.u, strict=True)])
+    r = np.linspace(0.0, 1.0, 41)[:, None]
+    work = 0.0
+    for i in range(plan.t.size - 1):
+        h = plan.t[i + 1] - plan.t[i]
+        x = (
+            (2 * r**3 - 3 * r**2 + 1) * plan.x[i]
+            + (r**3 - 2 * r**2 + r) * h * fd[i]
+            + (-2 * r**3 + 3 * r**2) * plan.x[i + 1]
+            + (r**3 - r**2) * h * fd[i + 1]
+        )
+        u = (1 - r) * plan.u[i] + r * plan.u[i + 1]
+        qd_s = x[:, 3:]
+        power = (u * qd_s[:, 1:]).sum(axis=1) - chain.params.friction[0] * qd_s[:, 0] ** 2
+        work += float(np.trapezoid(power, r[:, 0] * h))
+    e = chain.energy(plan.x[:, :3], plan.x[:, 3:]).total
     assert_allclose(e[-1] - e[0], work, rtol=0.02)
     # the handstand is 2·(height of the CoG)·m·g above hanging
     assert e[-1] - e[0] > 8.0
