@@ -82,25 +82,20 @@ def register(app: typer.Typer) -> None:
         if plot is not None:
             from bioloid.viz.plots import plot_montecarlo
 
+            # the basin panel shows the lean sweep when there is one, else the samples
             runs = {}
             for nm in names:
-                cols = mc.columns(nm)
-                if nm in basins:  # the sweep's points join the random samples
-                    import numpy as np
-
-                    cols = {
-                        "lean": np.r_[cols["lean"], basins[nm].leans],
-                        "success": np.r_[cols["success"], basins[nm].success.astype(float)],
-                        "peak_torque": np.r_[
-                            cols["peak_torque"], np.full(basins[nm].leans.size, np.nan)
-                        ],
-                    }
-                runs[nm] = {k: cols[k] for k in ("lean", "success")}
+                if nm in basins:
+                    runs[nm] = {"lean": basins[nm].leans, "success": basins[nm].success}
+                else:
+                    cols = mc.columns(nm)
+                    runs[nm] = {"lean": cols["lean"], "success": cols["success"]}
+            what = "initial-lean sweep, nominal robot" if basins else f"{samples} samples"
             plot_montecarlo(
                 runs,
                 x="lean",
                 x_label="initial lean (rad)",
-                title=f"handstand robustness, {samples} samples, all non-idealities",
+                title=f"handstand with all non-idealities: {what}",
                 path=plot,
             )
         if json_out:

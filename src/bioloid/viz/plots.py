@@ -167,7 +167,7 @@ def success_rate(success: ArrayLike, *, z: float = 1.959963984540054) -> tuple[f
     den = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+    return p, max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def basin_of_attraction(offset: ArrayLike, success: ArrayLike) -> float:
