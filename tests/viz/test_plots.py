@@ -149,3 +149,11 @@ def test_none_outcomes_are_left_out_of_the_histogram() -> None:
     assert step.get_path().vertices[:, 1].max() == pytest.approx(1.0)
     assert fig.axes[2].get_xlabel() == "time of fall (s)"
     assert fig.bioloid_summary["DLQR"]["basin"] == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize("n", [1, 7, 50, 1000])
+def test_wilson_bounds_stay_on_their_side_at_the_extremes(n: int) -> None:
+    p, lo, hi = success_rate([False] * n)
+    assert p == lo == 0.0 < hi
+    p, lo, hi = success_rate([True] * n)
+    assert lo < hi == p == 1.0
