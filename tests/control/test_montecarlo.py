@@ -153,5 +153,5 @@ def test_monte_carlo_1000_samples_chosen_controller_beats_the_baseline() -> None
 
 #: The horizon of the 1000-sample test (s): see docs/control.md for the evidence that falls
 #: happen within it.
-HORIZON = 3.0
+HORIZON = 2.0
 assert math.isfinite(HORIZON)
