@@ -200,6 +200,13 @@ class RobustBalance:
         ``integral`` is off; with it on only the hands' α1 (the integrators hold the posture).
     process_noise
         Kalman process noise: standard deviation per sample of the rates' model error (rad/s).
+    gain
+        ``"lqr"``: the DLQR gain; ``"minimax"``: the static gain of :func:`minimax_gain` over
+        :func:`plant_family` (needs ``integral=False``; evaluated, not the default, see
+        docs/control.md).
+    model
+        The view of the data the controller's model uses: ``"controller"`` (CoGs on the link
+        axes, the default and what the issue asks) or ``"real"`` (the measured offsets).
     """
 
     def __init__(
