@@ -35,6 +35,7 @@ def test_bj_recovers_eq_3_5_within_2_percent_and_fits_validation(
 
 def test_bj_agrees_with_sippy_on_the_same_data(bj_data: tuple[np.ndarray, np.ndarray]) -> None:
     import sippy_unipi as sippy  # the reference BJ estimator (test extra)
+
     u, y = bj_data
     n = 2000  # sippy's NLP grows with N: the first 2000 samples
     ours = estimate(y[:n], u[:n], "bj", nb=1, nc=1, nd=1, nf=2, nk=1, ts=TS)
