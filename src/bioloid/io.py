@@ -11,6 +11,16 @@ from pathlib import Path
 from bioloid.errors import InputError
 
 
+def _file_mode() -> int:
+    """The mode an ordinary ``open(path, "w")`` would give (0o666 less the umask).
+
+    ``mkstemp`` creates its file 0o600; the files we write are results to share.
+    """
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def _check_dir(path: Path) -> Path:
     parent = path.resolve().parent
     if not parent.is_dir():
@@ -32,6 +42,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     parent = _check_dir(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
     try:
+        os.fchmod(fd, _file_mode())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -71,6 +82,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     parent = _check_dir(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=parent)
+    os.fchmod(fd, _file_mode())
     os.close(fd)
     tmp_path = Path(tmp)
     try:

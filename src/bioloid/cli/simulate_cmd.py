@@ -129,6 +129,13 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
         "seed": seed,
         "files": {k: v for k, v in outputs.items() if v is not None},
     }
+    if outputs["out"] is not None:
+        # the results beside the trajectory, with the configuration, version and seed
+        from bioloid.config import write_run_record
+
+        record = Path(outputs["out"]).with_suffix(".record.json")
+        data["files"]["record"] = str(record)
+        write_run_record(record, {**opts, "scenario_config": sc.to_dict()}, seed, data)
     if json_out:
         emit_json(data)
         return
