@@ -27,7 +27,8 @@ demo: $(STAMP)
 	  --plot handstand.png --video handstand.mp4 --html handstand.html
 
 test: $(STAMP) browser
-	MUJOCO_GL=egl $(BIN)/python -m pytest tests benchmarks -q
+	mkdir -p .benchmarks
+	MUJOCO_GL=egl $(BIN)/python -m pytest tests benchmarks -q --benchmark-json=.benchmarks/latest.json
 
 # the fast set for development: no slow, no browser tests, no benchmarks
 test-fast: $(STAMP)
