@@ -20,6 +20,10 @@ from bioloid.simulation.busloop import loop_report, read_log
 
 from .conftest import BIOLOID, ENV, Proc
 
+STALL_TOLERANCE = 0.02
+"""The longest stall (s) the quantised-gyro handstand survives once a second (see the
+deterministic-clock tests below and docs/run.md)."""
+
 
 def _sleep_jitter(seconds: float = 2.0) -> tuple[float, float]:
     """p99 and max of |period − 10 ms| of a bare 100 Hz sleep loop on this machine (s)."""
@@ -37,15 +41,17 @@ def _sleep_jitter(seconds: float = 2.0) -> tuple[float, float]:
 def test_realtime_100hz_handstand_holds_for_10s(
     gymnast: Callable[..., Proc], tmp_path: Path
 ) -> None:
-    # The quantised-gyro handstand survives a few ms of delay and jitter, but not the
-    # 20-100 ms stalls of an overloaded machine (the torques are held all the while); see
-    # docs/run.md. A machine that cannot keep a bare sleep loop on time cannot test this.
+    # The quantised-gyro handstand survives stalls of up to 20 ms once a second (measured on
+    # the deterministic clock below: 10/10 runs hold at 20 ms, 4/10 at 30 ms; the torques are
+    # held all the while), but not the 30-100 ms stalls of an overloaded machine; see
+    # docs/run.md. A machine whose bare sleep loop is later than that cannot test this.
     p99, worst = _sleep_jitter()
-    if p99 > 0.002 or worst > 0.01:
+    if worst > STALL_TOLERANCE:
         pytest.skip(
             f"this machine cannot keep a 10 ms period: a bare 100 Hz sleep loop is late by "
-            f"{1e3 * p99:.1f} ms at p99 and {1e3 * worst:.1f} ms at worst (an overloaded or "
-            "throttled CPU); the real-time handstand needs one that can"
+            f"{1e3 * p99:.1f} ms at p99 and {1e3 * worst:.1f} ms at worst (over the "
+            f"{1e3 * STALL_TOLERANCE:.0f} ms stall the handstand tolerates: an overloaded or "
+            "throttled CPU)"
         )
     rec, log = tmp_path / "true.csv", tmp_path / "run.csv"
     srv = gymnast("--physics", "mujoco", "--clock", "realtime", "--realtime", "--record", str(rec))
@@ -103,22 +109,25 @@ class _FakeClock:
         self.t += self.per_transaction + self.rng.uniform(-self.spread, self.spread)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize(("seed", "per_transaction"), [(0, 0.45e-3), (1, 0.45e-3), (2, 0.75e-3)])
 def test_wall_clock_physics_holds_with_a_healthy_machines_timing(
-    seed: int, monkeypatch: pytest.MonkeyPatch
+    seed: int, per_transaction: float, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The real-time code path (the physics brought up to the clock at every exchange, the
     loop paced by absolute deadlines) on a simulated clock: 0.45 ± 0.15 ms a transaction
     (six a cycle: ≈ 2.7 ms from the first read to the SYNC WRITE, the reads 0.45 ms apart, as
     measured over a pty at 1 Mbps), deterministic. The handstand holds (5 s here, to keep
-    the suite fast; the slow test above runs 10 s on the real clock)."""
+    the suite fast; the slow test above runs 10 s on the real clock). 0.75 ms a transaction
+    (4.5 ms round trips, what a busy machine gives) spreads the reads over 3 ms: with the
+    hips read after the gyro it fell within a second; read in a palindrome about the gyro
+    (every joint's mean read time the gyro's) it holds."""
     import bioloid.bus.virtual as virtual
     import bioloid.simulation.busloop as busloop
     from bioloid.bus import Bus, MemoryTransport
     from bioloid.control.registry import make_controller
     from bioloid.simulation.busloop import HandstandRunner, virtual_gymnast
 
-    clock = _FakeClock(seed, 0.45e-3, 0.15e-3)
+    clock = _FakeClock(seed, per_transaction, per_transaction / 3)
     monkeypatch.setattr(virtual, "time", clock)
     monkeypatch.setattr(busloop, "time", clock)
     vg = virtual_gymnast("mujoco", "realtime")
@@ -133,10 +142,13 @@ def test_wall_clock_physics_holds_with_a_healthy_machines_timing(
     ctrl = make_controller("dlqr", robot, ts=0.01, compensation="table")
     rep = HandstandRunner(Bus(Timed(vg.endpoint()), retries=0), ctrl, robot).run(5.0)
     assert rep.ok, rep.reason
-    assert rep.loop is not None and rep.loop.latency_p50 == pytest.approx(2.7e-3, rel=0.1)
+    lat = 6 * per_transaction
+    assert rep.loop is not None and rep.loop.latency_p50 == pytest.approx(lat, rel=0.1)
     assert rep.loop.period_p99 == pytest.approx(0.01, abs=1e-9)  # paced on the fake clock
     true = np.array([s.q for s in vg.world.samples])
-    assert vg.world.t == pytest.approx(5.0 + 2.7e-3, abs=2e-3)  # the physics kept time
+    # the physics kept time: from the release (cycle 0's SYNC WRITE) to the torque-off
+    # write one transaction after the last cycle's, in whole 1 ms steps
+    assert vg.world.t == pytest.approx(5.0 + per_transaction, abs=1.5e-3)
     chain = PlanarChain(robot.view("real", friction=False))
     x, y = chain.com(true).T
     assert np.max(np.abs(np.arctan2(x, y))) < math.radians(30.0)

@@ -172,6 +172,27 @@ def _signals(flag: dict[str, str]) -> Iterator[None]:
             signal.signal(s, h)
 
 
+def palindrome_order(joint_ids: Sequence[Sequence[int]], board_id: int) -> list[int]:
+    """The read order that centres every joint's servos on the board's read.
+
+    Joint by joint (the gyro's joints first, innermost), half of a joint's servos go just
+    before the board and half just after, mirrored: ``[(1, 2), (11, 12)]`` gives
+    ``[11, 1, board, 2, 12]``. With reads equally spaced in time, the mean read time of each
+    joint with an even number of servos is the board's (a joint's odd servo goes to the
+    shorter side).
+    """
+    left: list[int] = []
+    right: list[int] = []
+    for ids in joint_ids:
+        ids = list(ids)
+        half = len(ids) // 2
+        left += ids[:half]
+        right += ids[len(ids) - half :]
+        if len(ids) % 2:
+            (left if len(left) <= len(right) else right).append(ids[half])
+    return [*reversed(left), board_id, *right]
+
+
 def _sleep_until(deadline: float) -> None:
     while True:
         left = deadline - time.monotonic()
@@ -256,14 +277,14 @@ class HandstandRunner:
             names.index(robot.gyro_body) if robot.gyro_body in names else min(1, robot.n - 1)
         )
         self.gyro_step = robot.gyro_resolution
-        # q̇1 = gyro − q̇2: the board is read in the middle of the servos of the joints below
-        # the gyro's body, so that the mean time of their readings is the gyro's (the reads
-        # are ~0.4 ms apart in real time, and a skew of ~2 ms between the gyro and the
-        # shoulder rate was enough to topple the quantised-gyro handstand)
-        below = [i for ids in self.joint_ids[: self.gyro_link] for i in ids]
-        rest = [i for i in self.ids if i not in below]
-        half = (len(below) + 1) // 2
-        self.read_order = [*below[:half], board_id, *below[half:], *rest]
+        # The reads of a cycle are sequential (≈ 0.4-0.9 ms apart over a pty) while the
+        # estimate must be of one instant: the state of the lockstep bus and the simulator.
+        # Read them in a palindrome about the board, [11, 1, board, 2, 12]: the mean of each
+        # joint's two servos then falls at the gyro's instant (to first order: within a
+        # cycle the torques are constant, so the rates are linear in time), and q̇1 = gyro − q̇2
+        # mixes no instants. With the hips read last (reads 0.75 ms apart, the hips 1.5-2.3
+        # ms after the gyro) the real-time handstand fell within a second.
+        self.read_order = palindrome_order(self.joint_ids, board_id)
         self.cog = PlanarChain(robot.view("real", friction=False))
         self.lower, self.upper = robot.lower, robot.upper
         self._moving_speed = register("moving_speed")
@@ -589,6 +610,7 @@ __all__ = [
     "RunReport",
     "VirtualGymnast",
     "loop_report",
+    "palindrome_order",
     "read_log",
     "virtual_gymnast",
 ]
