@@ -129,23 +129,10 @@ class RunReport:
 def loop_report(starts: ArrayLike, latencies: ArrayLike, rate: float) -> LoopReport:
     """Rate, period and jitter percentiles, latency, as :func:`bioloid.bus.run_loop` reports
     them (jitter = |period − 1/rate|; an overrun is a round trip longer than the period)."""
-    t = np.asarray(starts, dtype=float)
-    lat = np.asarray(latencies, dtype=float)
-    periods = np.diff(t)
-    dev = np.abs(periods - 1.0 / rate)
-    return LoopReport(
-        cycles=len(t),
-        nominal_rate=rate,
-        rate=(len(t) - 1) / float(t[-1] - t[0]) if t[-1] > t[0] else math.inf,
-        period_p50=float(np.percentile(periods, 50)),
-        period_p99=float(np.percentile(periods, 99)),
-        jitter_p50=float(np.percentile(dev, 50)),
-        jitter_p99=float(np.percentile(dev, 99)),
-        latency_p50=float(np.percentile(lat, 50)),
-        latency_p99=float(np.percentile(lat, 99)),
-        latency_mean=float(lat.mean()),
-        overruns=int(np.sum(lat > 1.0 / rate)),
-    )
+    from bioloid.bus.loop import _report  # the one implementation of the loop statistics
+
+    t = np.asarray(starts, dtype=float).tolist()
+    return _report(t, np.asarray(latencies, dtype=float).tolist(), rate)
 
 
 class _Stop(Exception):
