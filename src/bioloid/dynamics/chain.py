@@ -114,11 +114,26 @@ class PlanarChain:
 
     def mass_matrix(self, q: ArrayLike) -> FloatArray:
         """The joint-space mass matrix M(q), shape (..., n, n)."""
-        cd, sd = self._trig(self._q(q))
+        return self._mass(*self._trig(self._q(q)))
+
+    def _mass(self, cd: FloatArray, sd: FloatArray) -> FloatArray:
         m_abs = self.P * cd - self.Q * sd
         idx = np.arange(self.n)
         m_abs[..., idx, idx] += self._inertia
         return self._rsum(self._rsum(m_abs, -1), -2)
+
+    def _coriolis(self, cd: FloatArray, sd: FloatArray, qd: FloatArray) -> FloatArray:
+        thd = np.cumsum(qd, axis=-1)
+        c_abs = np.einsum("...jk,...k->...j", self.P * sd + self.Q * cd, thd**2)
+        return self._rsum(c_abs, -1)
+
+    def _mass_and_bias(self, q: ArrayLike, qd: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """M(q) and bias(q, q̇) from one evaluation of the angle differences' trigonometry."""
+        q = self._q(q)
+        qd = self._q(qd, "qd")
+        cd, sd = self._trig(q)
+        bias = self._coriolis(cd, sd, qd) + self.gravity(q) + qd * self._friction
+        return self._mass(cd, sd), bias
 
     def gravity(self, q: ArrayLike) -> FloatArray:
         """Gravity torques ∂U/∂q, shape (..., n)."""
@@ -128,10 +143,7 @@ class PlanarChain:
 
     def coriolis(self, q: ArrayLike, qd: ArrayLike) -> FloatArray:
         """Coriolis and centrifugal torques h(q, q̇) of eq. 5.9, shape (..., n)."""
-        cd, sd = self._trig(self._q(q))
-        thd = np.cumsum(self._q(qd, "qd"), axis=-1)
-        c_abs = np.einsum("...jk,...k->...j", self.P * sd + self.Q * cd, thd**2)
-        return self._rsum(c_abs, -1)
+        return self._coriolis(*self._trig(self._q(q)), self._q(qd, "qd"))
 
     def friction(self, qd: ArrayLike) -> FloatArray:
         """Viscous friction torques D·q̇, shape (..., n)."""
@@ -153,25 +165,15 @@ class PlanarChain:
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, u: ArrayLike) -> FloatArray:
         """Joint accelerations q̈ = M⁻¹(T·u − bias), shape (..., n)."""
-        q = self._q(q)
-        qd = self._q(qd, "qd")
-        cd, sd = self._trig(q)
-        m_abs = self.P * cd - self.Q * sd
-        idx = np.arange(self.n)
-        m_abs[..., idx, idx] += self._inertia
-        m = self._rsum(self._rsum(m_abs, -1), -2)
-        th = np.cumsum(q, axis=-1)
-        thd = np.cumsum(qd, axis=-1)
-        c_abs = np.einsum("...jk,...k->...j", self.P * sd + self.Q * cd, thd**2)
-        g_abs = self._h * np.cos(th) - self._v * np.sin(th)
-        rhs = self.joint_torques(u) - self._rsum(c_abs + g_abs, -1) - qd * self._friction
+        m, bias = self._mass_and_bias(q, qd)
+        rhs = self.joint_torques(u) - bias
         return np.asarray(np.linalg.solve(m, rhs[..., None])[..., 0])
 
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> FloatArray:
         """Joint torques M·q̈ + bias needed for the motion, shape (..., n) (all joints)."""
         qdd = self._q(qdd, "qdd")
-        m = self.mass_matrix(q)
-        return np.asarray(np.einsum("...jk,...k->...j", m, qdd) + self.bias(q, qd))
+        m, bias = self._mass_and_bias(q, qd)
+        return np.asarray(np.einsum("...jk,...k->...j", m, qdd) + bias)
 
     def state_derivative(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
         """ẋ for x = [q, q̇] (absolute q, not the thesis's shifted state)."""
