@@ -79,7 +79,9 @@ class SwingupPlan:
 def upright_equilibrium(chain: PlanarChain, posture: ArrayLike | None = None) -> FloatArray:
     """q1 that puts the whole CoG over the bar with the other joints at ``posture`` (rad).
 
-    Solved by Newton's method on the CoG's horizontal position from the handstand.
+    Solved by Newton's method on the hands' gravity torque g·m·x_CoG (zero with the CoG over
+    the bar), from the handstand; it uses only the chain's dynamics, so it also serves a chain
+    built from identified base parameters.
     """
     n = chain.n
     q = np.zeros(n)
@@ -87,10 +89,10 @@ def upright_equilibrium(chain: PlanarChain, posture: ArrayLike | None = None) ->
     if posture is not None:
         q[1:] = np.asarray(posture, dtype=float)
     for _ in range(50):
-        x = float(chain.com(q)[0])
+        x = float(chain.gravity(q)[0])
         dq = q.copy()
         dq[0] += 1e-7
-        slope = (float(chain.com(dq)[0]) - x) / 1e-7
+        slope = (float(chain.gravity(dq)[0]) - x) / 1e-7
         step = x / slope
         q[0] -= step
         if abs(step) < 1e-13:

@@ -18,6 +18,7 @@ states: arrays of shape (..., n).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,6 +85,135 @@ class PlanarChain:
         self._v = params.gravity * (m * params.com_across)
         self._inertia = params.inertia
         self._friction = params.friction
+
+    # ------------------------------------------------------------------ base parameters
+
+    @property
+    def n_base(self) -> int:
+        """Number of base parameters: n diagonal inertias, n(n−1)/2 of P and of Q, 2n gravity."""
+        n = self.n
+        return 3 * n + n * (n - 1)
+
+    def base_parameters(self) -> FloatArray:
+        """The chain's base parameters θ: the dynamics (M, bias, gravity) are linear in them.
+
+        Layout: ``[P_jj + I_j (n), P_jk for j < k, Q_jk for j < k, h (n), v (n)]`` where h
+        and v are the gravity coefficients of g_θ_j = h_j·cos θ_j − v_j·sin θ_j. Viscous
+        friction is not part of θ. Any two chains with the same θ have the same motion.
+        """
+        iu = np.triu_indices(self.n, 1)
+        diag = np.diag(self.P) + self._inertia
+        return np.concatenate([diag, self.P[iu], self.Q[iu], self._h, self._v])
+
+    @classmethod
+    def from_base_parameters(
+        cls,
+        template: ChainParameters,
+        theta: ArrayLike,
+        friction: ArrayLike | None = None,
+    ) -> PlanarChain:
+        """A chain whose dynamics are the base parameters ``theta`` (see :meth:`base_parameters`).
+
+        ``template`` gives n, the actuated joints and gravity; its masses and lengths are kept
+        only for the kinematic helpers (joint and CoG positions, potential energy), which do
+        not follow ``theta``. The dynamics (mass matrix, bias, gravity, forward and inverse
+        dynamics) and the CoG's horizontal position sign (through ``gravity``) do.
+
+        Raises
+        ------
+        InputError
+            If ``theta`` does not have :attr:`n_base` finite entries.
+        """
+        n = template.n
+        if friction is not None:
+            fr = np.broadcast_to(np.asarray(friction, dtype=float), (n,)).copy()
+            if not np.all(np.isfinite(fr)):
+                raise InputError(f"friction must be finite, got {fr.tolist()}")
+            template = dataclasses.replace(template, friction=fr)
+        chain = cls(template)
+        th = np.asarray(theta, dtype=float).reshape(-1)
+        if th.size != chain.n_base or not np.all(np.isfinite(th)):
+            raise InputError(
+                f"theta must have {chain.n_base} finite base parameters for n = {n}, "
+                f"got {th.size} entries"
+            )
+        k = n * (n - 1) // 2
+        iu = np.triu_indices(n, 1)
+        p = np.zeros((n, n))
+        p[iu] = th[n : n + k]
+        p = p + p.T
+        p[np.arange(n), np.arange(n)] = th[:n]
+        q = np.zeros((n, n))
+        q[iu] = th[n + k : n + 2 * k]
+        q = q - q.T
+        chain.P, chain.Q = p, q
+        chain._inertia = np.zeros(n)
+        chain._h = th[n + 2 * k : 2 * n + 2 * k].copy()
+        chain._v = th[2 * n + 2 * k :].copy()
+        return chain
+
+    def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> FloatArray:
+        """Y(q, q̇, q̈), shape (..., n, n_base): inverse dynamics without friction is Y·θ.
+
+        Column k is the inverse dynamics of the chain whose only base parameter is θ_k = 1
+        (the dynamics are linear in θ); friction D·q̇ is left out, to be regressed apart.
+        """
+        q = self._q(q)
+        qd = self._q(qd, "qd")
+        qdd = self._q(qdd, "qdd")
+        cd, sd = self._trig(q)
+        th = np.cumsum(q, axis=-1)
+        c, s = np.cos(th), np.sin(th)
+        zero = np.zeros(self.n)
+        cols = []
+        for k in range(self.n_base):
+            e = np.zeros(self.n_base)
+            e[k] = 1.0
+            unit = PlanarChain.from_base_parameters(self.params, e, friction=zero)
+            g = self._rsum(unit._h * c - unit._v * s, -1)
+            m = unit._mass(cd, sd)
+            cols.append(np.einsum("...jk,...k->...j", m, qdd) + unit._coriolis(cd, sd, qd) + g)
+        return np.stack(cols, axis=-1)
+
+    def momentum_regressor(self, q: ArrayLike, qd: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Regressors of the Lagrange equations in integral form, shapes (..., n, n_base).
+
+        Returns ``(Yp, Yf)`` with the generalised momentum ``M(q)·q̇ = Yp·θ`` and the
+        remaining force ``∂T/∂q − ∂U/∂q = Yf·θ``, so that over any interval
+        ``Δ(Yp·θ) − ∫ Yf·θ dt + D·Δq = ∫ τ dt``: no accelerations are needed.
+        """
+        q = self._q(q)
+        qd = self._q(qd, "qd")
+        cd, sd = self._trig(q)
+        th = np.cumsum(q, axis=-1)
+        c, s = np.cos(th), np.sin(th)
+        eps = 1e-6
+        shifted = []
+        for j in range(self.n):
+            dq = np.zeros(self.n)
+            dq[j] = eps
+            shifted.append((self._trig(q + dq), self._trig(q - dq)))
+        zero = np.zeros(self.n)
+        yp, yf = [], []
+        for k in range(self.n_base):
+            e = np.zeros(self.n_base)
+            e[k] = 1.0
+            unit = PlanarChain.from_base_parameters(self.params, e, friction=zero)
+            yp.append(np.einsum("...jk,...k->...j", unit._mass(cd, sd), qd))
+            dt_dq = np.stack(
+                [
+                    0.5
+                    * np.einsum(
+                        "...j,...jk,...k->...", qd, unit._mass(*plus) - unit._mass(*minus), qd
+                    )
+                    / (2 * eps)
+                    for plus, minus in shifted
+                ],
+                axis=-1,
+            )
+            g = self._rsum(unit._h * c - unit._v * s, -1)
+            yf.append(dt_dq - g)
+        return np.stack(yp, axis=-1), np.stack(yf, axis=-1)
 
     # ------------------------------------------------------------------ helpers
 
