@@ -12,7 +12,7 @@ from typing import Any
 
 from bioloid.control.base import Controller
 from bioloid.control.controllers import dlqr_controller, lqr_controller
-from bioloid.control.robust import robust_controller
+from bioloid.control.robust import identified_controller, robust_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot
 
@@ -23,7 +23,32 @@ CONTROLLERS: dict[str, ControllerFactory] = {
     "lqr": lqr_controller,
     "dlqr": dlqr_controller,
     "robust": robust_controller,
+    "identified": identified_controller,
 }
+
+#: Controllers designed on an experiment on the robot itself: the simulator runs the
+#: hanging experiment (:mod:`bioloid.simulation.hangtest`) and passes its estimate in.
+NEEDS_IDENTIFICATION = frozenset({"identified"})
+
+
+def check_controller(name: str, **options: Any) -> None:
+    """Check a controller name and its options without building it.
+
+    Raises
+    ------
+    InputError
+        Unknown name, or an option the factory does not take.
+    """
+    try:
+        factory = CONTROLLERS[name]
+    except KeyError:
+        raise InputError(
+            f"unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}"
+        ) from None
+    try:
+        inspect.signature(factory).bind(None, **options)
+    except TypeError as exc:
+        raise InputError(f"controller {name!r}: {exc}") from None
 
 
 def make_controller(name: str, robot: ChainRobot | None = None, **options: Any) -> Controller:

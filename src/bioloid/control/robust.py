@@ -40,6 +40,7 @@ from bioloid.control.base import Measurement
 from bioloid.control.controllers import Compensation, compensation_angles
 from bioloid.control.estimators import KalmanFilter, kalman_gain, quantization_variance
 from bioloid.control.lqr import LQRResult, dlqr
+from bioloid.control.mpc import ConstrainedLQR
 from bioloid.dynamics import PlanarChain, linearize
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
@@ -227,6 +228,12 @@ class RobustBalance:
         process_noise: float = 0.5,
         gain: str = "lqr",
         model: str = "controller",
+        chain: PlanarChain | None = None,
+        deadzone_torque: ArrayLike | None = None,
+        setpoint: str = "compensation",
+        mpc_horizon: int = 0,
+        mpc_box: Sequence[float] = (0.6, 0.8),
+        mpc_margin: float = 0.05,
     ) -> None:
         from bioloid.control.swingup import upright_equilibrium
 
@@ -250,7 +257,14 @@ class RobustBalance:
         if model not in ("controller", "real"):
             raise InputError(f"model must be 'controller' or 'real', got {model!r}")
         self.model = model
-        chain = PlanarChain(robot.view(model, friction=friction))  # type: ignore[arg-type]
+        if setpoint not in ("compensation", "model"):
+            raise InputError(f"setpoint must be 'compensation' or 'model', got {setpoint!r}")
+        if chain is not None:
+            if chain.n != n:
+                raise InputError(f"chain has n = {chain.n} links, the robot {n}")
+            self.name = "identified"
+        else:
+            chain = PlanarChain(robot.view(model, friction=friction))  # type: ignore[arg-type]
         self.chain = chain
         cont = linearize(chain, upright_equilibrium(chain, post))
         self.q_star = cont.q_eq.copy()
@@ -308,6 +322,16 @@ class RobustBalance:
         ]
         self.u_max = np.array([a.joint_max_torque for a in act])
         self.tau_dz = np.array([a.deadzone_units * a.resolution for a in act])
+        if deadzone_torque is not None:
+            dz = np.broadcast_to(np.asarray(deadzone_torque, dtype=float), self.tau_dz.shape)
+            if not (np.all(np.isfinite(dz)) and np.all(dz >= 0)):
+                raise InputError(f"deadzone_torque must be >= 0 N·m, got {dz.tolist()}")
+            full = np.array(
+                [JointActuator(servos=a.servos, deadzone=0.0).joint_max_torque for a in act]
+            )
+            self.tau_dz = dz.copy()
+            self.u_max = full - self.tau_dz
+
         # fixed set point (integral off): the thesis's compensation about the handstand
         alpha = compensation_angles(robot, compensation)
         q_fixed = alpha.copy()
@@ -315,6 +339,44 @@ class RobustBalance:
         self._dx_fixed = np.concatenate([q_fixed - self.q_star, np.zeros(n)])
         if integral:  # the posture is held by the integrators; q1 starts from α1
             self._dx_fixed[1:n] = 0.0
+        if setpoint == "model":  # the model's own equilibrium with the posture held
+            self._dx_fixed = np.zeros(2 * n)
+        # limits: the DLQR where its path respects them, MPC where it does not
+        self._mpc: ConstrainedLQR | None = None
+        if not (isinstance(mpc_horizon, int) and mpc_horizon >= 0):
+            raise InputError(
+                f"mpc_horizon must be a whole number of samples >= 0, got {mpc_horizon!r}"
+            )
+        if mpc_horizon > 0:
+            if integral or gain != "lqr":
+                raise InputError(
+                    "the MPC limits work with the DLQR gain: use integral=False, gain='lqr'"
+                )
+            box = np.asarray(mpc_box, dtype=float).reshape(-1)
+            if box.size != l_in or not np.all(box > 0):
+                raise InputError(
+                    f"mpc_box must give {l_in} positive half-widths (rad), got {list(mpc_box)!r}"
+                )
+            if not (math.isfinite(mpc_margin) and mpc_margin >= 0):
+                raise InputError(f"mpc_margin must be >= 0 rad, got {mpc_margin!r}")
+            ref = self.q_star + self._dx_fixed[:n]
+            acts = self._act
+            lo = np.maximum(robot.lower[acts] + mpc_margin, ref[acts] - box)
+            hi = np.minimum(robot.upper[acts] - mpc_margin, ref[acts] + box)
+            rm = np.asarray(R, dtype=float)
+            rm = rm * np.eye(l_in) if rm.ndim == 0 else rm
+            self._mpc = ConstrainedLQR(
+                ad,
+                bd,
+                qm,
+                rm,
+                horizon=mpc_horizon,
+                u_lower=-self.u_max - self.u_star,
+                u_upper=self.u_max - self.u_star,
+                states=acts,
+                x_lower=lo - ref[acts],
+                x_upper=hi - ref[acts],
+            )
         # Kalman filter on δx; measurement noise = quantisation variances
         rn = np.diag(
             [quantization_variance(RAD_PER_TICK)] * n
@@ -363,6 +425,8 @@ class RobustBalance:
         err = dx - self._dx_fixed
         if self.integral:
             raw = self.u_star - self.K @ np.concatenate([err, self._xi])
+        elif self._mpc is not None:
+            raw = self.u_star + self._mpc(err)
         else:
             raw = self.u_star - self.K @ err
         u = np.clip(raw, -self.u_max, self.u_max)
@@ -371,7 +435,7 @@ class RobustBalance:
             free = np.abs(raw) < self.u_max
             self._xi = self._xi + np.where(free, self.ts * dx[self._act], 0.0)
         self._u_prev = u - self.u_star
-        if self.deadzone > 0:
+        if np.any(self.tau_dz > 0):
             return self.compensate(u)
         return np.asarray(u)
 
@@ -389,3 +453,49 @@ def robust_controller(
     """
     robot = robot if robot is not None else load_chain_robot("gymnast")
     return RobustBalance(robot, ts=ts, compensation=compensation, **options)
+
+
+#: Posture of the ``identified`` controller (rad): the Monte Carlo's and the scenarios' start.
+IDENTIFIED_POSTURE = (0.0, 0.0)
+
+
+def identified_controller(
+    robot: ChainRobot | None = None,
+    *,
+    ts: float = 0.01,
+    chain: PlanarChain | None = None,
+    deadzone_torque: ArrayLike | None = None,
+    posture: Sequence[float] = IDENTIFIED_POSTURE,
+    mpc_horizon: int = 40,
+    **options: Any,
+) -> RobustBalance:
+    """The balance controller designed on an identified chain (registry name ``identified``).
+
+    :class:`RobustBalance` with the model, the hand friction and the dead zones measured by
+    the hanging experiment (:mod:`bioloid.simulation.hangtest`), and its set point at that
+    model's own upright equilibrium. ``robot`` supplies only the joint limits, servo counts
+    and sensor resolutions.
+
+    Raises
+    ------
+    InputError
+        Without ``chain``: the estimate comes from an experiment on the robot, which the
+        simulator runs first (``bioloid simulate handstand``, ``bioloid robustness``).
+    """
+    if chain is None:
+        raise InputError(
+            "controller 'identified' is designed on the hanging experiment's estimate: "
+            "run it through the simulator (bioloid simulate handstand, bioloid robustness), "
+            "which identifies the robot on the bar first"
+        )
+    robot = robot if robot is not None else load_chain_robot("gymnast")
+    return RobustBalance(
+        robot,
+        ts=ts,
+        chain=chain,
+        deadzone_torque=deadzone_torque,
+        setpoint="model",
+        posture=posture,
+        mpc_horizon=mpc_horizon,
+        **options,
+    )
