@@ -3,7 +3,8 @@
 Baseline in the same process: the same samples run serially in this process (one worker,
 no pool), so ``ratio_speedup`` = serial time / parallel time says what the engine gives on
 2 cores (ideal 2; process start and pickling take their share). Each rollout is one
-controller on one sample: 2 s of the all-non-idealities handstand on the planar plant.
+controller on one sample: 2 s of the all-non-idealities handstand on the planar plant; an
+``identified`` rollout also runs its 10 s hanging experiment and the identification first.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from benchmarks.conftest import best_time
 from bioloid.simulation.montecarlo import MonteCarloConfig, run_montecarlo
 
 CONFIG = MonteCarloConfig(samples=16, seed=0, duration=2.0)
-CONTROLLERS = ("robust", "dlqr")
+CONTROLLERS = ("identified", "dlqr")
 
 
 @pytest.mark.parametrize("engine", ["local", "dask"])

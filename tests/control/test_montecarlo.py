@@ -59,9 +59,9 @@ def test_perturbed_robot_scales_the_data() -> None:
 
 
 def test_local_processes_give_the_same_answers_as_one_process() -> None:
-    one = run_montecarlo(("robust", "dlqr"), SMALL, workers=1)
-    two = run_montecarlo(("robust", "dlqr"), SMALL, workers=2)
-    for name in ("robust", "dlqr"):
+    one = run_montecarlo(("robust", "identified", "dlqr"), SMALL, workers=1)
+    two = run_montecarlo(("robust", "identified", "dlqr"), SMALL, workers=2)
+    for name in ("robust", "identified", "dlqr"):
         assert [_key(r) for r in one.results[name]] == [_key(r) for r in two.results[name]]
     assert one.summary["robust"].samples == SMALL.samples
 
@@ -112,7 +112,7 @@ def test_robustness_cli_json_and_plot(capsys: pytest.CaptureFixture[str], tmp_pa
     argv = ["robustness", "--samples", "4", "--duration", "0.5", "--plot", str(png), "--json"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
-    rob, base = out["controllers"]["robust"], out["controllers"]["dlqr"]
+    rob, base = out["controllers"]["identified"], out["controllers"]["dlqr"]
     assert rob["samples"] == base["samples"] == 4
     assert 0.0 <= rob["success_rate"] <= 1.0 and "basin" in rob and "basin" in base
     assert out["rollouts_per_second"] > 0
@@ -136,22 +136,24 @@ def test_robustness_cli_bad_input(
 
 
 @pytest.mark.slow
-def test_monte_carlo_1000_samples_chosen_controller_beats_the_baseline() -> None:
-    cfg = MonteCarloConfig(samples=1000, seed=0, duration=HORIZON)
-    mc = run_montecarlo(("robust", "dlqr"), cfg, workers=2)
-    rob, base = mc.summary["robust"], mc.summary["dlqr"]
-    assert rob.samples == base.samples == 1000
+def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
+    """200 samples at 5 s (the 1,000 × 30 s figures of docs/control.md take ~40 min)."""
+    cfg = MonteCarloConfig(samples=200, seed=0, duration=HORIZON)
+    mc = run_montecarlo(("identified", "dlqr"), cfg, workers=2)
+    ours, base = mc.summary["identified"], mc.summary["dlqr"]
+    assert ours.samples == base.samples == 200
     # Wilson 95 % intervals do not overlap: the difference is not sampling noise
     from bioloid.viz.plots import success_rate
 
-    _, rob_low, _ = success_rate([r.success for r in mc.results["robust"]])
+    _, low, _ = success_rate([r.success for r in mc.results["identified"]])
     _, _, base_high = success_rate([r.success for r in mc.results["dlqr"]])
-    assert rob_low > base_high
-    assert max(rob.peak_torque) <= 2.0
+    assert low > base_high
+    # measured on these samples: see docs/control.md (the 1,000 × 30 s run gives less)
+    assert low > 0.8
+    assert max(ours.peak_torque) <= 2.0
     print(json.dumps(mc.to_dict()["controllers"], indent=1))
 
 
-#: The horizon of the 1000-sample test (s): see docs/control.md for the evidence that falls
-#: happen within it.
-HORIZON = 2.0
+#: The horizon of the Monte Carlo test (s).
+HORIZON = 5.0
 assert math.isfinite(HORIZON)

@@ -23,7 +23,7 @@ def register(app: typer.Typer) -> None:
 
     @app.command("robustness")
     def robustness(
-        controller: str = typer.Option("robust", "--controller", help="Controller to test."),
+        controller: str = typer.Option("identified", "--controller", help="Controller to test."),
         samples: int = typer.Option(100, "--samples", help="Monte Carlo samples."),
         workers: int = typer.Option(1, "--workers", help="Worker processes."),
         engine: str = typer.Option("local", "--engine", help="local (processes) or dask."),
@@ -41,7 +41,7 @@ def register(app: typer.Typer) -> None:
 
         Every non-ideality is on; the DLQR baseline runs on the same samples.
 
-        Example: bioloid robustness --controller robust --samples 200 --workers 2 --json
+        Example: bioloid robustness --controller identified --samples 200 --workers 2 --json
         """
         from bioloid.control.registry import CONTROLLERS
         from bioloid.simulation.montecarlo import (

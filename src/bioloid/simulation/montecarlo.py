@@ -39,10 +39,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from bioloid.control.registry import make_controller
+from bioloid.control.registry import check_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
+from bioloid.simulation.hangtest import plant_controller
 from bioloid.simulation.loop import FALL_ANGLE, simulate
 from bioloid.simulation.plants import make_plant
 from bioloid.simulation.sensors import SensorConfig
@@ -280,7 +281,18 @@ def run_sample(
         friction=True,
         h=config.plant_step,
     )
-    ctrl = make_controller(controller, nominal, ts=config.ts, **(options or {}))
+    sensors = SensorConfig(encoder=True, gyro=True)
+    actuator = ServoActuator(real, deadzone=d.deadzone)
+    ctrl = plant_controller(
+        controller,
+        nominal,
+        plant,
+        ts=config.ts,
+        sensors=sensors,
+        actuator=actuator,
+        seed=config.seed + index,
+        **(options or {}),
+    )
     q0 = np.zeros(nominal.n)
     q0[1:] = d.joint_offset
     q0[0] = upright_q1(real, d.joint_offset) + d.lean
@@ -289,8 +301,8 @@ def run_sample(
         ctrl,
         duration=config.duration,
         q0=q0,
-        sensors=SensorConfig(encoder=True, gyro=True),
-        actuator=ServoActuator(real, deadzone=d.deadzone),
+        sensors=sensors,
+        actuator=actuator,
         seed=config.seed + index,
         fall_angle=FALL_ANGLE,
     )
@@ -381,7 +393,7 @@ def run_montecarlo(
     if not names:
         raise InputError("run_montecarlo: give at least one controller")
     for nm in names:  # fail early, in this process, on an unknown name or option
-        make_controller(nm, None, ts=config.ts, **((options or {}).get(nm) or {}))
+        check_controller(nm, ts=config.ts, **((options or {}).get(nm) or {}))
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be a positive integer, got {workers!r}")
     if engine not in ("local", "dask"):

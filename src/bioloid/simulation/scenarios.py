@@ -29,10 +29,10 @@ from typing import Any
 import numpy as np
 
 from bioloid.control.controllers import Compensation
-from bioloid.control.registry import make_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
+from bioloid.simulation.hangtest import plant_controller
 from bioloid.simulation.loop import FALL_ANGLE, SimResult, simulate
 from bioloid.simulation.plants import make_plant
 from bioloid.simulation.sensors import SensorConfig
@@ -284,7 +284,18 @@ def run_scenario(
         friction=sc.friction,
         h=plant_step,
     )
-    controller = make_controller(sc.controller, robot, ts=sc.ts, compensation=sc.compensation)
+    sensors = SensorConfig(encoder=sc.encoder, gyro=sc.gyro)
+    actuator = ServoActuator(robot, deadzone=sc.deadzone)
+    controller = plant_controller(
+        sc.controller,
+        robot,
+        plant,
+        ts=sc.ts,
+        sensors=sensors,
+        actuator=actuator,
+        seed=seed,
+        compensation=sc.compensation,
+    )
     x0 = np.asarray(sc.x0)
     q0 = x0[:3].copy()
     q0[0] += math.pi / 2
@@ -294,8 +305,8 @@ def run_scenario(
         duration=sc.duration,
         q0=q0,
         qd0=x0[3:],
-        sensors=SensorConfig(encoder=sc.encoder, gyro=sc.gyro),
-        actuator=ServoActuator(robot, deadzone=sc.deadzone),
+        sensors=sensors,
+        actuator=actuator,
         seed=seed,
         fall_angle=fall_angle,
         meta={"scenario": sc.name, "figure": sc.figure, "config": sc.to_dict()},
