@@ -59,14 +59,5 @@ def make_controller(name: str, robot: ChainRobot | None = None, **options: Any) 
     InputError
         Unknown name, or an option the factory does not take.
     """
-    try:
-        factory = CONTROLLERS[name]
-    except KeyError:
-        raise InputError(
-            f"unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}"
-        ) from None
-    try:
-        inspect.signature(factory).bind(robot, **options)
-    except TypeError as exc:
-        raise InputError(f"controller {name!r}: {exc}") from None
-    return factory(robot, **options)
+    check_controller(name, **options)
+    return CONTROLLERS[name](robot, **options)
