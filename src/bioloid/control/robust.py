@@ -262,7 +262,6 @@ class RobustBalance:
         if chain is not None:
             if chain.n != n:
                 raise InputError(f"chain has n = {chain.n} links, the robot {n}")
-            self.name = "identified"
         else:
             chain = PlanarChain(robot.view(model, friction=friction))  # type: ignore[arg-type]
         self.chain = chain
@@ -331,6 +330,7 @@ class RobustBalance:
             )
             self.tau_dz = dz.copy()
             self.u_max = full - self.tau_dz
+        self._compensate = bool(np.any(self.tau_dz > 0))
 
         # fixed set point (integral off): the thesis's compensation about the handstand
         alpha = compensation_angles(robot, compensation)
@@ -435,7 +435,7 @@ class RobustBalance:
             free = np.abs(raw) < self.u_max
             self._xi = self._xi + np.where(free, self.ts * dx[self._act], 0.0)
         self._u_prev = u - self.u_star
-        if np.any(self.tau_dz > 0):
+        if self._compensate:
             return self.compensate(u)
         return np.asarray(u)
 
@@ -489,7 +489,7 @@ def identified_controller(
             "which identifies the robot on the bar first"
         )
     robot = robot if robot is not None else load_chain_robot("gymnast")
-    return RobustBalance(
+    ctrl = RobustBalance(
         robot,
         ts=ts,
         chain=chain,
@@ -499,3 +499,5 @@ def identified_controller(
         mpc_horizon=mpc_horizon,
         **options,
     )
+    ctrl.name = "identified"
+    return ctrl

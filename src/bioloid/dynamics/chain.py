@@ -152,27 +152,25 @@ class PlanarChain:
         chain._v = th[2 * n + 2 * k :].copy()
         return chain
 
+    def _unit_chains(self) -> list[PlanarChain]:
+        """The chains whose only base parameter is θ_k = 1, k = 0…n_base−1 (cached)."""
+        units: list[PlanarChain] | None = getattr(self, "_units", None)
+        if units is None:
+            zero = np.zeros(self.n)
+            units = [
+                PlanarChain.from_base_parameters(self.params, e, friction=zero)
+                for e in np.eye(self.n_base)
+            ]
+            self._units = units
+        return units
+
     def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> FloatArray:
         """Y(q, q̇, q̈), shape (..., n, n_base): inverse dynamics without friction is Y·θ.
 
         Column k is the inverse dynamics of the chain whose only base parameter is θ_k = 1
         (the dynamics are linear in θ); friction D·q̇ is left out, to be regressed apart.
         """
-        q = self._q(q)
-        qd = self._q(qd, "qd")
-        qdd = self._q(qdd, "qdd")
-        cd, sd = self._trig(q)
-        th = np.cumsum(q, axis=-1)
-        c, s = np.cos(th), np.sin(th)
-        zero = np.zeros(self.n)
-        cols = []
-        for k in range(self.n_base):
-            e = np.zeros(self.n_base)
-            e[k] = 1.0
-            unit = PlanarChain.from_base_parameters(self.params, e, friction=zero)
-            g = self._rsum(unit._h * c - unit._v * s, -1)
-            m = unit._mass(cd, sd)
-            cols.append(np.einsum("...jk,...k->...j", m, qdd) + unit._coriolis(cd, sd, qd) + g)
+        cols = [unit.inverse_dynamics(q, qd, qdd) for unit in self._unit_chains()]
         return np.stack(cols, axis=-1)
 
     def momentum_regressor(self, q: ArrayLike, qd: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -180,39 +178,28 @@ class PlanarChain:
 
         Returns ``(Yp, Yf)`` with the generalised momentum ``M(q)·q̇ = Yp·θ`` and the
         remaining force ``∂T/∂q − ∂U/∂q = Yf·θ``, so that over any interval
-        ``Δ(Yp·θ) − ∫ Yf·θ dt + D·Δq = ∫ τ dt``: no accelerations are needed.
+        ``Δ(Yp·θ) − ∫ Yf·θ dt + D·Δq = ∫ τ dt``: no accelerations are needed. ∂T/∂q is
+        a central difference of M(q) in each joint angle.
         """
         q = self._q(q)
         qd = self._q(qd, "qd")
-        cd, sd = self._trig(q)
-        th = np.cumsum(q, axis=-1)
-        c, s = np.cos(th), np.sin(th)
+        trig = self._trig(q)
         eps = 1e-6
-        shifted = []
-        for j in range(self.n):
-            dq = np.zeros(self.n)
-            dq[j] = eps
-            shifted.append((self._trig(q + dq), self._trig(q - dq)))
-        zero = np.zeros(self.n)
+        shifted = [(self._trig(q + eps * e), self._trig(q - eps * e)) for e in np.eye(self.n)]
         yp, yf = [], []
-        for k in range(self.n_base):
-            e = np.zeros(self.n_base)
-            e[k] = 1.0
-            unit = PlanarChain.from_base_parameters(self.params, e, friction=zero)
-            yp.append(np.einsum("...jk,...k->...j", unit._mass(cd, sd), qd))
+        for unit in self._unit_chains():
+            yp.append(np.einsum("...jk,...k->...j", unit._mass(*trig), qd))
             dt_dq = np.stack(
                 [
-                    0.5
-                    * np.einsum(
+                    np.einsum(
                         "...j,...jk,...k->...", qd, unit._mass(*plus) - unit._mass(*minus), qd
                     )
-                    / (2 * eps)
+                    / (4 * eps)
                     for plus, minus in shifted
                 ],
                 axis=-1,
             )
-            g = self._rsum(unit._h * c - unit._v * s, -1)
-            yf.append(dt_dq - g)
+            yf.append(dt_dq - unit.gravity(q))
         return np.stack(yp, axis=-1), np.stack(yf, axis=-1)
 
     # ------------------------------------------------------------------ helpers

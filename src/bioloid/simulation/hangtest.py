@@ -12,6 +12,7 @@ nominal data: it knows of the robot only what this experiment measured.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -85,11 +86,16 @@ class HangingExperiment:
         if not self.frequencies or any(not (f > 0) for f in self.frequencies):
             raise InputError(f"frequencies must be positive (Hz), got {self.frequencies!r}")
 
+    @functools.cached_property
+    def _phases(self) -> FloatArray:
+        """The multisine's phases, one row per joint (drawn once from ``seed``)."""
+        rng = np.random.default_rng(self.seed)
+        return rng.uniform(0, 2 * math.pi, (len(self.centre), len(self.frequencies)))
+
     def reference(self, t: float) -> FloatArray:
         """The posture reference at ``t`` (rad), one angle per actuated joint."""
-        rng = np.random.default_rng(self.seed)
         freqs = np.asarray(self.frequencies)
-        phases = rng.uniform(0, 2 * math.pi, (len(self.centre), freqs.size))
+        phases = self._phases
         fade = min(1.0, t / self.ramp) if self.ramp > 0 else 1.0
         wave = np.sin(2 * math.pi * freqs * t + phases).sum(axis=1) / math.sqrt(freqs.size)
         wave = np.clip(wave / 1.6, -1.0, 1.0)
