@@ -20,6 +20,7 @@ from bioloid.simulation.montecarlo import (
     draw_sample,
     perturbed_robot,
     run_montecarlo,
+    run_sample,
     upright_q1,
 )
 
@@ -95,6 +96,7 @@ def test_basin_radius_closed_form() -> None:
         ({"deadzone": (0.2, 0.1)}, "deadzone range"),
         ({"friction": (-1.0, 0.5)}, "friction range"),
         ({"plant": "moon"}, "plant must be"),
+        ({"gyro": "yes"}, "gyro must be True or False"),
     ],
 )
 def test_bad_configs_are_refused(kwargs: dict[str, object], match: str) -> None:
@@ -117,6 +119,42 @@ def test_robustness_cli_json_and_plot(capsys: pytest.CaptureFixture[str], tmp_pa
     assert 0.0 <= rob["success_rate"] <= 1.0 and "basin" in rob and "basin" in base
     assert out["rollouts_per_second"] > 0
     assert png.stat().st_size > 1000
+
+
+def test_the_gyro_switch_reaches_the_run() -> None:
+    """The 10 °/s gyro step is what the balance pays for (docs/control.md, attribution).
+
+    Through the rate gain (≈ 30 N·m per rad/s) one step of 0.17 rad/s is worth several N·m,
+    so the quantised gyro must drive the torques much harder than the true rate does; the
+    encoders' 0.293° is worth far less.
+    """
+    peak = {}
+    for gyro in (True, False):
+        cfg = MonteCarloConfig(samples=1, seed=0, duration=0.5, gyro=gyro)
+        r = run_sample("robust", cfg, 0)
+        assert r.success
+        peak[gyro] = max(r.peak_torque)
+    assert peak[True] > 1.5 * peak[False]
+
+
+def test_robustness_cli_samples_csv_matches_the_summary(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    import csv
+
+    path = tmp_path / "samples.csv"
+    argv = ["robustness", "--samples", "3", "--duration", "0.3", "--no-basin", "--json"]
+    assert main([*argv, "--samples-csv", str(path), "--ideal-encoders"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["config"]["encoders"] is False and out["config"]["gyro"] is True
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 6 and {r["controller"] for r in rows} == {"identified", "dlqr"}
+    for name, summary in out["controllers"].items():
+        mine = [r for r in rows if r["controller"] == name]
+        assert sorted(int(r["index"]) for r in mine) == [0, 1, 2]
+        assert sum(r["success"] == "True" for r in mine) == summary["successes"]
+        assert all(r["reason"] for r in mine)
 
 
 @pytest.mark.parametrize(

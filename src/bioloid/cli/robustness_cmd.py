@@ -36,10 +36,20 @@ def register(app: typer.Typer) -> None:
         basin: bool = typer.Option(True, "--basin/--no-basin", help="Sweep the initial lean."),
         plot: str | None = typer.Option(None, "--plot", help="Write the basin plot (.png/.svg)."),
         json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
+        samples_csv: str | None = typer.Option(
+            None, "--samples-csv", help="Write every sample's outcome to this CSV file."
+        ),
+        ideal_gyro: bool = typer.Option(
+            False, "--ideal-gyro", help="Give the gyroscope the true rate (no 10 °/s steps)."
+        ),
+        ideal_encoders: bool = typer.Option(
+            False, "--ideal-encoders", help="Give the encoders the true angles and speeds."
+        ),
     ) -> None:
         """Monte Carlo over masses, inertias, lengths (±10 %), friction, dead zone and start.
 
-        Every non-ideality is on; the DLQR baseline runs on the same samples.
+        Every non-ideality is on (``--ideal-gyro`` / ``--ideal-encoders`` take one sensor's
+        quantisation away, for studies); the DLQR baseline runs on the same samples.
 
         Example: bioloid robustness --controller identified --samples 200 --workers 2 --json
         """
@@ -59,10 +69,17 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--engine must be 'local' or 'dask', got {engine!r}")
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}")
-        if plot is not None:
-            check_writable(plot)
+        for path in (plot, samples_csv):
+            if path is not None:
+                check_writable(path)
         names = (controller,) if baseline == controller else (controller, baseline)
-        cfg = MonteCarloConfig(samples=samples, seed=seed, duration=duration)
+        cfg = MonteCarloConfig(
+            samples=samples,
+            seed=seed,
+            duration=duration,
+            encoders=not ideal_encoders,
+            gyro=not ideal_gyro,
+        )
         mc = run_montecarlo(
             names,
             cfg,
@@ -70,10 +87,18 @@ def register(app: typer.Typer) -> None:
             engine=engine,  # type: ignore[arg-type]
             client=scheduler,
         )
+        if samples_csv is not None:
+            _write_csv(samples_csv, mc.rows())
         basins = {}
         if basin:
             for nm in names:
-                basins[nm] = basin_of_attraction(nm, BASIN_LEANS, duration=duration)
+                basins[nm] = basin_of_attraction(
+                    nm,
+                    BASIN_LEANS,
+                    duration=duration,
+                    encoders=not ideal_encoders,
+                    gyro=not ideal_gyro,
+                )
         result: dict[str, Any] = mc.to_dict()
         for nm, b in basins.items():
             result["controllers"][nm]["basin"] = b.radius
@@ -114,3 +139,17 @@ def register(app: typer.Typer) -> None:
             )
         console.print(t)
         console.print(f"{mc.rollouts_per_second:.2f} rollouts/s on {workers} worker(s)")
+
+
+def _write_csv(path: str, rows: list[dict[str, Any]]) -> None:
+    """Write the per-sample rows to ``path`` atomically (a crash leaves the old file)."""
+    import csv
+    import io
+
+    from bioloid.io import atomic_write_text
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["controller"])
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buf.getvalue())

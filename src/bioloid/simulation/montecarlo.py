@@ -80,6 +80,10 @@ class MonteCarloConfig:
         RK4 step of the planar plant (s).
     plant
         ``"planar"`` or ``"mujoco"``.
+    encoders, gyro
+        Quantise the encoders (0.293°, and the servos' speed readings) and the gyroscope
+        (10 °/s), in the hanging experiment and in the balance; ``False`` gives that sensor
+        the true value, for studies of what each quantiser costs.
     """
 
     samples: int = 100
@@ -93,8 +97,13 @@ class MonteCarloConfig:
     ts: float = 0.01
     plant_step: float = 2e-3
     plant: str = "planar"
+    encoders: bool = True
+    gyro: bool = True
 
     def __post_init__(self) -> None:
+        for name in ("encoders", "gyro"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (isinstance(self.samples, int) and self.samples >= 1):
             raise InputError(f"samples must be a positive integer, got {self.samples!r}")
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -200,6 +209,26 @@ class MonteCarloResult:
             "deadzone": np.array([r.deadzone for r in rs]),
         }
 
+    def rows(self) -> list[dict[str, Any]]:
+        """Every sample's outcome, one row per sample and controller (for a CSV file)."""
+        out: list[dict[str, Any]] = []
+        for name, rs in self.results.items():
+            for r in rs:
+                out.append(
+                    {
+                        "controller": name,
+                        "index": r.index,
+                        "success": r.success,
+                        "fell_at": r.fell_at,
+                        "friction": r.friction,
+                        "deadzone": r.deadzone,
+                        "lean": r.lean,
+                        "peak_torque": max(r.peak_torque),
+                        "reason": r.reason,
+                    }
+                )
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         """Summaries and configuration as JSON-ready values."""
         return {
@@ -281,7 +310,7 @@ def run_sample(
         friction=True,
         h=config.plant_step,
     )
-    sensors = SensorConfig(encoder=True, gyro=True)
+    sensors = SensorConfig(encoder=config.encoders, gyro=config.gyro)
     actuator = ServoActuator(real, deadzone=d.deadzone)
     ctrl = plant_controller(
         controller,
@@ -513,10 +542,22 @@ def basin_of_attraction(
     deadzone: float = 0.10,
     options: dict[str, Any] | None = None,
     plant_step: float = 2e-3,
+    encoders: bool = True,
+    gyro: bool = True,
 ) -> BasinResult:
-    """Sweep the initial lean on the nominal robot with all non-idealities (10 % dead zone)."""
+    """Sweep the initial lean on the nominal robot with all non-idealities (10 % dead zone).
+
+    ``encoders`` and ``gyro`` as in :class:`MonteCarloConfig`.
+    """
     lv = np.asarray(leans, dtype=float)
-    cfg = MonteCarloConfig(samples=1, duration=duration, spread=0.0, plant_step=plant_step)
+    cfg = MonteCarloConfig(
+        samples=1,
+        duration=duration,
+        spread=0.0,
+        plant_step=plant_step,
+        encoders=encoders,
+        gyro=gyro,
+    )
     robot = load_chain_robot("gymnast")
     ok = []
     for k, lean in enumerate(lv):
