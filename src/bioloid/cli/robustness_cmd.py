@@ -96,8 +96,8 @@ def register(app: typer.Typer) -> None:
                     nm,
                     BASIN_LEANS,
                     duration=duration,
-                    encoders=not ideal_encoders,
-                    gyro=not ideal_gyro,
+                    encoders=cfg.encoders,
+                    gyro=cfg.gyro,
                 )
         result: dict[str, Any] = mc.to_dict()
         for nm, b in basins.items():
@@ -149,7 +149,7 @@ def _write_csv(path: str, rows: list[dict[str, Any]]) -> None:
     from bioloid.io import atomic_write_text
 
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["controller"])
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))  # a run has >= 1 sample
     writer.writeheader()
     writer.writerows(rows)
     atomic_write_text(path, buf.getvalue())

@@ -210,24 +210,13 @@ class MonteCarloResult:
         }
 
     def rows(self) -> list[dict[str, Any]]:
-        """Every sample's outcome, one row per sample and controller (for a CSV file)."""
-        out: list[dict[str, Any]] = []
-        for name, rs in self.results.items():
-            for r in rs:
-                out.append(
-                    {
-                        "controller": name,
-                        "index": r.index,
-                        "success": r.success,
-                        "fell_at": r.fell_at,
-                        "friction": r.friction,
-                        "deadzone": r.deadzone,
-                        "lean": r.lean,
-                        "peak_torque": max(r.peak_torque),
-                        "reason": r.reason,
-                    }
-                )
-        return out
+        """Every sample's outcome, one row per sample and controller (for a CSV file); the
+        peak torque is the largest joint's."""
+        return [
+            {**dataclasses.asdict(r), "peak_torque": max(r.peak_torque)}
+            for rs in self.results.values()
+            for r in rs
+        ]
 
     def to_dict(self) -> dict[str, Any]:
         """Summaries and configuration as JSON-ready values."""
