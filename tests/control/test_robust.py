@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from bioloid.control.base import Measurement
 from bioloid.control.lqr import dlqr
 from bioloid.control.registry import make_controller
 from bioloid.control.robust import RobustBalance, plant_family, robust_controller, spectral_radius
@@ -83,6 +84,8 @@ def test_the_registry_builds_it() -> None:
         ({"gain": "magic"}, "gain must be 'lqr' or 'minimax'"),
         ({"model": "ideal"}, "model must be 'controller' or 'real'"),
         ({"smoothing": 0.0}, "smoothing must be a positive"),
+        ({"torque_noise": -1.0}, "torque_noise must be a finite number >= 0 N·m, got -1.0"),
+        ({"torque_noise": float("nan")}, "torque_noise must be a finite number >= 0 N·m, got nan"),
     ],
 )
 def test_bad_options_are_refused(options: dict[str, object], match: str) -> None:
@@ -101,3 +104,169 @@ def test_with_every_non_ideality_it_balances_30_s_where_the_dlqr_falls() -> None
     # physics: balanced means the real CoG ends over the bar and the torques stay in range
     assert abs(ours.outcome.final_cog_angle) < math.radians(2.0)
     assert max(ours.outcome.peak_torque) <= 2.0
+
+
+# --- the near-uncontrollable friction f* and the identified controller's estimators ---
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_uncontrollable_friction_is_the_two_link_closed_form(seed: int) -> None:
+    """One passive joint, one actuated: the PBH minimum is an exact loss of controllability.
+
+    With the actuated joint's acceleration as the input (collocated feedback, which keeps
+    controllability), M₁₁q̈₁ + M₁₂q̈₂ + f·q̇₁ + K₁₁q₁ + K₁₂q₂ = 0 loses a mode exactly when
+    λ² = −K₁₂/M₁₂ and f = (−K₁₁ − λ²M₁₁)/λ (K the gravity stiffness at the handstand).
+    """
+    from bioloid.control.robust import uncontrollable_friction
+    from bioloid.control.swingup import upright_equilibrium
+    from bioloid.robots import ChainParameters
+
+    rng = np.random.default_rng(seed)
+    chain = PlanarChain(
+        ChainParameters(
+            length=rng.uniform(0.1, 0.4, 2),
+            com_along=rng.uniform(0.05, 0.2, 2),
+            com_across=np.zeros(2),
+            mass=rng.uniform(0.2, 1.5, 2),
+            inertia=rng.uniform(1e-3, 1e-2, 2),
+            friction=np.zeros(2),
+            actuated=np.array([False, True]),
+        )
+    )
+    q = upright_equilibrium(chain, [0.0])
+    m = chain.mass_matrix(q)
+    h = 1e-6
+    k = np.array(
+        [(chain.gravity(q + h * e) - chain.gravity(q - h * e)) / (2 * h) for e in np.eye(2)]
+    )
+    k = k.T  # k[i, j] = ∂g_i/∂q_j
+    lam2 = -k[0, 1] / m[0, 1]
+    assert lam2 > 0
+    f_closed = (-k[0, 0] - lam2 * m[0, 0]) / math.sqrt(lam2)
+    assert f_closed > 0
+    f_star, sigma = uncontrollable_friction(chain, upper=max(0.5, 2 * f_closed))
+    assert f_star == pytest.approx(f_closed, abs=1e-4)
+    assert sigma < 1e-4
+
+
+def test_the_servo_torques_leave_the_hands_momentum_to_the_model() -> None:
+    """The momentum filter's process noise enters through B. The bar's angular momentum
+    p₁ = M₁·q̇ (first row of the mass matrix) is blind to it: no servo torque changes p₁
+    (exactly in continuous time; to O(ts²) through the 10 ms hold)."""
+    robot = load_chain_robot("gymnast")
+    ctrl = RobustBalance(robot, torque_noise=3.0, process_noise=0.01, setpoint="model")
+    n = ctrl.n
+    m1 = ctrl.chain.mass_matrix(ctrl.q_star)[0]
+    cont = linearize(ctrl.chain, ctrl.q_star)
+    rates = cont.B[n:]
+    assert np.abs(m1 @ rates).max() < 1e-9 * np.abs(m1).max() * np.abs(rates).max()
+    bd = ctrl._kf.B[n:]
+    cos = np.abs(m1 @ bd) / (np.linalg.norm(m1) * np.linalg.norm(bd, axis=0))
+    assert cos.max() < 0.05
+
+
+@pytest.mark.parametrize(("friction", "kind"), [(0.05, "momentum"), (0.3, "rates")])
+def test_auto_estimator_takes_the_side_of_f_star(friction: float, kind: str) -> None:
+    import dataclasses
+
+    from bioloid.control.robust import ESTIMATORS, identified_controller
+
+    robot = load_chain_robot("gymnast")
+    params = robot.view("controller", friction=True)
+    fr = params.friction.copy()
+    fr[~params.actuated] = friction
+    chain = PlanarChain(dataclasses.replace(params, friction=fr))
+    ctrl = identified_controller(robot, chain=chain, mpc_horizon=0)
+    assert ctrl.estimator == kind
+    assert ctrl.torque_noise == ESTIMATORS[kind]["torque_noise"]
+    assert ctrl.process_noise == ESTIMATORS[kind]["process_noise"]
+
+
+class _Logged:
+    """A controller that records the hands' rate its filter estimated at each sample."""
+
+    def __init__(self, ctrl: RobustBalance) -> None:
+        self.ctrl = ctrl
+        self.ts = ctrl.ts
+        self.t: list[float] = []
+        self.rate: list[float] = []
+
+    def reset(self) -> None:
+        self.ctrl.reset()
+
+    def compute(self, t: float, meas: Measurement) -> np.ndarray:
+        u = self.ctrl.compute(t, meas)
+        self.t.append(t)
+        self.rate.append(float(self.ctrl.estimate[self.ctrl.n]))
+        return u
+
+
+def test_an_unknown_estimator_is_refused_by_name() -> None:
+    from bioloid.control.robust import identified_controller
+
+    robot = load_chain_robot("gymnast")
+    chain = PlanarChain(robot.view("controller", friction=True))
+    with pytest.raises(
+        InputError, match="estimator must be one of auto, momentum, rates, got 'ekf'"
+    ):
+        identified_controller(robot, chain=chain, estimator="ekf")
+    with pytest.raises(InputError, match="need 0 < step < upper"):
+        from bioloid.control.robust import uncontrollable_friction
+
+        uncontrollable_friction(chain, step=0.0)
+
+
+def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -> None:
+    """Monte Carlo sample 6 (friction 0.043, 0.1 below its f*; both balance): each filter's
+    q̇₁ against the simulated hands' true rate over 2 s, with the issue's quantised sensors."""
+    from bioloid.simulation.actuators import ServoActuator
+    from bioloid.simulation.hangtest import plant_controller
+    from bioloid.simulation.loop import FALL_ANGLE, simulate
+    from bioloid.simulation.montecarlo import (
+        MonteCarloConfig,
+        draw_sample,
+        perturbed_robot,
+        start_state,
+    )
+    from bioloid.simulation.plants import make_plant
+    from bioloid.simulation.sensors import SensorConfig
+
+    cfg = MonteCarloConfig(samples=1, duration=1.0)
+    nominal = load_chain_robot("gymnast")
+    d = draw_sample(cfg, 6, nominal.n)
+    real = perturbed_robot(nominal, d)
+    errors = {}
+    for kind in ("momentum", "rates"):
+        plant = make_plant("planar", real, com="real", friction=True, h=cfg.plant_step)
+        sensors = SensorConfig(encoder=True, gyro=True)
+        act = ServoActuator(real, deadzone=d.deadzone)
+        ctrl = plant_controller(
+            "identified",
+            nominal,
+            plant,
+            ts=cfg.ts,
+            sensors=sensors,
+            actuator=act,
+            seed=cfg.seed + 6,
+            estimator=kind,
+        )
+        assert isinstance(ctrl, RobustBalance)
+        logged = _Logged(ctrl)
+        res = simulate(
+            plant,
+            logged,
+            duration=2.0,
+            q0=start_state(real, d),
+            sensors=sensors,
+            actuator=act,
+            seed=cfg.seed + 6,
+            fall_angle=FALL_ANGLE,
+        )
+        assert res.outcome.balanced, (kind, res.outcome.reason)
+        t = np.array(logged.t)
+        true = np.interp(t, res.trajectory.t, res.trajectory.qd[:, 0])
+        errors[kind] = float(np.sqrt(np.mean((np.array(logged.rate) - true) ** 2)))
+    # a gyro step is 0.17 rad/s, its rounding error uniform, rms 0.05 rad/s: the rates filter
+    # passes it on (measured 0.049 rad/s), the momentum filter a tenth of it (0.0049 rad/s)
+    assert errors["rates"] > 0.03
+    assert errors["momentum"] < 0.25 * errors["rates"]

@@ -164,6 +164,60 @@ def minimax_gain(
     return best.reshape(shape)
 
 
+def uncontrollable_friction(
+    chain: PlanarChain,
+    posture: Sequence[float] | None = None,
+    *,
+    upper: float = 0.5,
+    step: float = 0.01,
+) -> tuple[float, float]:
+    """The hand friction f* at which the handstand's unstable mode is least controllable.
+
+    For each hand–bar friction f on a grid over [0, ``upper``] (then refined by a bounded
+    scalar search about the grid's minimum), ``chain`` is linearised where it balances with
+    ``posture`` (default all 0) and the PBH test's smallest singular value
+    σ_min([A − λI, B]) is taken over the unstable eigenvalues λ of A (docs/control.md, last
+    section).
+
+    Returns
+    -------
+    tuple of float
+        (f*, σ_min at f*).
+    """
+    from scipy.optimize import minimize_scalar
+
+    from bioloid.control.swingup import upright_equilibrium
+
+    if not (math.isfinite(upper) and upper > 0 and math.isfinite(step) and 0 < step < upper):
+        raise InputError(f"need 0 < step < upper, got step {step!r}, upper {upper!r}")
+    base = chain.params
+    passive = ~base.actuated
+    post = tuple(float(v) for v in (posture if posture is not None else [0.0] * (chain.n - 1)))
+
+    def sigma(f: float) -> float:
+        fr = base.friction.copy()
+        fr[passive] = f
+        ch = PlanarChain(dataclasses.replace(base, friction=fr))
+        lin = linearize(ch, upright_equilibrium(ch, post))
+        a, b = lin.A, lin.B
+        lam = np.linalg.eigvals(a)
+        eye = np.eye(a.shape[0])
+        return min(
+            float(np.linalg.svd(np.hstack([a - v * eye, b]), compute_uv=False)[-1])
+            for v in lam[lam.real > 0]
+        )
+
+    grid = np.arange(0.0, upper + step / 2, step)
+    values = [sigma(float(f)) for f in grid]
+    k = int(np.argmin(values))
+    lo, hi = float(grid[max(k - 1, 0)]), float(grid[min(k + 1, grid.size - 1)])
+    res = minimize_scalar(sigma, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4})
+    f_best, s_best = float(res.x), float(res.fun)
+    if values[k] < s_best:
+        f_best, s_best = float(grid[k]), float(values[k])
+    return f_best, s_best
+
+
 class RobustBalance:
     """Kalman filter + integral action (LQI) + dead-zone compensation, on a DLQR core.
 
@@ -201,6 +255,11 @@ class RobustBalance:
         ``integral`` is off; with it on only the hands' α1 (the integrators hold the posture).
     process_noise
         Kalman process noise: standard deviation per sample of the rates' model error (rad/s).
+    torque_noise
+        Standard deviation (N·m) of a torque disturbance on each actuated joint in the Kalman
+        model, entering through the input matrix: the model error the servos make (dead zone,
+        rounding, saturation). It leaves the hands' angular momentum about the bar, which no
+        servo torque changes, to the model; 0 (default) for the isotropic noise alone.
     gain
         ``"lqr"``: the DLQR gain; ``"minimax"``: the static gain of :func:`minimax_gain` over
         :func:`plant_family` (needs ``integral=False``; evaluated, not the default, see
@@ -234,11 +293,14 @@ class RobustBalance:
         mpc_horizon: int = 0,
         mpc_box: Sequence[float] = (0.6, 0.8),
         mpc_margin: float = 0.05,
+        torque_noise: float = 0.0,
     ) -> None:
         from bioloid.control.swingup import upright_equilibrium
 
         self.ts = _positive("ts", ts)
         self.name = "robust"
+        #: The process-noise model's name (set by :func:`identified_controller`).
+        self.estimator = "custom"
         n = robot.n
         post = np.asarray(posture, dtype=float).reshape(-1)
         if post.size != n - 1 or not np.all(np.isfinite(post)):
@@ -252,6 +314,13 @@ class RobustBalance:
         self.smoothing = _positive("smoothing", smoothing)
         self.deadzone = _fraction("deadzone", deadzone)
         self.process_noise = _positive("process_noise", process_noise)
+        if not (
+            isinstance(torque_noise, (int, float))
+            and math.isfinite(torque_noise)
+            and torque_noise >= 0
+        ):
+            raise InputError(f"torque_noise must be a finite number >= 0 N·m, got {torque_noise!r}")
+        self.torque_noise = float(torque_noise)
         self.n = n
         self.posture = post
         if model not in ("controller", "real"):
@@ -389,6 +458,8 @@ class RobustBalance:
         qn = np.zeros((m, m))
         qn[n:, n:] = np.eye(n) * self.process_noise**2
         qn[:n, :n] = np.eye(n) * (self.process_noise * self.ts) ** 2
+        if self.torque_noise > 0:  # the servos' torque error, through the input matrix
+            qn = qn + self.torque_noise**2 * (bd @ bd.T)
         self.kalman_design = kalman_gain(ad, np.eye(m), qn, rn)
         self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
         self._xi = np.zeros(l_in)
@@ -399,6 +470,11 @@ class RobustBalance:
     def q_ref(self) -> FloatArray:
         """The set point of the model (rad): where the loop's final error is measured from."""
         return np.asarray(self.q_star + self._dx_fixed[: self.n])
+
+    @property
+    def estimate(self) -> FloatArray:
+        """The last state estimate [q, q̇] (absolute q, rad and rad/s), as the law used it."""
+        return np.asarray(np.concatenate([self.q_star, np.zeros(self.n)]) + self._kf.x)
 
     def reset(self) -> None:
         """Forget the estimate, the integrators and the last input."""
@@ -458,6 +534,14 @@ def robust_controller(
 #: Posture of the ``identified`` controller (rad): the Monte Carlo's and the scenarios' start.
 IDENTIFIED_POSTURE = (0.0, 0.0)
 
+#: Process-noise models of the ``identified`` controller's Kalman filter (``estimator``):
+#: the options of :class:`RobustBalance` each sets; ``"auto"`` chooses by the side of f*.
+ESTIMATORS: dict[str, dict[str, float]] = {
+    "auto": {},
+    "momentum": {"torque_noise": 5.0, "process_noise": 0.002},
+    "rates": {"torque_noise": 0.0, "process_noise": 0.5},
+}
+
 
 def identified_controller(
     robot: ChainRobot | None = None,
@@ -467,6 +551,7 @@ def identified_controller(
     deadzone_torque: ArrayLike | None = None,
     posture: Sequence[float] = IDENTIFIED_POSTURE,
     mpc_horizon: int = 40,
+    estimator: str = "auto",
     **options: Any,
 ) -> RobustBalance:
     """The balance controller designed on an identified chain (registry name ``identified``).
@@ -475,6 +560,18 @@ def identified_controller(
     the hanging experiment (:mod:`bioloid.simulation.hangtest`), and its set point at that
     model's own upright equilibrium. ``robot`` supplies only the joint limits, servo counts
     and sensor resolutions.
+
+    ``estimator`` picks the Kalman filter's process-noise model (:data:`ESTIMATORS`):
+    ``"momentum"`` puts the model error in the servos' torques (``torque_noise`` 5 N·m,
+    ``process_noise`` 0.002 rad/s), so the filter integrates the hands' angular momentum,
+    which only gravity and the bar friction change, and leans on the 10 °/s gyroscope
+    only slowly; ``"rates"`` is the isotropic 0.5 rad/s of :class:`RobustBalance`;
+    ``"auto"`` (default) takes ``"momentum"`` when the identified hand friction lies below
+    the identified model's own near-uncontrollable friction f*
+    (:func:`uncontrollable_friction`) and ``"rates"`` above it: on the first 200 Monte
+    Carlo samples the momentum filter balances 10 of the 17 samples 0.012–0.06 below f*
+    (the rates filter none) and loses 8 of the 15 that the rates filter holds above it
+    (docs/control.md). ``process_noise`` / ``torque_noise`` given in ``options`` win.
 
     Raises
     ------
@@ -489,6 +586,14 @@ def identified_controller(
             "which identifies the robot on the bar first"
         )
     robot = robot if robot is not None else load_chain_robot("gymnast")
+    if estimator not in ESTIMATORS:
+        raise InputError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
+    kind = estimator
+    if kind == "auto":
+        f_star, _ = uncontrollable_friction(chain, posture)
+        f_hat = float(np.max(chain.params.friction[~chain.params.actuated]))
+        kind = "momentum" if f_hat < f_star else "rates"
+    options = {**ESTIMATORS[kind], **options}
     ctrl = RobustBalance(
         robot,
         ts=ts,
@@ -500,4 +605,5 @@ def identified_controller(
         **options,
     )
     ctrl.name = "identified"
+    ctrl.estimator = kind
     return ctrl

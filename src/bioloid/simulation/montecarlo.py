@@ -280,6 +280,15 @@ def upright_q1(robot: ChainRobot, posture: Sequence[float]) -> float:
 # --------------------------------------------------------------------------- one sample
 
 
+def start_state(real: ChainRobot, draw: SampleDraw) -> FloatArray:
+    """A sample's initial angles (rad): its joint offsets, and q1 at the real robot's own
+    upright equilibrium for them plus the drawn lean."""
+    q0 = np.zeros(real.n)
+    q0[1:] = draw.joint_offset
+    q0[0] = upright_q1(real, draw.joint_offset) + draw.lean
+    return q0
+
+
 def run_sample(
     controller: str,
     config: MonteCarloConfig,
@@ -311,14 +320,11 @@ def run_sample(
         seed=config.seed + index,
         **(options or {}),
     )
-    q0 = np.zeros(nominal.n)
-    q0[1:] = d.joint_offset
-    q0[0] = upright_q1(real, d.joint_offset) + d.lean
     res = simulate(
         plant,
         ctrl,
         duration=config.duration,
-        q0=q0,
+        q0=start_state(real, d),
         sensors=sensors,
         actuator=actuator,
         seed=config.seed + index,
