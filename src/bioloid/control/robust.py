@@ -569,9 +569,10 @@ def identified_controller(
     ``"auto"`` (default) takes ``"momentum"`` when the identified hand friction lies below
     the identified model's own near-uncontrollable friction f*
     (:func:`uncontrollable_friction`) and ``"rates"`` above it: on the first 200 Monte
-    Carlo samples the momentum filter balances 10 of the 17 samples 0.012–0.06 below f*
-    (the rates filter none) and loses 8 of the 15 that the rates filter holds above it
-    (docs/control.md). ``process_noise`` / ``torque_noise`` given in ``options`` win.
+    Carlo samples the momentum filter balances 14 of the 17 samples 0.012–0.06 below f*
+    (the rates filter none), while above it (tried with 3 N·m, 0.01 rad/s) it lost 8 of
+    the 15 that the rates filter holds (docs/control.md). ``process_noise`` /
+    ``torque_noise`` given in ``options`` win.
 
     Raises
     ------
