@@ -149,6 +149,25 @@ def test_uncontrollable_friction_is_the_two_link_closed_form(seed: int) -> None:
     assert sigma < 1e-4
 
 
+def test_uncontrollable_friction_follows_the_chain_dynamics_not_its_template() -> None:
+    """An identified chain keeps its dynamics in θ and only kinematics in its template: f* is
+    the dynamics' (here the real robot's), whatever masses the template carries."""
+    import dataclasses
+
+    from bioloid.control.robust import uncontrollable_friction
+
+    robot = load_chain_robot("gymnast")
+    real = PlanarChain(robot.view("real", friction=True))
+    template = dataclasses.replace(real.params, mass=real.params.mass * 1.3)
+    ident = PlanarChain.from_base_parameters(
+        template, real.base_parameters(), friction=real.params.friction
+    )
+    f_real, _ = uncontrollable_friction(real)
+    f_template, _ = uncontrollable_friction(PlanarChain(template))
+    assert abs(f_template - f_real) > 0.005  # the template alone would say otherwise
+    assert uncontrollable_friction(ident)[0] == pytest.approx(f_real, abs=1e-6)
+
+
 def test_the_servo_torques_leave_the_hands_momentum_to_the_model() -> None:
     """The momentum filter's process noise enters through B. The bar's angular momentum
     p₁ = M₁·q̇ (first row of the mass matrix) is blind to it: no servo torque changes p₁
@@ -169,13 +188,11 @@ def test_the_servo_torques_leave_the_hands_momentum_to_the_model() -> None:
 def test_auto_estimator_takes_the_side_of_f_star(friction: float, kind: str) -> None:
     import dataclasses
 
-    from bioloid.control.robust import ESTIMATORS, identified_controller
+    from bioloid.control.robust import ESTIMATORS, hand_friction, identified_controller
 
     robot = load_chain_robot("gymnast")
     params = robot.view("controller", friction=True)
-    fr = params.friction.copy()
-    fr[~params.actuated] = friction
-    chain = PlanarChain(dataclasses.replace(params, friction=fr))
+    chain = PlanarChain(dataclasses.replace(params, friction=hand_friction(params, friction)))
     ctrl = identified_controller(robot, chain=chain, mpc_horizon=0)
     assert ctrl.estimator == kind
     assert ctrl.torque_noise == ESTIMATORS[kind]["torque_noise"]

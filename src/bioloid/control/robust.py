@@ -43,12 +43,15 @@ from bioloid.control.lqr import LQRResult, dlqr
 from bioloid.control.mpc import ConstrainedLQR
 from bioloid.dynamics import PlanarChain, linearize
 from bioloid.errors import InputError
-from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.robots import ChainParameters, ChainRobot, load_chain_robot
 from bioloid.robots.model import ChainView
 from bioloid.servo.ax12 import JointActuator
 from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
 
 FloatArray = NDArray[np.float64]
+
+#: Isotropic Kalman process noise of :class:`RobustBalance` (rad/s per sample).
+PROCESS_NOISE = 0.5
 
 #: Default posture of the shoulders and hips in the handstand (rad): hips bent 0.1 rad
 #: forward keeps a margin from their −11.7° stop (§4.1).
@@ -65,6 +68,13 @@ def _positive(name: str, value: float) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise InputError(f"{name} must be a positive number, got {value!r}")
     return float(value)
+
+
+def hand_friction(params: ChainParameters, friction: float) -> FloatArray:
+    """``params``' joint frictions with ``friction`` (N·m·s/rad) at the passive hands."""
+    fr = params.friction.copy()
+    fr[~params.actuated] = friction
+    return fr
 
 
 def plant_family(
@@ -106,8 +116,6 @@ def plant_family(
     models = []
     for mass, inertia, length, across in variants:
         for f in friction:
-            fr = base.friction.copy()
-            fr[~base.actuated] = f
             params = dataclasses.replace(
                 base,
                 mass=base.mass * mass,
@@ -115,7 +123,7 @@ def plant_family(
                 length=base.length * length,
                 com_along=base.com_along * length,
                 com_across=(base.com_across + base.com_along * across) * length,
-                friction=fr,
+                friction=hand_friction(base, f),
             )
             chain = PlanarChain(params)
             lin = linearize(chain, upright_equilibrium(chain, posture)).discretize(ts)
@@ -177,7 +185,8 @@ def uncontrollable_friction(
     scalar search about the grid's minimum), ``chain`` is linearised where it balances with
     ``posture`` (default all 0) and the PBH test's smallest singular value
     σ_min([A − λI, B]) is taken over the unstable eigenvalues λ of A (docs/control.md, last
-    section).
+    section). Only the friction is changed: the chain keeps its base parameters θ, so an
+    identified chain is searched with its identified dynamics, not its template's data.
 
     Returns
     -------
@@ -191,14 +200,13 @@ def uncontrollable_friction(
     if not (math.isfinite(upper) and upper > 0 and math.isfinite(step) and 0 < step < upper):
         raise InputError(f"need 0 < step < upper, got step {step!r}, upper {upper!r}")
     base = chain.params
-    passive = ~base.actuated
+    theta = chain.base_parameters()  # the chain's own dynamics (an identified one's θ)
     post = tuple(float(v) for v in (posture if posture is not None else [0.0] * (chain.n - 1)))
+    q_eq = upright_equilibrium(chain, post)  # gravity's: the same for every friction
 
     def sigma(f: float) -> float:
-        fr = base.friction.copy()
-        fr[passive] = f
-        ch = PlanarChain(dataclasses.replace(base, friction=fr))
-        lin = linearize(ch, upright_equilibrium(ch, post))
+        ch = PlanarChain.from_base_parameters(base, theta, friction=hand_friction(base, f))
+        lin = linearize(ch, q_eq)
         a, b = lin.A, lin.B
         lam = np.linalg.eigvals(a)
         eye = np.eye(a.shape[0])
@@ -284,7 +292,7 @@ class RobustBalance:
         deadzone: float = 0.10,
         smoothing: float = 0.05,
         compensation: Compensation = "hands",
-        process_noise: float = 0.5,
+        process_noise: float = PROCESS_NOISE,
         gain: str = "lqr",
         model: str = "controller",
         chain: PlanarChain | None = None,
@@ -539,7 +547,7 @@ IDENTIFIED_POSTURE = (0.0, 0.0)
 ESTIMATORS: dict[str, dict[str, float]] = {
     "auto": {},
     "momentum": {"torque_noise": 5.0, "process_noise": 0.002},
-    "rates": {"torque_noise": 0.0, "process_noise": 0.5},
+    "rates": {"torque_noise": 0.0, "process_noise": PROCESS_NOISE},
 }
 
 
