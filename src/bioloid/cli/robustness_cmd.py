@@ -1,5 +1,8 @@
 """``bioloid robustness``: Monte Carlo robustness of a balance controller beside the DLQR baseline.
 
+``bioloid recovery``: the Monte Carlo draws' recovery excursions (the linear bound of
+:mod:`bioloid.control.recovery`), beside a run's outcomes.
+
 Exit code 0 when the sweep completed (the rates are data); 2 for bad input.
 """
 
@@ -13,6 +16,9 @@ from rich.table import Table
 from bioloid.cli.common import console, emit_json
 from bioloid.errors import InputError
 from bioloid.io import check_writable
+
+#: Recovery excursions (rad) the ``recovery`` table counts the draws above.
+RECOVERY_THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.6, 1.0)
 
 #: The initial leans (rad) of the basin sweep.
 BASIN_LEANS = (-0.06, -0.05, -0.04, -0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
@@ -139,6 +145,132 @@ def register(app: typer.Typer) -> None:
             )
         console.print(t)
         console.print(f"{mc.rollouts_per_second:.2f} rollouts/s on {workers} worker(s)")
+
+    @app.command("recovery")
+    def recovery(
+        samples: int = typer.Option(100, "--samples", help="Monte Carlo samples."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the draws."),
+        workers: int = typer.Option(1, "--workers", help="Worker processes."),
+        horizon: float = typer.Option(
+            0.8, "--horizon", help="Seconds within which the unstable modes must be cancelled."
+        ),
+        outcomes: str | None = typer.Option(
+            None, "--outcomes", help="A robustness --samples-csv file to set beside the bound."
+        ),
+        controller: str = typer.Option(
+            "identified", "--controller", help="Whose outcomes to read from --outcomes."
+        ),
+        samples_csv: str | None = typer.Option(
+            None, "--samples-csv", help="Write every sample's excursion to this CSV file."
+        ),
+        json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
+    ) -> None:
+        """How far each Monte Carlo draw's joints must swing, at least, to be saved.
+
+        For every draw of ``bioloid robustness`` (same --samples and --seed), the linear
+        program of bioloid.control.recovery on the draw's true linearised plant: the smallest
+        peak swing of shoulders and hips with which 2 N·m servos can cancel its unstable modes
+        within --horizon, with perfect knowledge. With --outcomes, the draws above each
+        threshold are set beside how many of them the controller balanced.
+
+        Example: bioloid recovery --samples 1000 --workers 2 --outcomes samples.csv
+        """
+        import math
+
+        import numpy as np
+
+        from bioloid.simulation.montecarlo import MonteCarloConfig, recovery_excursions
+
+        if workers < 1:
+            raise InputError(f"--workers must be >= 1, got {workers}")
+        if not (math.isfinite(horizon) and 0.01 <= horizon <= 5.0):
+            raise InputError(f"--horizon must be 0.01…5 s, got {horizon!r}")
+        cfg = MonteCarloConfig(samples=samples, seed=seed)
+        ok = read_outcomes(outcomes, controller, samples, seed) if outcomes else None
+        if samples_csv is not None:
+            check_writable(samples_csv)
+        exc = recovery_excursions(cfg, workers=workers, duration=horizon)
+        if samples_csv is not None:
+            rows = [
+                {"index": i, "recovery_excursion": float(v)}
+                | ({"success": ok[i]} if ok is not None else {})
+                for i, v in enumerate(exc)
+            ]
+            _write_csv(samples_csv, rows)
+        table = []
+        for th in RECOVERY_THRESHOLDS:
+            above = exc > th
+            row: dict[str, Any] = {"threshold": th, "draws_above": int(above.sum())}
+            if ok is not None:
+                okv = np.array(ok)
+                row["balanced_above"] = int(okv[above].sum())
+                row["balanced_at_or_below"] = int(okv[~above].sum())
+            table.append(row)
+        result: dict[str, Any] = {
+            "samples": samples,
+            "seed": seed,
+            "horizon": horizon,
+            "median_excursion": float(np.median(exc)),
+            "infeasible": int(np.sum(~np.isfinite(exc))),
+            "thresholds": table,
+        }
+        if ok is not None:
+            result["controller"] = controller
+            result["balanced"] = int(sum(ok))
+        if json_out:
+            emit_json(result)
+            return
+        t = Table(title=f"Recovery excursion of {samples} draws (seed {seed}, {horizon:g} s)")
+        t.add_column("excursion above (rad)")
+        t.add_column("draws")
+        if ok is not None:
+            t.add_column(f"{controller} balanced")
+        for row in table:
+            cells = [f"{row['threshold']:g}", str(row["draws_above"])]
+            if ok is not None:
+                cells.append(f"{row['balanced_above']}/{row['draws_above']}")
+            t.add_row(*cells)
+        console.print(t)
+
+
+def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[bool]:
+    """Read one controller's per-sample success from a ``robustness --samples-csv`` file.
+
+    Each row's friction is checked against the draw of the same index (``seed``), so a file
+    from another seed or configuration is refused rather than joined to the wrong draws.
+    """
+    import csv
+    from pathlib import Path
+
+    from bioloid.simulation.montecarlo import MonteCarloConfig, draw_sample
+
+    file = Path(path)
+    if not file.is_file():
+        raise InputError(f"--outcomes {path!r}: no such file (write one with --samples-csv)")
+    with file.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        need = {"index", "controller", "success", "friction"}
+        if reader.fieldnames is None or not need <= set(reader.fieldnames):
+            raise InputError(
+                f"--outcomes {path!r}: expected the columns {sorted(need)} of "
+                f"robustness --samples-csv, got {reader.fieldnames}"
+            )
+        rows = {int(r["index"]): r for r in reader if r["controller"] == controller}
+    missing = [i for i in range(samples) if i not in rows]
+    if missing:
+        raise InputError(
+            f"--outcomes {path!r}: controller {controller!r} lacks samples {missing[:5]}"
+            f"{' …' if len(missing) > 5 else ''} of 0…{samples - 1}"
+        )
+    cfg = MonteCarloConfig(samples=samples, seed=seed)
+    for i in (0, samples - 1):
+        f = draw_sample(cfg, i).friction
+        if abs(float(rows[i]["friction"]) - f) > 1e-9:
+            raise InputError(
+                f"--outcomes {path!r}: sample {i} has friction {rows[i]['friction']}, "
+                f"but seed {seed} draws {f!r}: the file comes from another run"
+            )
+    return [rows[i]["success"] == "True" for i in range(samples)]
 
 
 def _write_csv(path: str, rows: list[dict[str, Any]]) -> None:

@@ -51,6 +51,10 @@ from bioloid.simulation.sensors import SensorConfig
 FloatArray = NDArray[np.float64]
 Engine = Literal["local", "dask"]
 
+#: Horizon (s) of :func:`sample_recovery`: four e-foldings of the slow unstable mode
+#: (λ ≈ 5.3 rad/s about f*).
+RECOVERY_HORIZON = 0.8
+
 
 @dataclass(frozen=True)
 class MonteCarloConfig:
@@ -569,3 +573,63 @@ def basin_of_attraction(
         ok.append(run_sample(controller, cfg, k, options, robot, d).success)
     s = np.array(ok, dtype=bool)
     return BasinResult(controller, lv, s, basin_radius(lv, s))
+
+
+def sample_recovery(
+    config: MonteCarloConfig,
+    index: int,
+    robot: ChainRobot | None = None,
+    *,
+    duration: float = RECOVERY_HORIZON,
+) -> float:
+    """Sample ``index``'s recovery excursion (rad): how far its joints must swing at least.
+
+    :func:`bioloid.control.recovery.recovery_excursion` on the sample's *real* chain (its
+    masses, lengths, CoG offsets and hand friction, known exactly), from its start
+    (:func:`start_state`), with the servos' full torque (no dead zone) and the joint limits:
+    the smallest peak swing of the shoulders and hips from the balance posture with which
+    the linearised plant's unstable modes can be cancelled within ``duration`` seconds.
+    ``inf`` when no input within the torque bound can do it.
+    """
+    from bioloid.control.recovery import recovery_excursion
+    from bioloid.dynamics import PlanarChain
+
+    nominal = robot if robot is not None else load_chain_robot("gymnast")
+    d = draw_sample(config, index, nominal.n)
+    real = perturbed_robot(nominal, d)
+    bound = recovery_excursion(
+        PlanarChain(real.view("real", friction=True)),
+        start_state(real, d),
+        ts=config.ts,
+        duration=duration,
+        torque_limit=ServoActuator(real, deadzone=0.0).limit,
+        lower=real.lower,
+        upper=real.upper,
+    )
+    return bound.value
+
+
+def _recovery_chunk(
+    config: MonteCarloConfig, indices: tuple[int, ...], duration: float
+) -> list[tuple[int, float]]:
+    robot = load_chain_robot("gymnast")
+    return [(i, sample_recovery(config, i, robot, duration=duration)) for i in indices]
+
+
+def recovery_excursions(
+    config: MonteCarloConfig, *, workers: int = 1, duration: float = RECOVERY_HORIZON
+) -> FloatArray:
+    """:func:`sample_recovery` of every sample of ``config`` (index order), on local processes."""
+    if not (isinstance(workers, int) and workers >= 1):
+        raise InputError(f"workers must be a positive integer, got {workers!r}")
+    parts = _chunks(config.samples, workers * 4)
+    out = np.empty(config.samples)
+    if workers == 1:
+        pairs = [p for idx in parts for p in _recovery_chunk(config, idx, duration)]
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futs = [pool.submit(_recovery_chunk, config, idx, duration) for idx in parts]
+            pairs = [p for f in futs for p in f.result()]
+    for i, v in pairs:
+        out[i] = v
+    return out
