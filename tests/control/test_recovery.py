@@ -107,6 +107,14 @@ def test_the_excursion_grows_where_the_hands_friction_nears_f_star() -> None:
     assert whole.value < far.value  # the 2 N·m bound costs swing
 
 
+def test_a_solver_stopped_by_its_time_limit_answers_nan_not_a_guess() -> None:
+    am = np.array([[1.2, 0.1], [0.0, 0.9]])
+    res = recovery_lp(am, [[0.0], [1.0]], [0.3, 0.0], horizon=400, watched=[1], time_limit=1e-9)
+    assert res.status == 1 and not res.feasible and math.isnan(res.value)
+    with pytest.raises(InputError, match="time_limit must be a positive"):
+        recovery_lp(am, [[0.0], [1.0]], [0.3, 0.0], horizon=4, watched=[1], time_limit=0.0)
+
+
 def test_bad_input_is_named() -> None:
     with pytest.raises(InputError, match="horizon must be a whole number"):
         recovery_lp([[1.1]], [[1.0]], [0.1], horizon=0, objective="torque")

@@ -198,20 +198,21 @@ def register(app: typer.Typer) -> None:
             ]
             _write_csv(samples_csv, rows)
         table = []
-        for th in RECOVERY_THRESHOLDS:
-            above = exc > th
+        for th in RECOVERY_THRESHOLDS:  # unsolved draws (nan) are in neither column
+            above, below = exc > th, exc <= th
             row: dict[str, Any] = {"threshold": th, "draws_above": int(above.sum())}
             if ok is not None:
                 okv = np.array(ok)
                 row["balanced_above"] = int(okv[above].sum())
-                row["balanced_at_or_below"] = int(okv[~above].sum())
+                row["balanced_at_or_below"] = int(okv[below].sum())
             table.append(row)
         result: dict[str, Any] = {
             "samples": samples,
             "seed": seed,
             "horizon": horizon,
-            "median_excursion": float(np.median(exc)),
-            "infeasible": int(np.sum(~np.isfinite(exc))),
+            "median_excursion": float(np.nanmedian(exc)),
+            "infeasible": int(np.sum(np.isinf(exc))),
+            "unsolved": int(np.sum(np.isnan(exc))),
             "thresholds": table,
         }
         if ok is not None:
@@ -231,6 +232,8 @@ def register(app: typer.Typer) -> None:
                 cells.append(f"{row['balanced_above']}/{row['draws_above']}")
             t.add_row(*cells)
         console.print(t)
+        if result["unsolved"]:
+            console.print(f"{result['unsolved']} draw(s) unsolved within the solver's time limit")
 
 
 def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[bool]:

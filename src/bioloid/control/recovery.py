@@ -53,7 +53,7 @@ class RecoveryBound:
     value
         The optimum: the peak excursion of the watched states (``objective="excursion"``,
         rad for joint angles) or the peak absolute input (``"torque"``, N·m); ``inf`` when
-        infeasible.
+        infeasible, ``nan`` when the solver stopped without an answer (``status``).
     objective
         What was minimised.
     horizon
@@ -63,7 +63,8 @@ class RecoveryBound:
     x
         The predicted states (N + 1, 2n), deviations from the equilibrium; empty if infeasible.
     status
-        :func:`scipy.optimize.linprog`'s status (0 solved, 2 infeasible, …).
+        :func:`scipy.optimize.linprog`'s status (0 solved, 1 time or iteration limit,
+        2 infeasible, 4 numerical difficulties).
     """
 
     feasible: bool
@@ -109,6 +110,7 @@ def recovery_lp(
     u_upper: ArrayLike | None = None,
     x_lower: ArrayLike | None = None,
     x_upper: ArrayLike | None = None,
+    time_limit: float = 10.0,
 ) -> RecoveryBound:
     """Solve the recovery linear program of the module docstring for x⁺ = A·x + B·u.
 
@@ -129,6 +131,8 @@ def recovery_lp(
         Bounds on the input deviations u (length m; None for none).
     x_lower, x_upper
         Bounds on the state deviations x_k, k ≥ 1 (length 2n; ±inf for none).
+    time_limit
+        Seconds HiGHS may spend; past it the answer is ``nan`` (status 1), never a guess.
 
     Returns
     -------
@@ -235,10 +239,22 @@ def recovery_lp(
     var_bounds.append((0.0, None))
     c = np.zeros(nv)
     c[-1] = 1.0
-    res = linprog(c, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=var_bounds, method="highs")
+    if not (math.isfinite(time_limit) and time_limit > 0):
+        raise InputError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+    res = linprog(
+        c,
+        A_ub=a_ub,
+        b_ub=b_ub,
+        A_eq=a_eq,
+        b_eq=b_eq,
+        bounds=var_bounds,
+        method="highs",
+        options={"time_limit": float(time_limit)},
+    )
     if res.status != 0:
+        value = math.inf if res.status == 2 else math.nan
         return RecoveryBound(
-            False, math.inf, objective, n_h, np.zeros((0, m)), np.zeros((0, ns)), res.status
+            False, value, objective, n_h, np.zeros((0, m)), np.zeros((0, ns)), int(res.status)
         )
     z = np.asarray(res.x, dtype=float)
     u = z[:nu].reshape(n_h, m)
