@@ -15,10 +15,11 @@ perfect knowledge of the model and the state, it solves the linear program
 (the unstable modes must be cancelled by step N; the stable ones decay by themselves). Its
 value, the *recovery excursion*, is the smallest peak excursion of the watched states (the
 actuated joints' angles) with which any input sequence within the torque bound can bring
-the unstable modes back to rest within the horizon. It is a bound of the linear model: a
-controller that knows less (quantised sensors, an identified model, the dead zone) can only
-do worse, and where the excursion is large the linearisation itself stops holding, so a
-large value says that a controller acting in the linear regime cannot save the start.
+the unstable modes back to rest within the horizon. It is a bound of the linear model with
+perfect knowledge: knowing less (quantised sensors, an identified model, the dead zone)
+cannot make the needed swing smaller, and where the excursion is large the linearisation
+itself stops holding, so a large value says that a controller acting in the linear regime
+cannot save the start. It says nothing about a controller that uses the nonlinear dynamics.
 
 The program is solved sparse, with the states as variables (no powers of A), by HiGHS
 through :func:`scipy.optimize.linprog`.
