@@ -162,6 +162,8 @@ def recovery_lp(
         raise InputError("objective 'excursion' needs the watched states' indices")
     if any(not 0 <= j < ns for j in watch):
         raise InputError(f"watched indices must lie in 0…{ns - 1}, got {watch}")
+    if not (math.isfinite(time_limit) and time_limit > 0):
+        raise InputError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
     m = int(bm.shape[1])
     n_h = int(horizon)
 
@@ -181,67 +183,48 @@ def recovery_lp(
     # variables: [u_0 … u_{N−1}, x_1 … x_N, t]
     nu, nx = n_h * m, n_h * ns
     nv = nu + nx + 1
-
-    def iu(k: int) -> int:  # column of u_k
-        return k * m
-
-    def ix(k: int) -> int:  # column of x_k, k = 1 … N
-        return nu + (k - 1) * ns
-
-    eq_rows: list[sparse.coo_matrix] = []
-    beq: list[FloatArray] = []
-    for k in range(n_h):  # x_{k+1} − A x_k − B u_k = 0 (x_0 known)
-        blk = sparse.lil_matrix((ns, nv))
-        blk[:, ix(k + 1) : ix(k + 1) + ns] = np.eye(ns)
-        blk[:, iu(k) : iu(k) + m] = -bm
-        if k == 0:
-            beq.append(am @ s)
-        else:
-            blk[:, ix(k) : ix(k) + ns] = -am
-            beq.append(np.zeros(ns))
-        eq_rows.append(blk.tocoo())
+    # dynamics: x_{k+1} − A·x_k − B·u_k = 0, with x_0 = s known (it moves to the right side)
+    shift = sparse.eye(n_h, k=-1)  # x_k of row k+1 is the previous block
+    dyn = sparse.hstack(
+        [
+            -sparse.kron(sparse.eye(n_h), bm),
+            sparse.eye(nx) - sparse.kron(shift, am),
+            sparse.csr_matrix((nx, 1)),
+        ]
+    )
+    b_dyn = np.concatenate([am @ s, np.zeros(nx - ns)])
+    # the unstable modes' coordinates at N are zero
     w = unstable_left_modes(am)
-    if w.shape[0]:
-        blk = sparse.lil_matrix((w.shape[0], nv))
-        blk[:, ix(n_h) : ix(n_h) + ns] = w
-        eq_rows.append(blk.tocoo())
-        beq.append(np.zeros(w.shape[0]))
-    a_eq = sparse.vstack(eq_rows).tocsr()
-    b_eq = np.concatenate(beq)
-
-    ub_rows: list[sparse.coo_matrix] = []
+    final = sparse.hstack(
+        [sparse.csr_matrix((w.shape[0], nv - ns - 1)), w, sparse.csr_matrix((w.shape[0], 1))]
+    )
+    a_eq = sparse.vstack([dyn, final]).tocsr()
+    b_eq = np.concatenate([b_dyn, np.zeros(w.shape[0])])
+    # the peak: ±v_c − t ≤ 0 for each bounded column c (watched states or inputs)
     if objective == "excursion":
-        for k in range(1, n_h + 1):
-            for j in watch:
-                for sign in (1.0, -1.0):
-                    r = sparse.lil_matrix((1, nv))
-                    r[0, ix(k) + j] = sign
-                    r[0, nv - 1] = -1.0
-                    ub_rows.append(r.tocoo())
+        cols = np.array([nu + k * ns + j for k in range(n_h) for j in watch])
     else:
-        for k in range(n_h):
-            for j in range(m):
-                for sign in (1.0, -1.0):
-                    r = sparse.lil_matrix((1, nv))
-                    r[0, iu(k) + j] = sign
-                    r[0, nv - 1] = -1.0
-                    ub_rows.append(r.tocoo())
-    a_ub = sparse.vstack(ub_rows).tocsr()
-    b_ub = np.zeros(a_ub.shape[0])
-
-    def finite(v: float) -> float | None:
-        return float(v) if math.isfinite(v) else None
-
-    var_bounds: list[tuple[float | None, float | None]] = []
-    for _ in range(n_h):
-        var_bounds.extend((finite(lo), finite(hi)) for lo, hi in zip(ul, uu, strict=True))
-    for _ in range(n_h):
-        var_bounds.extend((finite(lo), finite(hi)) for lo, hi in zip(xl, xu, strict=True))
-    var_bounds.append((0.0, None))
+        cols = np.arange(nu)
+    rows = np.arange(2 * cols.size)
+    a_ub = sparse.csr_matrix(
+        (
+            np.concatenate([np.tile([1.0, -1.0], cols.size), -np.ones(rows.size)]),
+            (
+                np.concatenate([rows, rows]),
+                np.concatenate([np.repeat(cols, 2), np.full(rows.size, nv - 1)]),
+            ),
+        ),
+        shape=(rows.size, nv),
+    )
+    b_ub = np.zeros(rows.size)
+    var_bounds = np.column_stack(
+        [
+            np.concatenate([np.tile(ul, n_h), np.tile(xl, n_h), [0.0]]),
+            np.concatenate([np.tile(uu, n_h), np.tile(xu, n_h), [np.inf]]),
+        ]
+    )
     c = np.zeros(nv)
     c[-1] = 1.0
-    if not (math.isfinite(time_limit) and time_limit > 0):
-        raise InputError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
     res = linprog(
         c,
         A_ub=a_ub,
