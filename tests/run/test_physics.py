@@ -147,12 +147,14 @@ def test_realtime_world_is_held_until_the_first_sync_write() -> None:
     p0 = bus.read_bytes(100, 36, 4)
     time.sleep(0.15)
     assert bus.read_bytes(100, 36, 4) == p0 and w.t == 0.0  # held: a person holds it up
+    t0 = time.monotonic()  # before the SYNC WRITE: the world's clock starts inside that call
     bus.sync_write("moving_speed", {1: 0}, raw=True)  # let go
-    t0 = time.monotonic()
     time.sleep(0.15)
     bus.read_bytes(100, 36, 4)
     elapsed = time.monotonic() - t0
-    assert 0.15 <= w.t <= elapsed + 2e-3  # the physics kept up with the wall clock
+    # the physics kept up with the wall clock: it ran at least the sleep, at most the span
+    # from before the release to after the last read (to one plant step either way)
+    assert 0.15 - w.h <= w.t <= elapsed + w.h
     ref = PlanarPlant(ROBOT, friction=False)
     ref.reset([math.pi / 2 + 0.08, 0.0, 0.0])
     ref.step([0.0, 0.0], round(w.t / ref.h) * ref.h)
