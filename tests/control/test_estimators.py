@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import control
 from bioloid.control.estimators import (
     KalmanFilter,
     kalman_gain,

@@ -18,7 +18,12 @@ from bioloid.control.swingup import upright_equilibrium
 from bioloid.dynamics import PlanarChain
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.montecarlo import MonteCarloConfig, draw_sample
+from bioloid.simulation.montecarlo import (
+    MonteCarloConfig,
+    draw_sample,
+    recovery_excursions,
+    sample_recovery,
+)
 
 
 @pytest.mark.parametrize(("a", "b", "n"), [(1.05, 0.2, 30), (1.3, -0.5, 8), (1.01, 1.0, 100)])
@@ -161,3 +166,12 @@ def test_recovery_cli_sets_the_bound_beside_a_runs_outcomes(
     assert "comes from another run" in capsys.readouterr().err
     assert main(["recovery", "--samples", "2", "--outcomes", str(tmp_path / "no.csv")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_recovery_excursions_are_the_same_on_two_processes_as_in_one() -> None:
+    cfg = MonteCarloConfig(samples=5)
+    one = recovery_excursions(cfg, workers=1)
+    assert np.array_equal(one, recovery_excursions(cfg, workers=2))  # index order kept
+    assert one[3] == sample_recovery(cfg, 3)  # each entry is its own sample's bound
+    with pytest.raises(InputError, match="workers must be a positive integer, got 0"):
+        recovery_excursions(cfg, workers=0)

@@ -34,7 +34,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -368,6 +368,33 @@ def _chunks(n: int, parts: int) -> list[tuple[int, ...]]:
     return [tuple(range(k, n, parts)) for k in range(parts)]
 
 
+_T = TypeVar("_T")
+
+
+def _map_local(
+    fn: Callable[..., _T],
+    jobs: Sequence[tuple[Any, ...]],
+    workers: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[_T]:
+    """``fn(*job)`` for every job, in order: in this process for one worker, else on a
+    ``ProcessPoolExecutor``; ``progress(done, total)`` after each."""
+    out: list[_T] = []
+    if workers == 1:
+        for k, job in enumerate(jobs):
+            out.append(fn(*job))
+            if progress:
+                progress(k + 1, len(jobs))
+        return out
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futs = [pool.submit(fn, *job) for job in jobs]
+        for k, fut in enumerate(futs):
+            out.append(fut.result())
+            if progress:
+                progress(k + 1, len(jobs))
+    return out
+
+
 def _summary(name: str, rs: Sequence[SampleResult]) -> ControllerSummary:
     ok = sum(r.success for r in rs)
     peaks = np.array([r.peak_torque for r in rs])
@@ -431,18 +458,8 @@ def run_montecarlo(
     t0 = time.perf_counter()
     flat: list[SampleResult] = []
     if engine == "local":
-        if workers == 1:
-            for k, idx in enumerate(parts):
-                flat.extend(_run_chunk(names, config, idx, opts))
-                if progress:
-                    progress(k + 1, len(parts))
-        else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                futs = [pool.submit(_run_chunk, names, config, idx, opts) for idx in parts]
-                for k, fut in enumerate(futs):
-                    flat.extend(fut.result())
-                    if progress:
-                        progress(k + 1, len(parts))
+        jobs = [(names, config, idx, opts) for idx in parts]
+        flat = [r for rs in _map_local(_run_chunk, jobs, workers, progress) for r in rs]
     else:
         flat = _run_dask(names, config, parts, opts, workers, client, progress)
     wall = time.perf_counter() - t0
@@ -622,14 +639,9 @@ def recovery_excursions(
     """:func:`sample_recovery` of every sample of ``config`` (index order), on local processes."""
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be a positive integer, got {workers!r}")
-    parts = _chunks(config.samples, workers * 4)
+    jobs = [(config, idx, duration) for idx in _chunks(config.samples, workers * 4)]
     out = np.empty(config.samples)
-    if workers == 1:
-        pairs = [p for idx in parts for p in _recovery_chunk(config, idx, duration)]
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futs = [pool.submit(_recovery_chunk, config, idx, duration) for idx in parts]
-            pairs = [p for f in futs for p in f.result()]
-    for i, v in pairs:
-        out[i] = v
+    for pairs in _map_local(_recovery_chunk, jobs, workers):
+        for i, v in pairs:
+            out[i] = v
     return out
