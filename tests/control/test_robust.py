@@ -231,6 +231,8 @@ def test_an_unknown_estimator_is_refused_by_name() -> None:
         from bioloid.control.robust import uncontrollable_friction
 
         uncontrollable_friction(chain, step=0.0)
+    with pytest.raises(InputError, match="cell_margin must be a finite number >= 0, got -1"):
+        identified_controller(robot, chain=chain, cells=True, cell_margin=-1)
 
 
 def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -> None:
@@ -253,7 +255,7 @@ def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -
     d = draw_sample(cfg, 6, nominal.n)
     real = perturbed_robot(nominal, d)
     errors = {}
-    for kind in ("momentum", "rates"):
+    for kind in ("momentum", "rates", "cells"):
         plant = make_plant("planar", real, com="real", friction=True, h=cfg.plant_step)
         sensors = SensorConfig(encoder=True, gyro=True)
         act = ServoActuator(real, deadzone=d.deadzone)
@@ -265,7 +267,8 @@ def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -
             sensors=sensors,
             actuator=act,
             seed=cfg.seed + 6,
-            estimator=kind,
+            estimator="momentum" if kind == "cells" else kind,
+            cells=kind == "cells",
         )
         assert isinstance(ctrl, RobustBalance)
         logged = _Logged(ctrl)
@@ -287,3 +290,6 @@ def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -
     # passes it on (measured 0.049 rad/s), the momentum filter a tenth of it (0.0049 rad/s)
     assert errors["rates"] > 0.03
     assert errors["momentum"] < 0.25 * errors["rates"]
+    # the cell filter (the momentum filter's process noise, each reading as its cell):
+    # measured 0.0044 rad/s over 3 s, the steady momentum filter 0.0045
+    assert errors["cells"] < 0.25 * errors["rates"]

@@ -38,7 +38,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.control.base import Measurement
 from bioloid.control.controllers import Compensation, compensation_angles
-from bioloid.control.estimators import KalmanFilter, kalman_gain, quantization_variance
+from bioloid.control.estimators import (
+    CellKalmanFilter,
+    KalmanFilter,
+    kalman_gain,
+    quantization_variance,
+)
 from bioloid.control.lqr import LQRResult, dlqr
 from bioloid.control.mpc import ConstrainedLQR
 from bioloid.dynamics import PlanarChain, linearize
@@ -268,6 +273,13 @@ class RobustBalance:
         model, entering through the input matrix: the model error the servos make (dead zone,
         rounding, saturation). It leaves the hands' angular momentum about the bar, which no
         servo torque changes, to the model; 0 (default) for the isotropic noise alone.
+    cells
+        Estimate with :class:`~bioloid.control.estimators.CellKalmanFilter` (each quantised
+        reading as the cell it names, the gyroscope as its own channel) instead of the
+        steady-state filter, with the same process noise (a study option, off by default;
+        docs/control.md gives what it changes).
+    cell_margin
+        The cell filter's ``margin`` (rad or rad/s, every channel).
     gain
         ``"lqr"``: the DLQR gain; ``"minimax"``: the static gain of :func:`minimax_gain` over
         :func:`plant_family` (needs ``integral=False``; evaluated, not the default, see
@@ -302,6 +314,8 @@ class RobustBalance:
         mpc_box: Sequence[float] = (0.6, 0.8),
         mpc_margin: float = 0.05,
         torque_noise: float = 0.0,
+        cells: bool = False,
+        cell_margin: float = 0.0,
     ) -> None:
         from bioloid.control.swingup import upright_equilibrium
 
@@ -469,7 +483,27 @@ class RobustBalance:
         if self.torque_noise > 0:  # the servos' torque error, through the input matrix
             qn = qn + self.torque_noise**2 * (bd @ bd.T)
         self.kalman_design = kalman_gain(ad, np.eye(m), qn, rn)
-        self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
+        self.cells = bool(cells)
+        self._kf: KalmanFilter | CellKalmanFilter
+        if self.cells:
+            names = [lk.name for lk in robot.links]
+            k = names.index(robot.gyro_body) if robot.gyro_body in names else min(1, n - 1)
+            rows = np.zeros((2 * n, m))
+            rows[:n, :n] = np.eye(n)
+            rows[n, n : n + k + 1] = 1.0  # the gyroscope: the absolute rate of link k
+            rows[n + 1 :, n + 1 :] = np.eye(n - 1)
+            steps = [RAD_PER_TICK] * n + [robot.gyro_resolution] + [RADS_PER_SPEED_UNIT] * (n - 1)
+            if not (
+                isinstance(cell_margin, (int, float))
+                and math.isfinite(cell_margin)
+                and cell_margin >= 0
+            ):
+                raise InputError(f"cell_margin must be a finite number >= 0, got {cell_margin!r}")
+            self._kf = CellKalmanFilter(
+                ad, bd, rows, steps, qn, self.kalman_design.P, margin=float(cell_margin)
+            )
+        else:
+            self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
         self._xi = np.zeros(l_in)
         self._u_prev = np.zeros(l_in)
         self._first = True
@@ -502,7 +536,13 @@ class RobustBalance:
         if self.kalman:
             if self._first:
                 self._kf.reset(dx_meas)
-            dx = self._kf.update(dx_meas, self._u_prev)
+            if self.cells:
+                if meas.gyro is None:
+                    raise InputError("the cell filter needs the gyroscope's reading, got none")
+                y = np.concatenate([dx_meas[:n], [meas.gyro], dx_meas[n + 1 :]])
+                dx = self._kf.update(y, self._u_prev)
+            else:
+                dx = self._kf.update(dx_meas, self._u_prev)
         else:
             dx = dx_meas
         self._first = False
