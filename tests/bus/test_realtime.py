@@ -28,7 +28,11 @@ def test_cm5_relay_loop_rate_matches_eq_2_1(serve: Callable[..., Server]) -> Non
     # The loop's rate from its median period: robust to the scheduler stalls of a shared
     # CI machine (a 100 ms stall in 2 s would move the count/time rate by 5 %).
     assert 1.0 / rep.period_p50 == pytest.approx(EQ_2_1, rel=0.02)
-    assert rep.rate <= EQ_2_1 * 1.002  # pacing never beats the line
+    # Pacing never beats the line: every answer's 40 bytes cross it after the first request
+    # was sent, so cycles / elapsed < 144 Hz however late any cycle was. (The count/time
+    # ``rate`` starts at the first answer: when that one is read late on a loaded machine,
+    # CI measured 144.48 Hz.)
+    assert rep.cycles / rep.elapsed < EQ_2_1
     assert rep.rate >= 0.5 * EQ_2_1  # it ran continuously (stalls only cost count/time rate)
 
 
@@ -64,4 +68,5 @@ def test_dynamixel_realtime_round_trip_is_paced(serve: Callable[..., Server]) ->
     assert rep.latency_p50 >= floor
     assert rep.latency_p50 < floor + 0.01
     assert rep.period_p50 == pytest.approx(0.02, rel=0.05)
-    assert rep.rate <= 50 * 1.01
+    # absolute deadlines: cycle k starts no sooner than k periods after the loop's start
+    assert (rep.cycles - 1) / rep.elapsed <= 50

@@ -136,8 +136,10 @@ def test_cell_filter_stays_in_the_set_the_cells_allow_and_beats_white_noise() ->
     assert abs(est_c[1] - v_true) < abs(est_w[1] - v_true)
 
 
-def test_cell_filter_refuses_a_cell_of_no_width() -> None:
+def test_cell_filter_refuses_a_cell_of_no_width_and_a_negative_qn() -> None:
     from bioloid.control.estimators import CellKalmanFilter
 
     with pytest.raises(InputError, match="must be positive"):
         CellKalmanFilter(np.eye(2), np.zeros((2, 1)), [[1.0, 0.0]], [0.0], np.eye(2), np.eye(2))
+    with pytest.raises(InputError, match=r"Qn must be a covariance .* got h Qn h = \[-1.0\]"):
+        CellKalmanFilter(np.eye(2), np.zeros((2, 1)), [[1.0, 0.0]], [0.1], -np.eye(2), np.eye(2))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -27,6 +28,16 @@ def test_gymnast_table_5_1_in_si() -> None:
         assert lk.com_distance == pytest.approx(lc_mm / 1000)
         assert lk.mass == pytest.approx(m_g / 1000)
         assert lk.inertia[2, 2] == pytest.approx(i_gcm2 * 1e-7)  # Table 5.1 I is Izz of Table 4.2
+
+
+def test_gyro_on_the_torso_section_4_2() -> None:
+    r = load_chain_robot("gymnast")
+    assert r.gyro_body == "torso" and r.gyro_link == 1
+    assert r.gyro_resolution == pytest.approx(math.radians(10.0))
+    legs = dataclasses.replace(r, gyro_body="legs")
+    assert legs.gyro_link == 2
+    with pytest.raises(ModelError, match=r"gyro body 'head' is not a link of gymnast"):
+        _ = dataclasses.replace(r, gyro_body="head").gyro_link
 
 
 def test_gymnast_joint_limits_section_4_1() -> None:

@@ -36,6 +36,12 @@ class LoopReport:
     missed
         Periods skipped because the loop woke more than a whole period late (a fixed-rate
         loop does not run the missed cycles back to back; it resumes on the next slot).
+    elapsed
+        Wall time from the loop's start (before its first request) to the end of its last
+        transaction (s). A stall anywhere only lengthens it, so ``cycles / elapsed`` (free
+        running) or ``(cycles - 1) / elapsed`` (paced) bounds the rate the line or the clock
+        allowed even on a loaded machine, where ``rate`` can read high when the first cycle
+        was late.
     """
 
     cycles: int
@@ -50,15 +56,22 @@ class LoopReport:
     latency_mean: float
     overruns: int
     missed: int = 0
+    elapsed: float = 0.0
 
 
 def _report(
-    starts: Sequence[float], latencies: Sequence[float], nominal: float | None, missed: int = 0
+    starts: Sequence[float],
+    latencies: Sequence[float],
+    nominal: float | None,
+    missed: int = 0,
+    elapsed: float | None = None,
 ) -> LoopReport:
     t = np.asarray(starts)
     lat = np.asarray(latencies)
     if len(t) < 2:
         raise InputError("a loop report needs at least 2 cycles")
+    if elapsed is None:
+        elapsed = float(t[-1] + lat[-1] - t[0])
     periods = np.diff(t)
     ref = 1.0 / nominal if nominal else float(periods.mean())
     dev = np.abs(periods - ref)
@@ -75,6 +88,7 @@ def _report(
         latency_mean=float(lat.mean()),
         overruns=int(np.sum(lat > ref)) if nominal else 0,
         missed=missed,
+        elapsed=elapsed,
     )
 
 
@@ -127,7 +141,7 @@ def run_loop(step: Callable[[int], object], cycles: int, rate: float | None = 10
         starts.append(s)
         lat.append(time.monotonic() - s)
         slot += 1
-    return _report(starts, lat, rate or None, missed)
+    return _report(starts, lat, rate or None, missed, time.monotonic() - t0)
 
 
 def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopReport:
@@ -153,4 +167,4 @@ def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopRep
             client.send()
         del k
     lat = [g - s for g, s in zip(got, sent, strict=True)]
-    return _report(got, lat, None)
+    return _report(got, lat, None, elapsed=got[-1] - sent[0])

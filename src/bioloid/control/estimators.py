@@ -236,6 +236,14 @@ class CellKalmanFilter:
             )
         if not np.all(np.isfinite(self.margin)) or np.any(self.margin < 0):
             raise InputError(f"cell filter: margins must be >= 0, got {self.margin.tolist()}")
+        hqh = np.einsum("ij,jk,ik->i", self.H, self.Qn, self.H)
+        if not np.all(np.isfinite(hqh)) or np.any(hqh < 0):
+            raise InputError(
+                f"cell filter: Qn must be a covariance (h Qn h >= 0 for every channel), "
+                f"got h Qn h = {hqh.tolist()}"
+            )
+        # two standard deviations of what the model leaves out, per channel, per sample
+        self._unmodelled = 2.0 * np.sqrt(hqh)
         self.x = np.zeros(m)
         self.P = self.P0.copy()
         self._y: FloatArray | None = None
@@ -279,8 +287,8 @@ class CellKalmanFilter:
                 continue
             cells = round((yy[i] - self._y[i]) / step)
             # how far the channel can have moved in the sample: the model's motion plus
-            # two standard deviations of what the model leaves out
-            reach = abs(float(h @ (self.x - x_before))) + 2.0 * math.sqrt(float(h @ self.Qn @ h))
+            # what it leaves out
+            reach = abs(float(h @ (self.x - x_before))) + float(self._unmodelled[i])
             if abs(cells) == 1 and reach < step:
                 edge = 0.5 * (yy[i] + self._y[i])
                 self._correct(

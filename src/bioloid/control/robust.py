@@ -75,6 +75,12 @@ def _positive(name: str, value: float) -> float:
     return float(value)
 
 
+def _nonnegative(name: str, value: float, unit: str = "") -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise InputError(f"{name} must be a finite number >= 0{unit}, got {value!r}")
+    return float(value)
+
+
 def hand_friction(params: ChainParameters, friction: float) -> FloatArray:
     """``params``' joint frictions with ``friction`` (N·m·s/rad) at the passive hands."""
     fr = params.friction.copy()
@@ -336,13 +342,7 @@ class RobustBalance:
         self.smoothing = _positive("smoothing", smoothing)
         self.deadzone = _fraction("deadzone", deadzone)
         self.process_noise = _positive("process_noise", process_noise)
-        if not (
-            isinstance(torque_noise, (int, float))
-            and math.isfinite(torque_noise)
-            and torque_noise >= 0
-        ):
-            raise InputError(f"torque_noise must be a finite number >= 0 N·m, got {torque_noise!r}")
-        self.torque_noise = float(torque_noise)
+        self.torque_noise = _nonnegative("torque_noise", torque_noise, " N·m")
         self.n = n
         self.posture = post
         if model not in ("controller", "real"):
@@ -486,22 +486,14 @@ class RobustBalance:
         self.cells = bool(cells)
         self._kf: KalmanFilter | CellKalmanFilter
         if self.cells:
-            names = [lk.name for lk in robot.links]
-            k = names.index(robot.gyro_body) if robot.gyro_body in names else min(1, n - 1)
+            k = robot.gyro_link
             rows = np.zeros((2 * n, m))
             rows[:n, :n] = np.eye(n)
             rows[n, n : n + k + 1] = 1.0  # the gyroscope: the absolute rate of link k
             rows[n + 1 :, n + 1 :] = np.eye(n - 1)
             steps = [RAD_PER_TICK] * n + [robot.gyro_resolution] + [RADS_PER_SPEED_UNIT] * (n - 1)
-            if not (
-                isinstance(cell_margin, (int, float))
-                and math.isfinite(cell_margin)
-                and cell_margin >= 0
-            ):
-                raise InputError(f"cell_margin must be a finite number >= 0, got {cell_margin!r}")
-            self._kf = CellKalmanFilter(
-                ad, bd, rows, steps, qn, self.kalman_design.P, margin=float(cell_margin)
-            )
+            margin = _nonnegative("cell_margin", cell_margin)
+            self._kf = CellKalmanFilter(ad, bd, rows, steps, qn, self.kalman_design.P, margin)
         else:
             self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
         self._xi = np.zeros(l_in)

@@ -245,6 +245,25 @@ class ChainRobot:
         """Number of links."""
         return len(self.links)
 
+    @property
+    def gyro_link(self) -> int:
+        """Index of the link whose absolute rate the gyroscope reads.
+
+        The link named ``gyro_body``; a chain that names none carries the gyroscope on its
+        second link (the gymnast's torso), or on its only one.
+
+        Raises
+        ------
+        ModelError
+            ``gyro_body`` names a body that is not one of the links.
+        """
+        names = [lk.name for lk in self.links]
+        if self.gyro_body is None:
+            return min(1, self.n - 1)
+        if self.gyro_body not in names:
+            raise ModelError(f"gyro body {self.gyro_body!r} is not a link of {self.name}: {names}")
+        return names.index(self.gyro_body)
+
     def view(
         self, kind: ChainView = "controller", *, friction: bool | None = None
     ) -> ChainParameters:

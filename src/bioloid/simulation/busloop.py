@@ -259,10 +259,7 @@ class HandstandRunner:
             raise InputError(f"robot {robot.name}: every actuated joint needs servo ids")
         self.ids = [i for ids in self.joint_ids for i in ids]
         self.actuators = [JointActuator(servos=len(ids)) for ids in self.joint_ids]
-        names = [lk.name for lk in robot.links]
-        self.gyro_link = (
-            names.index(robot.gyro_body) if robot.gyro_body in names else min(1, robot.n - 1)
-        )
+        self.gyro_link = robot.gyro_link
         self.gyro_step = robot.gyro_resolution
         # The reads of a cycle are sequential (≈ 0.4-0.9 ms apart over a pty) while the
         # estimate must be of one instant: the state of the lockstep bus and the simulator.

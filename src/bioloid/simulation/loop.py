@@ -160,9 +160,9 @@ def simulate(
     if actuator is None:
         actuator = IdealActuator([max(j.servos, 1) * 1.0 for j in robot.joints if j.actuated])
     limit = np.asarray(getattr(actuator, "limit", np.full(int(act_mask.sum()), np.inf)))
-    names = [lk.name for lk in robot.links]
-    gyro_link = names.index(robot.gyro_body) if robot.gyro_body in names else min(1, n - 1)
-    sens = Sensors(sensors or SensorConfig(), act_mask, gyro_link, robot.gyro_resolution, seed)
+    sens = Sensors(
+        sensors or SensorConfig(), act_mask, robot.gyro_link, robot.gyro_resolution, seed
+    )
     com_view: ChainView = "real" if getattr(plant, "com", "real") == "real" else "controller"
     cog_chain = PlanarChain(robot.view(com_view, friction=False))
     lower, upper = robot.lower, robot.upper

@@ -87,15 +87,6 @@ def _check_h(h: float) -> float:
     return float(h)
 
 
-def _gyro_index(robot: ChainRobot) -> int:
-    names = [lk.name for lk in robot.links]
-    if robot.gyro_body is None:
-        return min(1, robot.n - 1)
-    if robot.gyro_body not in names:
-        raise InputError(f"gyro body {robot.gyro_body!r} is not a link of {robot.name}: {names}")
-    return names.index(robot.gyro_body)
-
-
 class PlanarPlant:
     """The planar n-link chain (:class:`bioloid.dynamics.PlanarChain`) with fixed-step RK4.
 
@@ -142,7 +133,7 @@ class PlanarPlant:
         self._damping = self.chain.params.friction.copy()
         # τ_q = Sᵀ·τ_θ  ⇒  τ_θ = S⁻ᵀ·τ_q (S lower-triangular ones)
         self._s_inv_t = np.linalg.inv(self.chain.S.T)
-        self._gyro = _gyro_index(self.robot)
+        self._gyro = self.robot.gyro_link
         self._x = np.zeros(2 * self.n)
         self._t = 0.0
 
@@ -263,7 +254,7 @@ class MujocoPlant:
         xml = gymnast_mjcf(self.robot, com=com, friction=friction, limits=limits, timestep=self.h)
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
-        self._gyro = _gyro_index(self.robot)
+        self._gyro = self.robot.gyro_link
         self._act = np.array([j.actuated for j in self.robot.joints])
 
     @property
