@@ -200,13 +200,13 @@ def test_auto_estimator_takes_the_side_of_f_star(friction: float, kind: str) -> 
 
 
 class _Logged:
-    """A controller that records the hands' rate its filter estimated at each sample."""
+    """A controller that records the state its filter estimated at each sample."""
 
     def __init__(self, ctrl: RobustBalance) -> None:
         self.ctrl = ctrl
         self.ts = ctrl.ts
         self.t: list[float] = []
-        self.rate: list[float] = []
+        self.states: list[np.ndarray] = []
 
     def reset(self) -> None:
         self.ctrl.reset()
@@ -214,7 +214,7 @@ class _Logged:
     def compute(self, t: float, meas: Measurement) -> np.ndarray:
         u = self.ctrl.compute(t, meas)
         self.t.append(t)
-        self.rate.append(float(self.ctrl.estimate[self.ctrl.n]))
+        self.states.append(np.array(self.ctrl.estimate))
         return u
 
 
@@ -235,9 +235,36 @@ def test_an_unknown_estimator_is_refused_by_name() -> None:
         identified_controller(robot, chain=chain, cells=True, cell_margin=-1)
 
 
-def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -> None:
-    """Monte Carlo sample 6 (friction 0.043, 0.1 below its f*; both balance): each filter's
-    q̇₁ against the simulated hands' true rate over 2 s, with the issue's quantised sensors."""
+def test_dither_is_the_documented_sinusoid_added_to_the_request() -> None:
+    robot = load_chain_robot("gymnast")
+    opts = dict(ts=0.01, posture=(0.0, 0.0), kalman=False, deadzone=0.0, setpoint="model")
+    plain = RobustBalance(robot, **opts)
+    dithered = RobustBalance(robot, dither=[0.1, 0.05], dither_hz=13.7, **opts)
+    x = np.concatenate([plain.q_star + np.array([2e-5, -1e-5, 1e-5]), np.zeros(3)])
+    for t in (0.0, 0.03, 0.57):
+        meas = Measurement(t=t, q=x[:3], qd=x[3:], encoders=x[1:3])
+        u0 = plain.compute(t, meas)
+        assert np.all(np.abs(u0) < 1.0)  # far from the 2 N·m clip
+        diff = dithered.compute(t, meas) - u0
+        w = 2 * math.pi * 13.7 * t
+        assert_allclose(diff, [0.1 * math.sin(w), 0.05 * math.sin(w + math.pi / 2)], atol=1e-12)
+    for bad, match in (
+        ({"dither": -0.1}, r"dither must be finite amplitudes >= 0 N·m, got -0.1"),
+        (
+            {"dither": [0.1, 0.1, 0.1]},
+            r"dither must be one amplitude or 2 .* got \[0.1, 0.1, 0.1",
+        ),
+        ({"dither_hz": 50.0}, r"dither_hz must lie below the Nyquist rate 50 Hz, got 50.0"),
+        ({"dither_hz": 0.0}, r"dither_hz must be a positive number, got 0.0"),
+    ):
+        with pytest.raises(InputError, match=match):
+            RobustBalance(robot, **opts, **bad)
+
+
+def _estimate_errors(index: int, duration: float, **options: object) -> tuple[float, float]:
+    """Run ``identified`` with ``options`` on Monte Carlo draw ``index`` (seed 0, the issue's
+    quantised sensors and the draw's dead zone, planar plant) for ``duration`` s; return the
+    rms errors of its estimated q₁ (rad) and q̇₁ (rad/s) against the simulated truth."""
     from bioloid.simulation.actuators import ServoActuator
     from bioloid.simulation.hangtest import plant_controller
     from bioloid.simulation.loop import FALL_ANGLE, simulate
@@ -252,40 +279,56 @@ def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -
 
     cfg = MonteCarloConfig(samples=1, duration=1.0)
     nominal = load_chain_robot("gymnast")
-    d = draw_sample(cfg, 6, nominal.n)
+    d = draw_sample(cfg, index, nominal.n)
     real = perturbed_robot(nominal, d)
-    errors = {}
-    for kind in ("momentum", "rates", "cells"):
-        plant = make_plant("planar", real, com="real", friction=True, h=cfg.plant_step)
-        sensors = SensorConfig(encoder=True, gyro=True)
-        act = ServoActuator(real, deadzone=d.deadzone)
-        ctrl = plant_controller(
-            "identified",
-            nominal,
-            plant,
-            ts=cfg.ts,
-            sensors=sensors,
-            actuator=act,
-            seed=cfg.seed + 6,
+    plant = make_plant("planar", real, com="real", friction=True, h=cfg.plant_step)
+    sensors = SensorConfig(encoder=True, gyro=True)
+    act = ServoActuator(real, deadzone=d.deadzone)
+    ctrl = plant_controller(
+        "identified",
+        nominal,
+        plant,
+        ts=cfg.ts,
+        sensors=sensors,
+        actuator=act,
+        seed=cfg.seed + index,
+        **options,
+    )
+    assert isinstance(ctrl, RobustBalance)
+    logged = _Logged(ctrl)
+    res = simulate(
+        plant,
+        logged,
+        duration=duration,
+        q0=start_state(real, d),
+        sensors=sensors,
+        actuator=act,
+        seed=cfg.seed + index,
+        fall_angle=FALL_ANGLE,
+    )
+    assert res.outcome.balanced, (options, res.outcome.reason)
+    t = np.array(logged.t)
+    true_q1 = np.interp(t, res.trajectory.t, res.trajectory.q[:, 0])
+    true_rate = np.interp(t, res.trajectory.t, res.trajectory.qd[:, 0])
+    est = np.array(logged.states)
+    return (
+        float(np.sqrt(np.mean((est[:, 0] - true_q1) ** 2))),
+        float(np.sqrt(np.mean((est[:, ctrl.n] - true_rate) ** 2))),
+    )
+
+
+def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -> None:
+    """Monte Carlo sample 6 (friction 0.043, 0.1 below its f*; both balance): each filter's
+    q̇₁ against the simulated hands' true rate over 2 s, with the issue's quantised sensors."""
+    errors = {
+        kind: _estimate_errors(
+            6,
+            2.0,
             estimator="momentum" if kind == "cells" else kind,
             cells=kind == "cells",
-        )
-        assert isinstance(ctrl, RobustBalance)
-        logged = _Logged(ctrl)
-        res = simulate(
-            plant,
-            logged,
-            duration=2.0,
-            q0=start_state(real, d),
-            sensors=sensors,
-            actuator=act,
-            seed=cfg.seed + 6,
-            fall_angle=FALL_ANGLE,
-        )
-        assert res.outcome.balanced, (kind, res.outcome.reason)
-        t = np.array(logged.t)
-        true = np.interp(t, res.trajectory.t, res.trajectory.qd[:, 0])
-        errors[kind] = float(np.sqrt(np.mean((np.array(logged.rate) - true) ** 2)))
+        )[1]
+        for kind in ("momentum", "rates", "cells")
+    }
     # a gyro step is 0.17 rad/s, its rounding error uniform, rms 0.05 rad/s: the rates filter
     # passes it on (measured 0.049 rad/s), the momentum filter a tenth of it (0.0049 rad/s)
     assert errors["rates"] > 0.03
@@ -293,3 +336,16 @@ def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -
     # the cell filter (the momentum filter's process noise, each reading as its cell):
     # measured 0.0044 rad/s over 3 s, the steady momentum filter 0.0045
     assert errors["cells"] < 0.25 * errors["rates"]
+
+
+def test_a_torque_dither_decorrelates_the_rounding_near_fstar() -> None:
+    """Monte Carlo sample 71 (0.0035 above its f*), the stiffer law (angle weights x10) with
+    the momentum filter, 3 s: a 0.1 N·m, 13.7 Hz shoulder/hip dither makes the 10 °/s gyro
+    and the 0.293° encoders change cell often, so their rounding errors stop repeating and
+    the filter averages them away. The estimate's errors against the simulated truth drop
+    (measured: q̇₁ 0.0075 → 0.0052 rad/s, q₁ 0.00087 → 0.00053 rad)."""
+    stiffer = np.diag([100.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])
+    plain = _estimate_errors(71, 3.0, estimator="momentum", Q=stiffer)
+    dithered = _estimate_errors(71, 3.0, estimator="momentum", Q=stiffer, dither=0.1)
+    assert dithered[0] < 0.75 * plain[0]
+    assert dithered[1] < 0.8 * plain[1]

@@ -286,6 +286,15 @@ class RobustBalance:
         docs/control.md gives what it changes).
     cell_margin
         The cell filter's ``margin`` (rad or rad/s, every channel).
+    dither
+        Amplitude (N·m, one value or one per actuated joint) of a sinusoidal torque added to
+        the request before it is clipped, so that the quantised readings change cell often
+        and their rounding errors decorrelate (non-subtractive dither). The filter predicts
+        with it, as with any applied torque. A study option, 0 (off) by default;
+        docs/control.md gives what it changes.
+    dither_hz
+        The dither's frequency (Hz), below the Nyquist rate ``0.5 / ts``; the joints' phases
+        are a quarter period apart.
     gain
         ``"lqr"``: the DLQR gain; ``"minimax"``: the static gain of :func:`minimax_gain` over
         :func:`plant_family` (needs ``integral=False``; evaluated, not the default, see
@@ -322,6 +331,8 @@ class RobustBalance:
         torque_noise: float = 0.0,
         cells: bool = False,
         cell_margin: float = 0.0,
+        dither: float | ArrayLike = 0.0,
+        dither_hz: float = 13.7,
     ) -> None:
         from bioloid.control.swingup import upright_equilibrium
 
@@ -498,6 +509,23 @@ class RobustBalance:
             self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
         self._xi = np.zeros(l_in)
         self._u_prev = np.zeros(l_in)
+        amp = np.asarray(dither, dtype=float)
+        if amp.ndim > 1 or (amp.ndim == 1 and amp.size != l_in):
+            raise InputError(
+                f"dither must be one amplitude or {l_in} (one per actuated joint), "
+                f"got {np.asarray(dither).tolist()!r}"
+            )
+        if not np.all(np.isfinite(amp)) or np.any(amp < 0):
+            raise InputError(
+                f"dither must be finite amplitudes >= 0 N·m, got {np.asarray(dither).tolist()!r}"
+            )
+        self.dither = np.broadcast_to(amp, (l_in,)).copy()
+        self.dither_hz = _positive("dither_hz", dither_hz)
+        if self.dither_hz >= 0.5 / self.ts:
+            raise InputError(
+                f"dither_hz must lie below the Nyquist rate {0.5 / self.ts:g} Hz, got {dither_hz!r}"
+            )
+        self._dither_phase = 0.5 * math.pi * np.arange(l_in)
         self._first = True
 
     @property
@@ -545,6 +573,8 @@ class RobustBalance:
             raw = self.u_star + self._mpc(err)
         else:
             raw = self.u_star - self.K @ err
+        if np.any(self.dither):
+            raw = raw + self.dither * np.sin(2 * math.pi * self.dither_hz * t + self._dither_phase)
         u = np.clip(raw, -self.u_max, self.u_max)
         if self.integral:
             # conditional integration: a saturated joint's integrator holds (anti-windup)
