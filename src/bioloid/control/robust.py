@@ -509,7 +509,10 @@ class RobustBalance:
             self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
         self._xi = np.zeros(l_in)
         self._u_prev = np.zeros(l_in)
-        amp = np.asarray(dither, dtype=float)
+        try:
+            amp = np.asarray(dither, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"dither must be amplitudes in N·m, got {dither!r}") from None
         if amp.ndim > 1 or (amp.ndim == 1 and amp.size != l_in):
             raise InputError(
                 f"dither must be one amplitude or {l_in} (one per actuated joint), "
@@ -526,6 +529,7 @@ class RobustBalance:
                 f"dither_hz must lie below the Nyquist rate {0.5 / self.ts:g} Hz, got {dither_hz!r}"
             )
         self._dither_phase = 0.5 * math.pi * np.arange(l_in)
+        self._dithering = bool(np.any(self.dither))
         self._first = True
 
     @property
@@ -573,7 +577,7 @@ class RobustBalance:
             raw = self.u_star + self._mpc(err)
         else:
             raw = self.u_star - self.K @ err
-        if np.any(self.dither):
+        if self._dithering:
             raw = raw + self.dither * np.sin(2 * math.pi * self.dither_hz * t + self._dither_phase)
         u = np.clip(raw, -self.u_max, self.u_max)
         if self.integral:
