@@ -28,18 +28,7 @@ from numpy.typing import NDArray
 
 from bioloid.control.base import Measurement
 from bioloid.control.robust import RobustBalance
-from bioloid.robots import load_chain_robot
-from bioloid.simulation.actuators import ServoActuator
-from bioloid.simulation.hangtest import plant_controller
-from bioloid.simulation.loop import FALL_ANGLE, simulate
-from bioloid.simulation.montecarlo import (
-    MonteCarloConfig,
-    draw_sample,
-    perturbed_robot,
-    start_state,
-)
-from bioloid.simulation.plants import make_plant
-from bioloid.simulation.sensors import SensorConfig
+from bioloid.simulation.montecarlo import MonteCarloConfig, build_sample
 
 
 class Logged:
@@ -65,42 +54,18 @@ class Logged:
 
 def run(index: int, opts: dict[str, Any], duration: float) -> tuple[bool, float | None, Any]:
     """One run: (balanced, fall time, [state errors..., torque errors...])."""
-    cfg = MonteCarloConfig(samples=1000, duration=duration)
-    nominal = load_chain_robot("gymnast")
-    d = draw_sample(cfg, index, nominal.n)
-    real = perturbed_robot(nominal, d)
-    plant = make_plant("planar", real, com="real", friction=True, h=cfg.plant_step)
-    sensors = SensorConfig(encoder=True, gyro=True)
-    act = ServoActuator(real, deadzone=d.deadzone)
     opts = dict(opts)
     name = opts.pop("name", "identified")
-    built = plant_controller(
-        name,
-        nominal,
-        plant,
-        ts=cfg.ts,
-        sensors=sensors,
-        actuator=act,
-        seed=cfg.seed + index,
-        **opts,
-    )
+    setup = build_sample(name, MonteCarloConfig(samples=1000), index, opts)
+    built = setup.controller
     if not isinstance(built, RobustBalance):
         raise SystemExit(f"controller {name!r} is not a RobustBalance")
     logged = Logged(built)
-    res = simulate(
-        plant,
-        logged,
-        duration=duration,
-        q0=start_state(real, d),
-        sensors=sensors,
-        actuator=act,
-        seed=cfg.seed + index,
-        fall_angle=FALL_ANGLE,
-    )
+    res = setup.simulate(duration, logged)
     t = np.array(logged.t)
     est = np.array(logged.x)
     tr = res.trajectory
-    n = nominal.n
+    n = built.n
     true = np.column_stack(
         [np.interp(t, tr.t, tr.q[:, j]) for j in range(n)]
         + [np.interp(t, tr.t, tr.qd[:, j]) for j in range(n)]

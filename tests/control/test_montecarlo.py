@@ -175,11 +175,14 @@ def test_robustness_cli_bad_input(
 
 @pytest.mark.slow
 def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
-    """200 samples at 5 s (the 1,000 × 30 s figures of docs/control.md take ~40 min)."""
-    cfg = MonteCarloConfig(samples=200, seed=0, duration=HORIZON)
+    """100 samples at 5 s (the 1,000 × 30 s figures of docs/control.md take ~40 min).
+
+    Measured 2026-12-16: `identified` 95 of 100 (Wilson 88.8–97.8 %), `dlqr` 0 of 100
+    (0–3.7 %); 200 samples doubled the suite's longest test for a narrower interval only."""
+    cfg = MonteCarloConfig(samples=100, seed=0, duration=HORIZON)
     mc = run_montecarlo(("identified", "dlqr"), cfg, workers=2)
     ours, base = mc.summary["identified"], mc.summary["dlqr"]
-    assert ours.samples == base.samples == 200
+    assert ours.samples == base.samples == 100
     # Wilson 95 % intervals do not overlap: the difference is not sampling noise
     from bioloid.viz.plots import success_rate
 

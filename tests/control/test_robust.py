@@ -265,47 +265,13 @@ def _estimate_errors(index: int, duration: float, **options: object) -> tuple[fl
     """Run ``identified`` with ``options`` on Monte Carlo draw ``index`` (seed 0, the issue's
     quantised sensors and the draw's dead zone, planar plant) for ``duration`` s; return the
     rms errors of its estimated q₁ (rad) and q̇₁ (rad/s) against the simulated truth."""
-    from bioloid.simulation.actuators import ServoActuator
-    from bioloid.simulation.hangtest import plant_controller
-    from bioloid.simulation.loop import FALL_ANGLE, simulate
-    from bioloid.simulation.montecarlo import (
-        MonteCarloConfig,
-        draw_sample,
-        perturbed_robot,
-        start_state,
-    )
-    from bioloid.simulation.plants import make_plant
-    from bioloid.simulation.sensors import SensorConfig
+    from bioloid.simulation.montecarlo import MonteCarloConfig, build_sample
 
-    cfg = MonteCarloConfig(samples=1, duration=1.0)
-    nominal = load_chain_robot("gymnast")
-    d = draw_sample(cfg, index, nominal.n)
-    real = perturbed_robot(nominal, d)
-    plant = make_plant("planar", real, com="real", friction=True, h=cfg.plant_step)
-    sensors = SensorConfig(encoder=True, gyro=True)
-    act = ServoActuator(real, deadzone=d.deadzone)
-    ctrl = plant_controller(
-        "identified",
-        nominal,
-        plant,
-        ts=cfg.ts,
-        sensors=sensors,
-        actuator=act,
-        seed=cfg.seed + index,
-        **options,
-    )
+    setup = build_sample("identified", MonteCarloConfig(samples=1), index, dict(options))
+    ctrl = setup.controller
     assert isinstance(ctrl, RobustBalance)
     logged = _Logged(ctrl)
-    res = simulate(
-        plant,
-        logged,
-        duration=duration,
-        q0=start_state(real, d),
-        sensors=sensors,
-        actuator=act,
-        seed=cfg.seed + index,
-        fall_angle=FALL_ANGLE,
-    )
+    res = setup.simulate(duration, logged)
     assert res.outcome.balanced, (options, res.outcome.reason)
     t = np.array(logged.t)
     true_q1 = np.interp(t, res.trajectory.t, res.trajectory.q[:, 0])

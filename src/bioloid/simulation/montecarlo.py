@@ -39,13 +39,14 @@ from typing import Any, Literal, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from bioloid.control.base import Controller
 from bioloid.control.registry import check_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.simulation.hangtest import plant_controller
-from bioloid.simulation.loop import FALL_ANGLE, simulate
-from bioloid.simulation.plants import make_plant
+from bioloid.simulation.loop import FALL_ANGLE, SimResult, simulate
+from bioloid.simulation.plants import Plant, make_plant
 from bioloid.simulation.sensors import SensorConfig
 
 FloatArray = NDArray[np.float64]
@@ -293,15 +294,66 @@ def start_state(real: ChainRobot, draw: SampleDraw) -> FloatArray:
     return q0
 
 
-def run_sample(
+@dataclass(frozen=True)
+class SampleSetup:
+    """One sample's closed loop, built and not yet run (:func:`build_sample`).
+
+    Attributes
+    ----------
+    draw
+        The sample's perturbation.
+    real
+        The perturbed robot the plant simulates.
+    plant
+        The plant, built from ``real`` with its real CoG offsets and the hand friction.
+    controller
+        The controller, designed from the nominal data (and, for a controller that needs
+        it, the hanging experiment run first on ``plant``).
+    sensors, actuator
+        The run's sensors and servos (the sample's dead zone).
+    q0
+        The start (:func:`start_state`).
+    seed
+        The sensors' noise seed (``config.seed + index``).
+    """
+
+    draw: SampleDraw
+    real: ChainRobot
+    plant: Plant
+    controller: Controller
+    sensors: SensorConfig
+    actuator: ServoActuator
+    q0: FloatArray
+    seed: int
+
+    def simulate(self, duration: float, controller: Controller | None = None) -> SimResult:
+        """Run the loop for ``duration`` s with the Monte Carlo's fall criteria;
+        ``controller`` (default the sample's own) may wrap it, e.g. to log its estimate."""
+        return simulate(
+            self.plant,
+            controller if controller is not None else self.controller,
+            duration=duration,
+            q0=self.q0,
+            sensors=self.sensors,
+            actuator=self.actuator,
+            seed=self.seed,
+            fall_angle=FALL_ANGLE,
+        )
+
+
+def build_sample(
     controller: str,
     config: MonteCarloConfig,
     index: int,
     options: dict[str, Any] | None = None,
     robot: ChainRobot | None = None,
     draw: SampleDraw | None = None,
-) -> SampleResult:
-    """Run ``controller`` (a registry name) on sample ``index`` of ``config``."""
+) -> SampleSetup:
+    """Build sample ``index`` of ``config`` for ``controller`` (a registry name), unrun.
+
+    ``options`` go to the controller's factory; ``robot`` is the nominal data (default the
+    gymnast); ``draw`` replaces the sample's own draw (studies that change its start).
+    """
     nominal = robot if robot is not None else load_chain_robot("gymnast")
     d = draw if draw is not None else draw_sample(config, index, nominal.n)
     real = perturbed_robot(nominal, d)
@@ -324,17 +376,31 @@ def run_sample(
         seed=config.seed + index,
         **(options or {}),
     )
-    res = simulate(
-        plant,
-        ctrl,
-        duration=config.duration,
-        q0=start_state(real, d),
+    return SampleSetup(
+        draw=d,
+        real=real,
+        plant=plant,
+        controller=ctrl,
         sensors=sensors,
         actuator=actuator,
+        q0=start_state(real, d),
         seed=config.seed + index,
-        fall_angle=FALL_ANGLE,
     )
-    out = res.outcome
+
+
+def run_sample(
+    controller: str,
+    config: MonteCarloConfig,
+    index: int,
+    options: dict[str, Any] | None = None,
+    robot: ChainRobot | None = None,
+    draw: SampleDraw | None = None,
+) -> SampleResult:
+    """Run ``controller`` (a registry name) on sample ``index`` of ``config``
+    (:func:`build_sample`, then ``config.duration`` s of the loop)."""
+    setup = build_sample(controller, config, index, options, robot, draw)
+    out = setup.simulate(config.duration).outcome
+    d = setup.draw
     return SampleResult(
         index=index,
         controller=controller,
