@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from bioloid.control.robust import hand_friction, uncontrollable_friction
+from bioloid.control.robust import controllability_margin, uncontrollable_friction
 from bioloid.control.swingup import upright_equilibrium
-from bioloid.dynamics import PlanarChain, linearize
+from bioloid.dynamics import PlanarChain
 from bioloid.robots import load_chain_robot
 from bioloid.simulation import montecarlo as mc
 
@@ -35,20 +35,11 @@ from bioloid.simulation import montecarlo as mc
 def margin(posture: tuple[float, float]) -> None:
     """Print f* and σ_min([A − λI, B]) over the frictions 0–0.48 for the nominal real chain."""
     chain = PlanarChain(load_chain_robot("gymnast").view("real", friction=False))
-    base, theta = chain.params, chain.base_parameters()
     q_eq = upright_equilibrium(chain, posture)
     f_star, s_star = uncontrollable_friction(chain, posture)
     print(f"f* = {f_star:.4f} (margin {s_star:.4f})")
     for f in np.arange(0.0, 0.5, 0.04):
-        chain_f = PlanarChain.from_base_parameters(base, theta, friction=hand_friction(base, f))
-        lin = linearize(chain_f, q_eq)
-        lam = np.linalg.eigvals(lin.A)
-        eye = np.eye(lin.A.shape[0])
-        s = min(
-            np.linalg.svd(np.hstack([lin.A - v * eye, lin.B]), compute_uv=False)[-1]
-            for v in lam[lam.real > 0]
-        )
-        print(f"f = {f:.2f}: margin {s:.3f}")
+        print(f"f = {f:.2f}: margin {controllability_margin(chain, q_eq, float(f)):.3f}")
 
 
 def _one(job: tuple[int, tuple[float, float], float, dict[str, Any]]) -> dict[str, Any]:

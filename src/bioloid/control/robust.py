@@ -183,6 +183,28 @@ def minimax_gain(
     return best.reshape(shape)
 
 
+def controllability_margin(chain: PlanarChain, q_eq: ArrayLike, friction: float) -> float:
+    """The PBH margin of the handstand's unstable modes at hand friction ``friction``.
+
+    ``chain`` keeps its base parameters θ and only its hand friction is set to
+    ``friction``; it is linearised at ``q_eq`` and the smallest singular value
+    σ_min([A − λI, B]) over the unstable eigenvalues λ of A is returned (0: a mode that no
+    torque moves; docs/control.md, last section).
+    """
+    base = chain.params
+    ch = PlanarChain.from_base_parameters(
+        base, chain.base_parameters(), friction=hand_friction(base, friction)
+    )
+    lin = linearize(ch, np.asarray(q_eq, dtype=float))
+    a, b = lin.A, lin.B
+    lam = np.linalg.eigvals(a)
+    eye = np.eye(a.shape[0])
+    return min(
+        float(np.linalg.svd(np.hstack([a - v * eye, b]), compute_uv=False)[-1])
+        for v in lam[lam.real > 0]
+    )
+
+
 def uncontrollable_friction(
     chain: PlanarChain,
     posture: Sequence[float] | None = None,
@@ -210,21 +232,11 @@ def uncontrollable_friction(
 
     if not (math.isfinite(upper) and upper > 0 and math.isfinite(step) and 0 < step < upper):
         raise InputError(f"need 0 < step < upper, got step {step!r}, upper {upper!r}")
-    base = chain.params
-    theta = chain.base_parameters()  # the chain's own dynamics (an identified one's θ)
     post = tuple(float(v) for v in (posture if posture is not None else [0.0] * (chain.n - 1)))
     q_eq = upright_equilibrium(chain, post)  # gravity's: the same for every friction
 
     def sigma(f: float) -> float:
-        ch = PlanarChain.from_base_parameters(base, theta, friction=hand_friction(base, f))
-        lin = linearize(ch, q_eq)
-        a, b = lin.A, lin.B
-        lam = np.linalg.eigvals(a)
-        eye = np.eye(a.shape[0])
-        return min(
-            float(np.linalg.svd(np.hstack([a - v * eye, b]), compute_uv=False)[-1])
-            for v in lam[lam.real > 0]
-        )
+        return controllability_margin(chain, q_eq, f)
 
     grid = np.arange(0.0, upper + step / 2, step)
     values = [sigma(float(f)) for f in grid]
@@ -528,6 +540,7 @@ class RobustBalance:
             raise InputError(
                 f"dither_hz must lie below the Nyquist rate {0.5 / self.ts:g} Hz, got {dither_hz!r}"
             )
+        self._dither_w = 2 * math.pi * self.dither_hz
         self._dither_phase = 0.5 * math.pi * np.arange(l_in)
         self._dithering = bool(np.any(self.dither))
         self._first = True
@@ -578,7 +591,7 @@ class RobustBalance:
         else:
             raw = self.u_star - self.K @ err
         if self._dithering:
-            raw = raw + self.dither * np.sin(2 * math.pi * self.dither_hz * t + self._dither_phase)
+            raw = raw + self.dither * np.sin(self._dither_w * t + self._dither_phase)
         u = np.clip(raw, -self.u_max, self.u_max)
         if self.integral:
             # conditional integration: a saturated joint's integrator holds (anti-windup)
