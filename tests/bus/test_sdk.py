@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -135,44 +133,3 @@ def test_ids_change_with_the_id_register(serve: Callable[..., Server]) -> None:
         assert bus.ping(9) == 0
         with pytest.raises(BusTimeoutError):
             bus.ping(1)
-
-
-#: A `bioloid bus serve` whose state file takes 0.3 s to write (a busy disk's fsyncs).
-_SLOW_DISK_SERVER = """
-import sys, time
-import bioloid.bus.server as server
-from bioloid.cli.main import main
-write = server.atomic_write_text
-def slow(path, text):
-    time.sleep(0.3)
-    return write(path, text)
-server.atomic_write_text = slow
-sys.exit(main(["bus", "serve", *sys.argv[1:]]))
-"""
-
-
-def test_an_eeprom_write_is_answered_before_the_state_file_is_written(tmp_path: Path) -> None:
-    """The server answers a write that changes an EEPROM byte within the client's timeout
-    (a real AX-12 answers within its return delay) and writes the state file afterwards: on a
-    disk whose write takes 0.3 s, one try of 50 ms gets the answer, and the file follows."""
-    state = tmp_path / "eeprom.json"
-    link = tmp_path / "bus"
-    proc = subprocess.Popen(
-        [sys.executable, "-c", _SLOW_DISK_SERVER, "--ids", "2", "--state", str(state),
-         "--pty", str(link)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env=dict(os.environ, PYTHONUNBUFFERED="1"),
-    )  # fmt: skip
-    assert proc.stdout is not None
-    srv = Server(proc, proc.stdout.readline().strip())
-    try:
-        with Bus.open(srv.address, retries=0) as bus:
-            bus.write_raw(2, "return_delay_time", 7)  # one try: a 0.3 s save first would miss it
-        assert wait_for(
-            lambda: (
-                state.exists()
-                and bytes.fromhex(json.loads(state.read_text())["servos"]["2"])[5] == 7
-            )
-        )
-    finally:
-        assert srv.stop(signal.SIGTERM) == 0

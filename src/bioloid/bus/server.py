@@ -50,16 +50,12 @@ class EepromStore:
     """EEPROM images of the virtual servos in a JSON file, rewritten atomically on change.
 
     The file maps each servo's configured id to its 24 EEPROM bytes (hex); a ``kill -9`` at
-    any moment leaves either the old or the new file, never a partial one. A change is
-    recorded by :meth:`update` and written by :meth:`flush`, which the server calls once the
-    write's answer has gone out: the file's fsyncs (tens of ms on a busy disk) must not
-    delay an answer past the client's timeout, as a real servo's EEPROM does not.
+    any moment leaves either the old or the new file, never a partial one.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = check_writable(path)
         self._images: dict[str, bytes] = {}
-        self._dirty = False
         if self.path.exists():
             try:
                 data = json.loads(self.path.read_text(encoding="utf-8"))
@@ -80,14 +76,9 @@ class EepromStore:
         return self._images.get(str(key))
 
     def update(self, key: int | str, image: bytes) -> None:
-        """Record a new image; :meth:`flush` writes it."""
+        """Record a new image and rewrite the file atomically."""
         self._images[str(key)] = bytes(image)
-        self._dirty = True
-
-    def flush(self) -> None:
-        """Write the file (atomically) if an image changed since it was last written."""
-        if self._dirty:
-            self.save()
+        self.save()
 
     def save(self) -> None:
         """Write the file (atomically)."""
@@ -98,7 +89,6 @@ class EepromStore:
             },
         }
         atomic_write_text(self.path, json.dumps(body, indent=1) + "\n")
-        self._dirty = False
 
     def bind(self, servo: VirtualAX12, key: int) -> None:
         """Save ``servo``'s EEPROM under ``key`` whenever it changes."""
@@ -164,11 +154,6 @@ class BusServer:
         RS-232 (CM-5) rather than the half-duplex Dynamixel bus, for pacing.
     idle
         Seconds of silence after which a partial packet is given up.
-    on_stop
-        Called when the server stops.
-    on_quiet
-        Called after each pass of the loop in which no answer is left waiting to go out:
-        the place for slow work (saving state) that must not delay an answer.
     """
 
     def __init__(
@@ -179,7 +164,6 @@ class BusServer:
         full_duplex: bool = False,
         idle: float = 0.02,
         on_stop: Callable[[], None] | None = None,
-        on_quiet: Callable[[], None] | None = None,
     ) -> None:
         self.endpoint_factory = endpoint_factory
         self.baud = baud
@@ -187,7 +171,6 @@ class BusServer:
         self.full_duplex = full_duplex
         self.idle = idle
         self.on_stop = on_stop
-        self.on_quiet = on_quiet
         self._stop = False
         self._seq = 0
         self._sel = selectors.SelectSelector()  # µs timeouts (epoll rounds to ms)
@@ -269,8 +252,6 @@ class BusServer:
                 if c.last_rx and now - c.last_rx >= self.idle:
                     c.last_rx = 0.0
                     self._emit(c, now, 0, c.endpoint.expire())
-            if self.on_quiet is not None and not any(c.queue for c in conns.values()):
-                self.on_quiet()
 
     def serve_pty(self, path: str | Path, ready: Callable[[str], None] | None = None) -> None:
         """Open a pseudo-terminal, make ``path`` a symlink to it, serve until stopped.

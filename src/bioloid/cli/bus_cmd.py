@@ -218,12 +218,7 @@ def register(app: typer.Typer) -> None:
                 friction=friction, voltage=voltage, record=record,
             )  # fmt: skip
         server = BusServer(
-            make,
-            baud=line,
-            realtime=realtime,
-            full_duplex=mode == "cm5",
-            on_stop=on_stop,
-            on_quiet=store.flush if store is not None else None,
+            make, baud=line, realtime=realtime, full_duplex=mode == "cm5", on_stop=on_stop
         )
         if pty is not None:
 
