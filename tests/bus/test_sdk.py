@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -114,8 +116,8 @@ def test_sigterm_removes_the_link_and_state_survives_kill_9(
     with Bus.open(srv.address) as bus:
         bus.write_raw(2, "return_delay_time", 7)  # EEPROM
         bus.write_raw(2, "led", 1)  # RAM
-    saved = json.loads(state.read_text())
-    assert saved["format"] == "bioloid-eeprom/1" and bytes.fromhex(saved["servos"]["2"])[5] == 7
+    assert wait_for(lambda: _saved_byte(state, 2, 5) == 7)  # the writer thread saved it
+    assert json.loads(state.read_text())["format"] == "bioloid-eeprom/1"
     assert srv.stop(signal.SIGKILL) == -signal.SIGKILL  # no chance to save at exit
     srv2 = serve("--ids", "1,2", "--state", str(state))
     with Bus.open(srv2.address) as bus:
@@ -126,6 +128,13 @@ def test_sigterm_removes_the_link_and_state_survives_kill_9(
     assert not Path(srv2.address).exists()  # SIGTERM removed the symlink
 
 
+def _saved_byte(state: Path, ident: int, address: int) -> int | None:
+    """Byte ``address`` of servo ``ident``'s image in the state file (None: not written yet)."""
+    if not state.exists():
+        return None
+    return bytes.fromhex(json.loads(state.read_text())["servos"][str(ident)])[address]
+
+
 def test_ids_change_with_the_id_register(serve: Callable[..., Server]) -> None:
     srv = serve("--ids", "1")
     with Bus.open(srv.address) as bus:
@@ -133,3 +142,43 @@ def test_ids_change_with_the_id_register(serve: Callable[..., Server]) -> None:
         assert bus.ping(9) == 0
         with pytest.raises(BusTimeoutError):
             bus.ping(1)
+
+
+#: `bioloid bus serve` on a disk where each state-file write takes 0.5 s (a busy disk's fsyncs).
+_SLOW_DISK_SERVER = """
+import sys, time
+import bioloid.bus.server as server
+from bioloid.cli.main import main
+write = server.atomic_write_text
+def slow(path, text):
+    time.sleep(0.5)
+    return write(path, text)
+server.atomic_write_text = slow
+sys.exit(main(["bus", "serve", *sys.argv[1:]]))
+"""
+
+
+def test_a_slow_state_file_write_does_not_delay_any_answer(tmp_path: Path) -> None:
+    """Writes that change EEPROM bytes, and the reads after them, are each answered within the
+    client's 3 tries of 50 ms while a 0.5 s save runs (a real AX-12 answers within its return
+    delay); the file then holds the last image, and SIGTERM exits cleanly after writing it."""
+    state = tmp_path / "eeprom.json"
+    link = tmp_path / "bus"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SLOW_DISK_SERVER, "--ids", "2", "--state", str(state),
+         "--pty", str(link)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )  # fmt: skip
+    assert proc.stdout is not None
+    srv = Server(proc, proc.stdout.readline().strip())
+    try:
+        with Bus.open(srv.address) as bus:  # 3 x 50 ms: a save in line with the answers misses
+            for delay in (7, 9, 11):
+                bus.write_raw(2, "return_delay_time", delay)  # EEPROM
+                assert bus.read_raw(2, "return_delay_time") == delay
+                assert bus.read_raw(2, "present_position") >= 0
+        assert wait_for(lambda: _saved_byte(state, 2, 5) == 11)
+    finally:
+        assert srv.stop(signal.SIGTERM) == 0
+    assert _saved_byte(state, 2, 5) == 11

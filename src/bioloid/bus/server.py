@@ -17,6 +17,7 @@ import os
 import selectors
 import signal
 import socket
+import threading
 import time
 import tty
 from collections.abc import Callable, Iterator, Sequence
@@ -51,11 +52,21 @@ class EepromStore:
 
     The file maps each servo's configured id to its 24 EEPROM bytes (hex); a ``kill -9`` at
     any moment leaves either the old or the new file, never a partial one.
+
+    :meth:`update` only records the image and wakes a writer thread, so the bus answers a
+    write at once however slow the disk's fsyncs are; :meth:`close` (the server's exit)
+    waits for that thread and writes the file one last time.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = check_writable(path)
         self._images: dict[str, bytes] = {}
+        self._wake = threading.Condition()
+        self._io = threading.Lock()  # one atomic write at a time
+        self._pending = False
+        self._closed = False
+        self._writer: threading.Thread | None = None
+        self._error: OSError | InputError | None = None
         if self.path.exists():
             try:
                 data = json.loads(self.path.read_text(encoding="utf-8"))
@@ -73,26 +84,87 @@ class EepromStore:
 
     def get(self, key: int | str) -> bytes | None:
         """The saved image of servo ``key`` (its configured id), if any."""
-        return self._images.get(str(key))
+        with self._wake:
+            return self._images.get(str(key))
 
     def update(self, key: int | str, image: bytes) -> None:
-        """Record a new image and rewrite the file atomically."""
-        self._images[str(key)] = bytes(image)
-        self.save()
+        """Record a new image; the writer thread rewrites the file atomically soon after.
+
+        Raises
+        ------
+        OSError, InputError
+            The writer thread's last write failed (the error it met).
+        """
+        with self._wake:
+            self._raise_error()
+            self._images[str(key)] = bytes(image)
+            self._pending = True
+            if self._closed:
+                pass  # the server has stopped: only an explicit save() writes now
+            elif self._writer is None:
+                self._writer = threading.Thread(
+                    target=self._write_loop, name=f"eeprom-store {self.path.name}", daemon=True
+                )
+                self._writer.start()
+            self._wake.notify()
 
     def save(self) -> None:
-        """Write the file (atomically)."""
+        """Write the file now (atomically), with every image recorded so far."""
+        with self._io:
+            with self._wake:
+                text = self._text()
+                self._pending = False
+            atomic_write_text(self.path, text)
+
+    def close(self) -> None:
+        """Stop the writer thread and write the file one last time.
+
+        Raises
+        ------
+        OSError, InputError
+            The writer thread's last write failed, or this one does.
+        """
+        with self._wake:
+            self._closed = True
+            self._wake.notify()
+            writer = self._writer
+        if writer is not None:
+            writer.join()
+        with self._wake:
+            self._raise_error()
+        self.save()
+
+    def bind(self, servo: VirtualAX12, key: int) -> None:
+        """Save ``servo``'s EEPROM under ``key`` whenever it changes."""
+        servo.on_eeprom_change = lambda s: self.update(key, s.eeprom())
+
+    def _text(self) -> str:
         body = {
             "format": STATE_FORMAT,
             "servos": {
                 k: v.hex() for k, v in sorted(self._images.items(), key=lambda kv: int(kv[0]))
             },
         }
-        atomic_write_text(self.path, json.dumps(body, indent=1) + "\n")
+        return json.dumps(body, indent=1) + "\n"
 
-    def bind(self, servo: VirtualAX12, key: int) -> None:
-        """Save ``servo``'s EEPROM under ``key`` whenever it changes."""
-        servo.on_eeprom_change = lambda s: self.update(key, s.eeprom())
+    def _raise_error(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def _write_loop(self) -> None:
+        while True:
+            with self._wake:
+                while not self._pending and not self._closed:
+                    self._wake.wait()
+                if not self._pending:
+                    return
+            try:
+                self.save()
+            except (OSError, InputError) as exc:
+                with self._wake:
+                    self._error = exc
+                    self._pending = False
 
 
 @dataclass

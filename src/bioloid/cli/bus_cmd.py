@@ -204,7 +204,7 @@ def register(app: typer.Typer) -> None:
             def make() -> Any:
                 return DynamixelEndpoint(vbus)
 
-        on_stop = store.save if store is not None else None
+        on_stop = store.close if store is not None else None
         what = f"{len(servos)} virtual AX-12 ({mode}, {servo_model} model, ids {ids or robot})"
         if physics == "none" and clock != "realtime":
             raise InputError(f"--clock {clock!r} needs --physics mujoco or planar")
