@@ -14,16 +14,19 @@ import pytest
 from benchmarks.conftest import best_time
 from bioloid.simulation.montecarlo import MonteCarloConfig, run_montecarlo
 
-CONFIG = MonteCarloConfig(samples=16, seed=0, duration=2.0)
+CONFIG = MonteCarloConfig(samples=8, seed=0, duration=2.0)
 CONTROLLERS = ("identified", "dlqr")
 
 
-@pytest.mark.parametrize("engine", ["local", "dask"])
-def test_montecarlo_throughput(benchmark, engine: str) -> None:  # type: ignore[no-untyped-def]
-    def serial() -> None:
-        run_montecarlo(CONTROLLERS, CONFIG, workers=1)
+@pytest.fixture(scope="module")
+def serial_time() -> float:
+    """The baseline: the same rollouts in this process, one worker (measured once, shared)."""
+    return best_time(lambda: run_montecarlo(CONTROLLERS, CONFIG, workers=1), repeat=1)
 
-    base = best_time(serial, repeat=1)
+
+@pytest.mark.parametrize("engine", ["local", "dask"])
+def test_montecarlo_throughput(benchmark, engine: str, serial_time: float) -> None:  # type: ignore[no-untyped-def]
+    base = serial_time
     if engine == "dask":
         from distributed import Client, LocalCluster
 

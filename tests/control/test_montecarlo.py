@@ -17,6 +17,7 @@ from bioloid.robots import load_chain_robot
 from bioloid.simulation.montecarlo import (
     MonteCarloConfig,
     basin_radius,
+    basin_sweeps,
     draw_sample,
     perturbed_robot,
     run_montecarlo,
@@ -82,6 +83,20 @@ def test_dask_local_cluster_gives_the_same_answers() -> None:
     assert dist.engine == "dask"
 
 
+def test_basin_sweeps_on_two_processes_equal_one() -> None:
+    leans = [0.0, 0.03, -0.03, 0.2]
+    one = basin_sweeps(("robust", "dlqr"), leans, duration=0.5, workers=1)
+    two = basin_sweeps(("robust", "dlqr"), leans, duration=0.5, workers=2)
+    for name in ("robust", "dlqr"):
+        assert one[name].success.tolist() == two[name].success.tolist()
+        assert one[name].radius == two[name].radius
+    # the two sweeps are not swapped or shifted: robust holds small leans, the DLQR none
+    assert one["robust"].success.tolist() == [True, True, True, False]
+    assert not one["dlqr"].success.any()
+    with pytest.raises(InputError, match="workers must be an integer >= 1, got 0"):
+        basin_sweeps(("dlqr",), leans, workers=0)
+
+
 def test_basin_radius_closed_form() -> None:
     leans = np.array([-0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03])
     assert basin_radius(leans, np.array([0, 1, 1, 1, 1, 0, 1], bool)) == pytest.approx(0.01)
@@ -111,7 +126,8 @@ def test_unknown_controller_is_refused_before_any_work() -> None:
 
 def test_robustness_cli_json_and_plot(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     png = tmp_path / "basin.png"
-    argv = ["robustness", "--samples", "4", "--duration", "0.5", "--plot", str(png), "--json"]
+    argv = ["robustness", "--samples", "4", "--duration", "0.5", "--workers", "2"]
+    argv += ["--plot", str(png), "--json"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     rob, base = out["controllers"]["identified"], out["controllers"]["dlqr"]

@@ -131,7 +131,8 @@ def sympy_lagrangian(n: int):  # type: ignore[no-untyped-def]
     return sp.lambdify(args, eqs, "numpy")
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+# n = 6 took 52 s of sympy on CI and shows nothing n = 5 does not (the loops are generic in n)
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
 def test_inverse_dynamics_matches_sympy_lagrangian(n: int, rng: np.random.Generator) -> None:
     fn = sympy_lagrangian(n)
     p = ChainParameters(

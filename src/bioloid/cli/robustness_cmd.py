@@ -62,7 +62,7 @@ def register(app: typer.Typer) -> None:
         from bioloid.control.registry import CONTROLLERS
         from bioloid.simulation.montecarlo import (
             MonteCarloConfig,
-            basin_of_attraction,
+            basin_sweeps,
             run_montecarlo,
         )
 
@@ -96,15 +96,15 @@ def register(app: typer.Typer) -> None:
         if samples_csv is not None:
             _write_csv(samples_csv, mc.rows())
         basins = {}
-        if basin:
-            for nm in names:
-                basins[nm] = basin_of_attraction(
-                    nm,
-                    BASIN_LEANS,
-                    duration=duration,
-                    encoders=cfg.encoders,
-                    gyro=cfg.gyro,
-                )
+        if basin:  # on local processes, whatever the engine: 2 x 13 rollouts
+            basins = basin_sweeps(
+                names,
+                BASIN_LEANS,
+                duration=duration,
+                encoders=cfg.encoders,
+                gyro=cfg.gyro,
+                workers=workers,
+            )
         result: dict[str, Any] = mc.to_dict()
         for nm, b in basins.items():
             result["controllers"][nm]["basin"] = b.radius

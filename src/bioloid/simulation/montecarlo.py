@@ -616,6 +616,77 @@ def basin_radius(leans: FloatArray, success: NDArray[np.bool_]) -> float:
     return float(ok.max()) if ok.size else 0.0
 
 
+def _basin_config(
+    duration: float, plant_step: float, encoders: bool, gyro: bool
+) -> MonteCarloConfig:
+    return MonteCarloConfig(
+        samples=1,
+        duration=duration,
+        spread=0.0,
+        plant_step=plant_step,
+        encoders=encoders,
+        gyro=gyro,
+    )
+
+
+def _basin_point(
+    controller: str,
+    config: MonteCarloConfig,
+    k: int,
+    lean: float,
+    deadzone: float,
+    options: dict[str, Any] | None,
+) -> bool:
+    """Whether ``controller`` recovers from ``lean`` on the nominal robot (one sweep point)."""
+    robot = load_chain_robot("gymnast")
+    d = SampleDraw(
+        k,
+        (1.0,) * 3,
+        (1.0,) * 3,
+        (1.0,) * 3,
+        robot.joints[0].friction,
+        deadzone,
+        float(lean),
+        (0.0,) * (robot.n - 1),
+    )
+    return run_sample(controller, config, k, options, robot, d).success
+
+
+def basin_sweeps(
+    controllers: Sequence[str],
+    leans: Sequence[float],
+    *,
+    duration: float = 5.0,
+    deadzone: float = 0.10,
+    options: dict[str, dict[str, Any]] | None = None,
+    plant_step: float = 2e-3,
+    encoders: bool = True,
+    gyro: bool = True,
+    workers: int = 1,
+) -> dict[str, BasinResult]:
+    """:func:`basin_of_attraction` for each of ``controllers``, every point of every sweep
+    on a pool of ``workers`` local processes (in this process for one).
+
+    Point ``k`` of a sweep is the same rollout whatever the workers (its seed is ``k``).
+    """
+    if not (isinstance(workers, int) and workers >= 1):
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    lv = np.asarray(leans, dtype=float)
+    cfg = _basin_config(duration, plant_step, encoders, gyro)
+    opts = options or {}
+    jobs = [
+        (c, cfg, k, float(lean), deadzone, opts.get(c))
+        for c in controllers
+        for k, lean in enumerate(lv)
+    ]
+    ok = np.array(_map_local(_basin_point, jobs, min(workers, len(jobs))), dtype=bool)
+    out = {}
+    for j, c in enumerate(controllers):
+        s = ok[j * lv.size : (j + 1) * lv.size]
+        out[c] = BasinResult(c, lv, s, basin_radius(lv, s))
+    return out
+
+
 def basin_of_attraction(
     controller: str,
     leans: Sequence[float],
@@ -626,36 +697,24 @@ def basin_of_attraction(
     plant_step: float = 2e-3,
     encoders: bool = True,
     gyro: bool = True,
+    workers: int = 1,
 ) -> BasinResult:
     """Sweep the initial lean on the nominal robot with all non-idealities (10 % dead zone).
 
-    ``encoders`` and ``gyro`` as in :class:`MonteCarloConfig`.
+    ``encoders`` and ``gyro`` as in :class:`MonteCarloConfig`; ``workers`` local processes
+    share the sweep (:func:`basin_sweeps`).
     """
-    lv = np.asarray(leans, dtype=float)
-    cfg = MonteCarloConfig(
-        samples=1,
+    return basin_sweeps(
+        (controller,),
+        leans,
         duration=duration,
-        spread=0.0,
+        deadzone=deadzone,
+        options={controller: options} if options is not None else None,
         plant_step=plant_step,
         encoders=encoders,
         gyro=gyro,
-    )
-    robot = load_chain_robot("gymnast")
-    ok = []
-    for k, lean in enumerate(lv):
-        d = SampleDraw(
-            k,
-            (1.0,) * 3,
-            (1.0,) * 3,
-            (1.0,) * 3,
-            robot.joints[0].friction,
-            deadzone,
-            float(lean),
-            (0.0,) * (robot.n - 1),
-        )
-        ok.append(run_sample(controller, cfg, k, options, robot, d).success)
-    s = np.array(ok, dtype=bool)
-    return BasinResult(controller, lv, s, basin_radius(lv, s))
+        workers=workers,
+    )[controller]
 
 
 def sample_recovery(
