@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal, TypeVar
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from bioloid.control.base import Controller
 from bioloid.control.registry import check_controller
@@ -605,10 +605,32 @@ class BasinResult:
     radius: float
 
 
-def basin_radius(leans: FloatArray, success: NDArray[np.bool_]) -> float:
-    """The largest |lean| below the smallest failing |lean| (0 if the closest fails)."""
-    a = np.abs(np.asarray(leans, dtype=float))
-    s = np.asarray(success, dtype=bool)
+def basin_radius(leans: ArrayLike, success: ArrayLike) -> float:
+    """The largest initial offset the controller is shown to recover from.
+
+    The radius r such that every sample with ``|lean| <= r`` succeeded: the largest
+    successful ``|lean|`` below the smallest failing ``|lean|``. ``0.0`` when the sample
+    closest to the equilibrium failed; ``max |lean|`` when none failed.
+
+    Parameters
+    ----------
+    leans
+        The initial offset of each sample from the equilibrium (e.g. the lean, rad).
+    success
+        Whether each sample succeeded.
+
+    Returns
+    -------
+    float
+        The radius, in the unit of ``leans``.
+    """
+    a = np.abs(np.asarray(leans, dtype=float).reshape(-1))
+    s = np.asarray(success, dtype=bool).reshape(-1)
+    if a.size != s.size or a.size == 0:
+        raise InputError(
+            f"basin radius: offsets and successes must have the same non-zero length, "
+            f"got {a.size} and {s.size}"
+        )
     if s.all():
         return float(a.max())
     first_fail = float(a[~s].min())

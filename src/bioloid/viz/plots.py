@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
 from bioloid.io import atomic_path
+from bioloid.simulation.montecarlo import basin_radius as basin_of_attraction
 from bioloid.viz.trajectory_plot import plot_trajectory  # the simulator's plot, re-exported
 
 if TYPE_CHECKING:
@@ -168,39 +169,6 @@ def success_rate(success: ArrayLike, *, z: float = 1.959963984540054) -> tuple[f
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
     return p, max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
-
-
-def basin_of_attraction(offset: ArrayLike, success: ArrayLike) -> float:
-    """The largest initial offset the controller is shown to recover from.
-
-    The radius r such that every sample with ``|offset| <= r`` succeeded: the largest
-    successful ``|offset|`` below the smallest failing ``|offset|``. ``0.0`` when the
-    sample closest to the equilibrium failed; ``max |offset|`` when none failed.
-
-    Parameters
-    ----------
-    offset
-        The initial offset of each sample from the equilibrium (e.g. the lean, rad).
-    success
-        Whether each sample succeeded.
-
-    Returns
-    -------
-    float
-        The radius, in the unit of ``offset``.
-    """
-    a = np.abs(np.asarray(offset, dtype=float).reshape(-1))
-    s = np.asarray(success, dtype=bool).reshape(-1)
-    if a.size != s.size or a.size == 0:
-        raise InputError(
-            f"basin_of_attraction: offset and success must have the same non-zero length, "
-            f"got {a.size} and {s.size}"
-        )
-    if s.all():
-        return float(a.max())
-    first_fail = float(a[~s].min())
-    ok = a[s & (a < first_fail)]
-    return float(ok.max()) if ok.size else 0.0
 
 
 def _column(samples: Any, key: str, label: str) -> FloatArray:
