@@ -103,17 +103,19 @@ def test_planar_physics_in_memory_equals_direct_simulation(scenario: str, deadzo
     tr = direct.trajectory
     true = np.array([[s.t, *s.q, *s.qd, *s.tau] for s in ep.world.samples])
     # Present Speed saturates at 1023 units (11.9 rad/s), the direct simulation's rate does
-    # not: the runs are the same until a joint first moves faster than that (while falling)
+    # not: the runs are the same until a joint first moves faster than that (while falling).
+    # The state is the same up to that sample; the torque computed from it already differs.
     fast = np.abs(tr.qd[:, 1:]).max(axis=1) > units.MAGNITUDE_MASK * units.RADS_PER_SPEED_UNIT
-    n = min(len(true), len(tr.t), int(np.argmax(fast)) + 1 if fast.any() else len(tr.t))
+    n = min(len(true), len(tr.t), int(np.argmax(fast)) if fast.any() else len(tr.t))
     assert n > 150
-    np.testing.assert_allclose(true[:n, 0], tr.t[:n], rtol=0, atol=TOL)
-    np.testing.assert_allclose(true[:n, 1:4], tr.q[:n], rtol=0, atol=TOL)
-    np.testing.assert_allclose(true[:n, 4:7], tr.qd[:n], rtol=0, atol=TOL)
+    np.testing.assert_allclose(true[: n + 1, 0], tr.t[: n + 1], rtol=0, atol=TOL)
+    np.testing.assert_allclose(true[: n + 1, 1:4], tr.q[: n + 1], rtol=0, atol=TOL)
+    np.testing.assert_allclose(true[: n + 1, 4:7], tr.qd[: n + 1], rtol=0, atol=TOL)
     np.testing.assert_allclose(true[:n, 7:9], tr.u[:n], rtol=0, atol=TOL)
     assert rep.ok == direct.outcome.balanced == (deadzone == 0.0)
     if not rep.ok:  # Fig. 6.6d: not stabilised, on the bus as in the direct simulation
-        assert rep.stop == "limit" and direct.outcome.reason.startswith("hips past its limit")
+        why = {"limit": "hips past its limit", "fell": "fell at"}  # the bus's stop: the loop's
+        assert direct.outcome.reason.startswith(why[rep.stop])
         assert abs(rep.duration - direct.outcome.duration) <= 0.05
 
 

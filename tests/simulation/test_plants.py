@@ -46,6 +46,27 @@ def test_real_cog_and_friction_plants_agree_under_torque() -> None:
     assert planar.torso_rate() == pytest.approx(mj.torso_rate(), abs=1e-7)
 
 
+@pytest.mark.parametrize(("com", "friction"), [("real", True), ("axis", False)])
+def test_one_plant_step_is_rk4_on_the_chain_equations(
+    com: str, friction: bool, rng: np.random.Generator
+) -> None:
+    """The plant's scalar equations (written out for speed) against PlanarChain's NumPy ones."""
+    plant = PlanarPlant(com=com, friction=friction, h=1e-3)  # type: ignore[arg-type]
+    chain = plant.chain
+    h = plant.h
+    for _ in range(50):
+        x = np.concatenate([rng.uniform(-3, 3, 3), rng.uniform(-6, 6, 3)])
+        u = rng.uniform(-2, 2, 2)
+        k1 = chain.state_derivative(x, u)
+        k2 = chain.state_derivative(x + 0.5 * h * k1, u)
+        k3 = chain.state_derivative(x + 0.5 * h * k2, u)
+        k4 = chain.state_derivative(x + h * k3, u)
+        want = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        plant.reset(x[:3], x[3:])
+        plant.step(u, h)
+        assert_allclose(np.concatenate([plant.q, plant.qd]), want, rtol=1e-12, atol=1e-12)
+
+
 def test_planar_plant_conserves_energy_to_fourth_order() -> None:
     """Without friction energy is conserved up to RK4's O(h⁴) error: halving h cuts it ~16×."""
     robot = load_chain_robot("gymnast")

@@ -10,6 +10,7 @@ so they agree to round-off (tests/simulation/test_plants.py: < 1e-6 rad over 2 s
 from __future__ import annotations
 
 import math
+from itertools import accumulate
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -133,6 +134,16 @@ class PlanarPlant:
         self._damping = self.chain.params.friction.copy()
         # τ_q = Sᵀ·τ_θ  ⇒  τ_θ = S⁻ᵀ·τ_q (S lower-triangular ones)
         self._s_inv_t = np.linalg.inv(self.chain.S.T)
+        ch = self.chain
+        self._coef = (
+            ch.P.tolist(),
+            ch.Q.tolist(),
+            np.asarray(ch.params.inertia, dtype=float).tolist(),
+            np.asarray(ch._h, dtype=float).tolist(),
+            np.asarray(ch._v, dtype=float).tolist(),
+            self._damping.tolist(),
+            self._s_inv_t.tolist(),
+        )
         self._gyro = self.robot.gyro_link
         self._x = np.zeros(2 * self.n)
         self._t = 0.0
@@ -168,29 +179,48 @@ class PlanarPlant:
         self._x = np.concatenate([q_arr, qd_arr])
         self._t = 0.0
 
-    def _f(self, x: FloatArray, tau: FloatArray) -> FloatArray:
+    def _f(self, x: list[float], tau: list[float]) -> list[float]:
         # The chain's equations for one state, written out in absolute angles θ = S·q
-        # (the same P, Q, h, v as PlanarChain, without its batching overhead):
-        # M_θ·θ̈ = S⁻ᵀ(τ − D·q̇) − c − g_θ, q̈ = S⁻¹·θ̈.
+        # (the same P, Q, h, v as PlanarChain): M_θ·θ̈ = S⁻ᵀ(τ − D·q̇) − c − g_θ, q̈ = S⁻¹·θ̈.
+        # Python floats, not NumPy: for a handful of joints NumPy's per-call overhead is
+        # most of the cost (5x slower; tests/simulation/test_plants.py checks it against
+        # PlanarChain.state_derivative).
         n = self.n
+        p_, q_, inertia, hh, vv, damping, s_inv_t = self._coef
         qd = x[n:]
-        th = np.cumsum(x[:n])
-        thd = np.cumsum(qd)
-        d = th[:, None] - th[None, :]
-        cd, sd = np.cos(d), np.sin(d)
-        ch = self.chain
-        m_abs = ch.P * cd - ch.Q * sd + self._inertia_diag
-        rhs = (
-            self._s_inv_t @ (tau - self._damping * qd)
-            - (ch.P * sd + ch.Q * cd) @ (thd * thd)
-            - (ch._h * np.cos(th) - ch._v * np.sin(th))
-        )
-        thdd = np.linalg.solve(m_abs, rhs)
-        out = np.empty(2 * n)
-        out[:n] = qd
-        out[n] = thdd[0]
-        out[n + 1 :] = np.diff(thdd)
-        return out
+        th = list(accumulate(x[:n]))
+        thd2 = [w * w for w in accumulate(qd)]
+        c = [math.cos(t) for t in th]
+        s = [math.sin(t) for t in th]
+        drive = [tau[k] - damping[k] * qd[k] for k in range(n)]
+        m = [[0.0] * n for _ in range(n)]
+        rhs = [0.0] * n
+        for i in range(n):
+            ci, si, pi, qi, mi = c[i], s[i], p_[i], q_[i], m[i]
+            acc = sum(a * b for a, b in zip(s_inv_t[i], drive, strict=True))
+            acc -= hh[i] * ci - vv[i] * si
+            for j in range(n):
+                cd = ci * c[j] + si * s[j]  # cos(θi − θj)
+                sd = si * c[j] - ci * s[j]  # sin(θi − θj)
+                mi[j] = pi[j] * cd - qi[j] * sd
+                acc -= (pi[j] * sd + qi[j] * cd) * thd2[j]
+            mi[i] += inertia[i]
+            rhs[i] = acc
+        # M_θ is symmetric positive definite: Gaussian elimination needs no pivoting
+        for k in range(n):
+            mk = m[k]
+            for i in range(k + 1, n):
+                r = m[i][k] / mk[k]
+                if r:
+                    mi = m[i]
+                    for j in range(k + 1, n):
+                        mi[j] -= r * mk[j]
+                    rhs[i] -= r * rhs[k]
+        thdd = [0.0] * n
+        for i in range(n - 1, -1, -1):
+            mi = m[i]
+            thdd[i] = (rhs[i] - sum(mi[j] * thdd[j] for j in range(i + 1, n))) / mi[i]
+        return [*qd, thdd[0], *(thdd[i] - thdd[i - 1] for i in range(1, n))]
 
     def step(self, u: ArrayLike, dt: float) -> None:
         """Hold torques ``u`` for ``dt`` s (RK4 steps of ``h``)."""
@@ -198,16 +228,21 @@ class PlanarPlant:
         if u_arr.size != self._T.shape[1]:
             raise InputError(f"u must have {self._T.shape[1]} entries, got {u_arr.size}")
         u_arr = np.clip(u_arr, -self.torque_limit, self.torque_limit)
-        tau = self._T @ u_arr
+        tau = (self._T @ u_arr).tolist()
         h = self.h
-        x = self._x
+        h2, h6 = 0.5 * h, h / 6.0
+        x = self._x.tolist()
+        f = self._f
         for _ in range(_substeps(dt, h)):
-            k1 = self._f(x, tau)
-            k2 = self._f(x + 0.5 * h * k1, tau)
-            k3 = self._f(x + 0.5 * h * k2, tau)
-            k4 = self._f(x + h * k3, tau)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        self._x = x
+            k1 = f(x, tau)
+            k2 = f([a + h2 * b for a, b in zip(x, k1, strict=True)], tau)
+            k3 = f([a + h2 * b for a, b in zip(x, k2, strict=True)], tau)
+            k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], tau)
+            x = [
+                a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+            ]
+        self._x = np.array(x)
         self._t += dt
 
     def torso_rate(self) -> float:
