@@ -99,9 +99,7 @@ class EepromStore:
             self._raise_error()
             self._images[str(key)] = bytes(image)
             self._pending = True
-            if self._closed:
-                pass  # the server has stopped: only an explicit save() writes now
-            elif self._writer is None:
+            if not self._closed and self._writer is None:  # closed: only save() writes
                 self._writer = threading.Thread(
                     target=self._write_loop, name=f"eeprom-store {self.path.name}", daemon=True
                 )

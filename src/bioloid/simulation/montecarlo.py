@@ -638,19 +638,6 @@ def basin_radius(leans: ArrayLike, success: ArrayLike) -> float:
     return float(ok.max()) if ok.size else 0.0
 
 
-def _basin_config(
-    duration: float, plant_step: float, encoders: bool, gyro: bool
-) -> MonteCarloConfig:
-    return MonteCarloConfig(
-        samples=1,
-        duration=duration,
-        spread=0.0,
-        plant_step=plant_step,
-        encoders=encoders,
-        gyro=gyro,
-    )
-
-
 def _basin_point(
     controller: str,
     config: MonteCarloConfig,
@@ -694,7 +681,14 @@ def basin_sweeps(
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
     lv = np.asarray(leans, dtype=float)
-    cfg = _basin_config(duration, plant_step, encoders, gyro)
+    cfg = MonteCarloConfig(
+        samples=1,
+        duration=duration,
+        spread=0.0,
+        plant_step=plant_step,
+        encoders=encoders,
+        gyro=gyro,
+    )
     opts = options or {}
     jobs = [
         (c, cfg, k, float(lean), deadzone, opts.get(c))

@@ -130,19 +130,16 @@ class PlanarPlant:
             else np.broadcast_to(np.asarray(torque_limit, dtype=float), (len(act),)).copy()
         )
         self._T = self.chain.T
-        self._inertia_diag = np.diag(self.chain.params.inertia)
-        self._damping = self.chain.params.friction.copy()
-        # τ_q = Sᵀ·τ_θ  ⇒  τ_θ = S⁻ᵀ·τ_q (S lower-triangular ones)
-        self._s_inv_t = np.linalg.inv(self.chain.S.T)
         ch = self.chain
+        # the chain's coefficients as floats for _f; τ_q = Sᵀ·τ_θ  ⇒  τ_θ = S⁻ᵀ·τ_q
         self._coef = (
             ch.P.tolist(),
             ch.Q.tolist(),
             np.asarray(ch.params.inertia, dtype=float).tolist(),
             np.asarray(ch._h, dtype=float).tolist(),
             np.asarray(ch._v, dtype=float).tolist(),
-            self._damping.tolist(),
-            self._s_inv_t.tolist(),
+            np.asarray(ch.params.friction, dtype=float).tolist(),
+            np.linalg.inv(ch.S.T).tolist(),
         )
         self._gyro = self.robot.gyro_link
         self._x = np.zeros(2 * self.n)
