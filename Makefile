@@ -26,13 +26,19 @@ demo: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/bioloid simulate handstand --scenario compensated-all --duration 10 \
 	  --plot handstand.png --video handstand.mp4 --html handstand.html
 
+# Two passes: the tests that compute run on 2 processes (pytest-xdist, a test file per
+# process); those marked `serial` (the pty/socket bus, real-time loops, the benchmarks) then
+# run alone, so that no other test competes with their clocks.
+PYTEST := MUJOCO_GL=egl $(BIN)/python -m pytest -q
 test: $(STAMP) browser
 	mkdir -p .benchmarks
-	MUJOCO_GL=egl $(BIN)/python -m pytest tests benchmarks -q --benchmark-json=.benchmarks/latest.json
+	$(PYTEST) tests -m "not serial" -n 2 --dist loadfile
+	$(PYTEST) tests benchmarks -m serial --benchmark-json=.benchmarks/latest.json
 
 # the fast set for development: no slow, no browser tests, no benchmarks
 test-fast: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/python -m pytest tests -q -m "not slow and not browser"
+	$(PYTEST) tests -m "not slow and not browser and not serial" -n 2 --dist loadfile
+	$(PYTEST) tests -m "not slow and not browser and serial"
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

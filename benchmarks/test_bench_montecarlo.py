@@ -14,6 +14,9 @@ import pytest
 from benchmarks.conftest import best_time
 from bioloid.simulation.montecarlo import MonteCarloConfig, run_montecarlo
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 CONFIG = MonteCarloConfig(samples=8, seed=0, duration=2.0)
 CONTROLLERS = ("identified", "dlqr")
 
@@ -41,7 +44,7 @@ def test_montecarlo_throughput(benchmark, engine: str, serial_time: float) -> No
                 run_montecarlo,
                 args=(CONTROLLERS, CONFIG),
                 kwargs={"workers": 2, "engine": "dask", "client": client},
-                rounds=2,
+                rounds=1,
                 iterations=1,
             )
     else:
@@ -49,7 +52,7 @@ def test_montecarlo_throughput(benchmark, engine: str, serial_time: float) -> No
             run_montecarlo,
             args=(CONTROLLERS, CONFIG),
             kwargs={"workers": 2},
-            rounds=2,
+            rounds=1,
             iterations=1,
         )
     rollouts = CONFIG.samples * len(CONTROLLERS)

@@ -13,6 +13,9 @@ from bioloid.errors import InputError
 
 from .conftest import Server
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 
 def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
     rc = main(list(args))

@@ -10,6 +10,9 @@ from bioloid.errors import BusTimeoutError, ChecksumError, InputError, ServoErro
 from bioloid.protocol import InstructionPacket, StatusPacket
 from bioloid.servo.simple import SimpleServo
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 
 class Flaky:
     """An endpoint that swallows the first ``drop`` packets, or corrupts their answers."""

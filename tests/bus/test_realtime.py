@@ -11,6 +11,9 @@ from bioloid.bus import CM5Client, SerialTransport, budget, run_cm5_stream, run_
 
 from .conftest import Server
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 EQ_2_1 = 57600 / ((19 + 1) * 2 * 10)
 
 

@@ -17,6 +17,9 @@ from bioloid.errors import BusTimeoutError
 
 from .conftest import Server, start_server, wait_for
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 sdk = pytest.importorskip("dynamixel_sdk", reason="the ROBOTIS SDK (test extra) is not installed")
 
 COMM_SUCCESS = 0

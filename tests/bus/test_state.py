@@ -13,6 +13,9 @@ from bioloid.errors import InputError
 from bioloid.protocol import InstructionPacket
 from bioloid.servo.simple import SimpleServo
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 
 def _image(store_path: Path, key: int) -> bytes:
     return bytes.fromhex(json.loads(store_path.read_text())["servos"][str(key)])

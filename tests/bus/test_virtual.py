@@ -13,6 +13,9 @@ from bioloid.protocol import ErrorBit, InstructionPacket, StatusPacket
 from bioloid.servo.interface import ServoCommand
 from bioloid.servo.simple import SimpleServo
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 
 def servo(vbus: VirtualBus, ident: int) -> VirtualAX12:
     dev = vbus.device(ident)

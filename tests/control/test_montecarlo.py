@@ -191,14 +191,15 @@ def test_robustness_cli_bad_input(
 
 @pytest.mark.slow
 def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
-    """100 samples at 5 s (the 1,000 × 30 s figures of docs/control.md take ~40 min).
+    """40 samples at 5 s (the 1,000 × 30 s figures of docs/control.md take ~90 min).
 
-    Measured 2026-12-16: `identified` 95 of 100 (Wilson 88.8–97.8 %), `dlqr` 0 of 100
-    (0–3.7 %); 200 samples doubled the suite's longest test for a narrower interval only."""
-    cfg = MonteCarloConfig(samples=100, seed=0, duration=HORIZON)
+    Measured 2026-12-16 on the float plant: `identified` 38 of these 40 (Wilson
+    83.5–98.6 %), `dlqr` 0 of 40 (0–8.8 %); on the first 100 samples, 95 and 0. 40 samples
+    keep the two intervals apart at under half the time of 100 (about 2 min on 2 cores)."""
+    cfg = MonteCarloConfig(samples=40, seed=0, duration=HORIZON)
     mc = run_montecarlo(("identified", "dlqr"), cfg, workers=2)
     ours, base = mc.summary["identified"], mc.summary["dlqr"]
-    assert ours.samples == base.samples == 100
+    assert ours.samples == base.samples == 40
     # Wilson 95 % intervals do not overlap: the difference is not sampling noise
     from bioloid.viz.plots import success_rate
 

@@ -185,6 +185,7 @@ def test_experiment_rejects_bad_output_before_touching_the_bus(
 
 
 @pytest.mark.slow
+@pytest.mark.serial
 def test_servo_id_through_bus_serve_on_a_pty(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -9,6 +9,9 @@ import pytest
 
 from bioloid.cli.main import main
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 
 def test_help_has_an_example(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "handstand", "--help"]) == 0

@@ -28,6 +28,9 @@ from bioloid.simulation.scenarios import get_scenario, run_scenario
 
 from .conftest import BIOLOID, ENV, Proc
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 TOL = 1e-12
 
 

@@ -17,6 +17,9 @@ from bioloid.robots import load_chain_robot
 from bioloid.servo.ax12 import JointActuator
 from bioloid.simulation.plants import PlanarPlant
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 ROBOT = load_chain_robot("gymnast")
 TICK_DEG = 300.0 / 1023  # AX-12 position step
 IDS = [(1, 2), (11, 12)]

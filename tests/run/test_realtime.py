@@ -20,6 +20,9 @@ from bioloid.simulation.busloop import loop_report, read_log
 
 from .conftest import BIOLOID, ENV, Proc
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 STALL_TOLERANCE = 0.02
 """The longest stall (s) the quantised-gyro handstand survives once a second (see the
 deterministic-clock tests below and docs/run.md)."""

@@ -17,6 +17,9 @@ from bioloid.simulation.busloop import read_log
 
 from .conftest import BIOLOID, ENV, Proc, start_runner
 
+#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
+pytestmark = pytest.mark.serial
+
 
 def _wait_for_rows(folder: Path, rows: int, timeout: float = 30.0) -> None:
     """Wait until the log being written (a temporary file beside the target) has ``rows``."""
