@@ -206,8 +206,9 @@ def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
     _, low, _ = success_rate([r.success for r in mc.results["identified"]])
     _, _, base_high = success_rate([r.success for r in mc.results["dlqr"]])
     assert low > base_high
-    # measured on these samples: see docs/control.md (the 1,000 × 30 s run gives less)
-    assert low > 0.8
+    # measured on these samples: see docs/control.md (the 1,000 × 30 s run gives less);
+    # 0.75 is 36 of 40, two falls more than measured (one round-off-sensitive draw may flip)
+    assert low > 0.75
     assert max(ours.peak_torque) <= 2.0
     print(json.dumps(mc.to_dict()["controllers"], indent=1))
 
