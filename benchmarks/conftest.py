@@ -8,6 +8,18 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+_HERE = Path(__file__).parent
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every benchmark times the wall clock: mark it ``serial`` (run alone by ``make test``)."""
+    for item in items:
+        if _HERE in item.path.parents:
+            item.add_marker(pytest.mark.serial)
 
 
 def best_time(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float:

@@ -19,9 +19,6 @@ import pytest
 from bioloid.bus import Bus, DynamixelEndpoint, MemoryTransport, VirtualAX12, VirtualBus
 from bioloid.servo.simple import SimpleServo
 
-#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
-pytestmark = pytest.mark.serial
-
 sdk = pytest.importorskip("dynamixel_sdk", reason="the ROBOTIS SDK (test extra) is not installed")
 
 N = 100  # transactions per round

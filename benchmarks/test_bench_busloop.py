@@ -23,9 +23,6 @@ from bioloid.simulation.scenarios import get_scenario, run_scenario
 
 from .conftest import best_time
 
-#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
-pytestmark = pytest.mark.serial
-
 SECONDS = 2.0
 CYCLES = round(SECONDS * 100) + 1
 ROBOT = load_chain_robot("gymnast")

@@ -13,9 +13,6 @@ from benchmarks.conftest import best_time
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import ChainParameters
 
-#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
-pytestmark = pytest.mark.serial
-
 BATCH = 10_000
 
 

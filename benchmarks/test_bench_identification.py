@@ -21,9 +21,6 @@ from bioloid.servo.ax12 import AX12Model
 from bioloid.servo.interface import ServoCommand
 from bioloid.servo.simple import SimpleServo
 
-#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
-pytestmark = pytest.mark.serial
-
 B, F = [0.0, 0.06217], [1.0, -1.469, 0.5544]
 
 

@@ -14,9 +14,6 @@ import pytest
 from benchmarks.conftest import best_time
 from bioloid.simulation.montecarlo import MonteCarloConfig, run_montecarlo
 
-#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
-pytestmark = pytest.mark.serial
-
 CONFIG = MonteCarloConfig(samples=8, seed=0, duration=2.0)
 CONTROLLERS = ("identified", "dlqr")
 

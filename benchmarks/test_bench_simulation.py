@@ -15,9 +15,6 @@ from benchmarks.conftest import best_time
 from bioloid.simulation.plants import make_plant
 from bioloid.simulation.scenarios import get_scenario, run_scenario
 
-#: times real I/O or the wall clock: `make test` runs it alone, after the parallel pass
-pytestmark = pytest.mark.serial
-
 DURATION = 10.0
 
 
