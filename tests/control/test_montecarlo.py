@@ -28,6 +28,18 @@ from bioloid.simulation.montecarlo import (
 SMALL = MonteCarloConfig(samples=6, seed=3, duration=0.6)
 
 
+def _through_csv(rows: list[dict[str, object]]) -> list[dict[str, str]]:
+    """Rows written by csv.DictWriter and read back, as a --samples-csv file gives them."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    return list(csv.DictReader(io.StringIO(buf.getvalue())))
+
+
 def _key(r: object) -> tuple[object, ...]:
     return tuple(dataclasses.asdict(r).values())  # type: ignore[call-overload]
 
@@ -78,8 +90,17 @@ def test_dask_local_cluster_gives_the_same_answers() -> None:
         ) as cluster,
         Client(cluster) as client,
     ):
-        dist = run_montecarlo(("robust",), SMALL, engine="dask", client=client, workers=2)
+        seen: list[int] = []
+        dist = run_montecarlo(
+            ("robust",),
+            SMALL,
+            engine="dask",
+            client=client,
+            workers=2,
+            on_chunk=lambda rs: seen.extend(r.index for r in rs),
+        )
     assert [_key(r) for r in dist.results["robust"]] == [_key(r) for r in local.results["robust"]]
+    assert sorted(seen) == list(range(SMALL.samples))  # each chunk handed back once
     assert dist.engine == "dask"
 
 
@@ -173,9 +194,119 @@ def test_robustness_cli_samples_csv_matches_the_summary(
         assert all(r["reason"] for r in mine)
 
 
+def test_a_run_resumed_from_part_of_its_results_equals_the_whole_run() -> None:
+    """Sample i's draw is ``default_rng([seed, i])``, so the samples an interrupted run
+    finished are the whole run's: resuming runs only the others and changes nothing."""
+    from bioloid.simulation.montecarlo import results_from_rows, sample_rows
+
+    names = ("robust", "dlqr")
+    whole = run_montecarlo(names, SMALL, workers=1)
+    # what a checkpoint file would hold: 2 samples of robust, 4 of dlqr, read back as text
+    part = [r for r in whole.results["robust"] if r.index in (1, 4)]
+    part += [r for r in whole.results["dlqr"] if r.index < 4]
+    back = results_from_rows(SMALL, _through_csv(sample_rows(SMALL, part)))
+    assert [_key(r) for r in back] == [_key(r) for r in part]
+    ran: list[tuple[int, str]] = []
+    resumed = run_montecarlo(
+        names,
+        SMALL,
+        workers=2,
+        done=back,
+        chunk_size=1,
+        on_chunk=lambda rs: ran.extend((r.index, r.controller) for r in rs),
+    )
+    for name in names:
+        assert [_key(r) for r in resumed.results[name]] == [_key(r) for r in whole.results[name]]
+    assert resumed.summary == whole.summary
+    assert resumed.resumed == 6
+    assert sorted(ran) == sorted(
+        {(i, c) for i in range(SMALL.samples) for c in names}
+        - {(r.index, r.controller) for r in part}
+    )
+
+
+def test_resuming_refuses_results_of_another_run() -> None:
+    from bioloid.simulation.montecarlo import check_done, results_from_rows, sample_rows
+
+    one = run_montecarlo(("dlqr",), dataclasses.replace(SMALL, samples=2), workers=1)
+    rs = list(one.results["dlqr"])
+    with pytest.raises(InputError, match="controller 'dlqr', which this run does not run"):
+        check_done(("robust",), SMALL, rs, "f.csv")
+    with pytest.raises(InputError, match=r"f.csv: sample 1 .* outside this run's 0…0"):
+        check_done(("dlqr",), dataclasses.replace(SMALL, samples=1), rs, "f.csv")
+    with pytest.raises(InputError, match="sample 0 of 'dlqr' appears twice"):
+        check_done(("dlqr",), SMALL, [rs[0], rs[0]])
+    with pytest.raises(InputError, match="but seed 4 draws"):
+        check_done(("dlqr",), dataclasses.replace(SMALL, seed=4), rs)
+    rows = _through_csv(sample_rows(SMALL, rs))
+    longer = dataclasses.replace(SMALL, duration=30.0)
+    with pytest.raises(InputError, match=r"row 1: duration is '0.6', but this run has"):
+        results_from_rows(longer, rows)
+    with pytest.raises(InputError, match="gyro is 'True'"):
+        results_from_rows(dataclasses.replace(SMALL, gyro=False), rows)
+    with pytest.raises(InputError, match="row 2: no column 'reason'"):
+        results_from_rows(SMALL, [rows[0], {k: v for k, v in rows[1].items() if k != "reason"}])
+
+
+def test_a_stopped_robustness_run_keeps_its_chunks_and_resumes(tmp_path: Path) -> None:
+    """Real processes, stopped mid-run by Ctrl-C and by SIGKILL: the earlier --samples-csv
+    file stays untouched, FILE.partial holds whole rows of the finished chunks, and
+    --resume ends with the file an uninterrupted run writes."""
+    import csv
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    def rows(p: Path) -> list[dict[str, str]]:
+        with p.open(newline="") as fh:
+            return list(csv.DictReader(fh))
+
+    argv = ["robustness", "--controller", "robust", "--samples", "12", "--duration", "2"]
+    argv += ["--no-basin", "--json"]
+    whole = tmp_path / "whole.csv"
+    assert main([*argv, "--samples-csv", str(whole)]) == 0
+    assert not Path(f"{whole}.partial").exists()
+    out = tmp_path / "run.csv"
+    out.write_text("an earlier result\n")
+    part = Path(f"{out}.partial")
+    cmd = [sys.executable, "-m", "bioloid.cli.main", *argv, "--samples-csv", str(out)]
+
+    def stop_after_a_chunk(extra: list[str], sig: int) -> tuple[int, str]:
+        before = len(rows(part)) if part.exists() else 0
+        proc = subprocess.Popen(
+            [*cmd, *extra], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline:
+            if part.exists() and len(rows(part)) > before:
+                break
+            time.sleep(0.005)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        return proc.returncode, err
+
+    rc, err = stop_after_a_chunk([], signal.SIGINT)
+    assert rc == 130, f"the run ended before its first checkpoint: {err}"
+    kept = rows(part)
+    assert 0 < len(kept) < 24 and len(kept) % 2 == 0  # whole samples, both controllers
+    assert f"{len(kept)} outcomes kept in {part}" in err and "--resume" in err
+    assert main([*argv, "--samples-csv", str(out)]) == 2  # a new run would overwrite it
+    rc, err = stop_after_a_chunk(["--resume"], signal.SIGKILL)
+    assert rc == -signal.SIGKILL, f"the resumed run ended before its checkpoint: {err}"
+    assert f"--resume: {len(kept)} outcomes from {part}" in err
+    assert len(kept) < len(rows(part)) < 24
+    assert all(r in rows(part) for r in kept)  # what the first run finished is kept
+    assert out.read_text() == "an earlier result\n"
+    assert main([*argv, "--samples-csv", str(out), "--resume"]) == 0
+    assert rows(out) == rows(whole)
+    assert not part.exists()
+
+
 @pytest.mark.parametrize(
     ("argv", "word"),
     [
+        (["robustness", "--resume"], "--resume needs --samples-csv"),
         (["robustness", "--controller", "nope"], "nope"),
         (["robustness", "--workers", "0"], "--workers"),
         (["robustness", "--engine", "ray"], "ray"),

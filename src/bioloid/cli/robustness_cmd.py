@@ -8,6 +8,8 @@ Exit code 0 when the sweep completed (the rates are data); 2 for bad input.
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 from typing import Any
 
 import typer
@@ -19,6 +21,11 @@ from bioloid.io import check_writable
 
 #: Recovery excursions (rad) the ``recovery`` table counts the draws above.
 RECOVERY_THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.6, 1.0)
+
+#: Samples per work unit: the grain of ``--samples-csv``'s checkpoint, so at most this many
+#: samples per worker are lost when a run is stopped (a 30 s ``identified`` sample and its
+#: baseline take about 10 s of CPU).
+CHECKPOINT_SAMPLES = 10
 
 #: The initial leans (rad) of the basin sweep.
 BASIN_LEANS = (-0.06, -0.05, -0.04, -0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
@@ -43,7 +50,15 @@ def register(app: typer.Typer) -> None:
         plot: str | None = typer.Option(None, "--plot", help="Write the basin plot (.png/.svg)."),
         json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
         samples_csv: str | None = typer.Option(
-            None, "--samples-csv", help="Write every sample's outcome to this CSV file."
+            None,
+            "--samples-csv",
+            help="Write every sample's outcome to this CSV file (FILE.partial while it runs).",
+        ),
+        resume: bool = typer.Option(
+            False,
+            "--resume",
+            help="Keep the samples --samples-csv's FILE.partial (or FILE) already holds; "
+            "run the rest.",
         ),
         ideal_gyro: bool = typer.Option(
             False, "--ideal-gyro", help="Give the gyroscope the true rate (no 10 °/s steps)."
@@ -57,13 +72,22 @@ def register(app: typer.Typer) -> None:
         Every non-ideality is on (``--ideal-gyro`` / ``--ideal-encoders`` take one sensor's
         quantisation away, for studies); the DLQR baseline runs on the same samples.
 
+        With ``--samples-csv FILE`` the outcomes so far are written to ``FILE.partial``
+        (atomically) as each chunk of samples finishes, and ``FILE`` replaces it at the end,
+        so a stopped run keeps what it finished and never touches an earlier ``FILE``;
+        ``--resume`` with the same options goes on from there.
+
         Example: bioloid robustness --controller identified --samples 200 --workers 2 --json
         """
         from bioloid.control.registry import CONTROLLERS
         from bioloid.simulation.montecarlo import (
             MonteCarloConfig,
+            SampleResult,
             basin_sweeps,
+            check_done,
+            results_from_rows,
             run_montecarlo,
+            sample_rows,
         )
 
         for name, what in ((controller, "--controller"), (baseline, "--baseline")):
@@ -78,6 +102,8 @@ def register(app: typer.Typer) -> None:
         for path in (plot, samples_csv):
             if path is not None:
                 check_writable(path)
+        if resume and samples_csv is None:
+            raise InputError("--resume needs --samples-csv FILE: the run to go on with")
         names = (controller,) if baseline == controller else (controller, baseline)
         cfg = MonteCarloConfig(
             samples=samples,
@@ -86,15 +112,54 @@ def register(app: typer.Typer) -> None:
             encoders=not ideal_encoders,
             gyro=not ideal_gyro,
         )
-        mc = run_montecarlo(
-            names,
-            cfg,
-            workers=workers,
-            engine=engine,  # type: ignore[arg-type]
-            client=scheduler,
-        )
+        partial = f"{samples_csv}.partial"
+        if samples_csv is not None and not resume and Path(partial).exists():
+            raise InputError(
+                f"{partial} holds a stopped run: add --resume to go on with it, "
+                "or remove it to start again"
+            )
+        done: list[SampleResult] = []
+        if resume and samples_csv is not None:
+            source = next((p for p in (partial, samples_csv) if Path(p).is_file()), None)
+            if source is None:
+                print(
+                    f"--resume: neither {partial} nor {samples_csv} exists; "
+                    f"running all {samples} samples",
+                    file=sys.stderr,
+                )
+            else:
+                done = results_from_rows(cfg, _read_rows(source), source)
+                check_done(names, cfg, done, source)
+                print(f"--resume: {len(done)} outcomes from {source}", file=sys.stderr)
+        kept = list(done)
+
+        def checkpoint(rs: list[SampleResult]) -> None:
+            kept.extend(rs)
+            kept.sort(key=lambda r: (names.index(r.controller), r.index))
+            _write_csv(partial, sample_rows(cfg, kept))
+
+        try:
+            mc = run_montecarlo(
+                names,
+                cfg,
+                workers=workers,
+                engine=engine,  # type: ignore[arg-type]
+                client=scheduler,
+                chunk_size=CHECKPOINT_SAMPLES,
+                done=done,
+                on_chunk=checkpoint if samples_csv is not None else None,
+            )
+        except KeyboardInterrupt:
+            if samples_csv is not None and Path(partial).is_file():
+                print(
+                    f"interrupted: {len(kept)} outcomes kept in {partial}; "
+                    "the same command with --resume goes on",
+                    file=sys.stderr,
+                )
+            raise
         if samples_csv is not None:
             _write_csv(samples_csv, mc.rows())
+            Path(partial).unlink(missing_ok=True)
         basins = {}
         if basin:  # on local processes, whatever the engine: 2 x 13 rollouts
             basins = basin_sweeps(
@@ -145,6 +210,8 @@ def register(app: typer.Typer) -> None:
             )
         console.print(t)
         console.print(f"{mc.rollouts_per_second:.2f} rollouts/s on {workers} worker(s)")
+        if mc.resumed:
+            console.print(f"{mc.resumed} outcomes resumed from the file, not run again")
 
     @app.command("recovery")
     def recovery(
@@ -242,23 +309,18 @@ def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[b
     Each row's friction is checked against the draw of the same index (``seed``), so a file
     from another seed or configuration is refused rather than joined to the wrong draws.
     """
-    import csv
-    from pathlib import Path
-
     from bioloid.simulation.montecarlo import MonteCarloConfig, draw_sample
 
-    file = Path(path)
-    if not file.is_file():
+    if not Path(path).is_file():
         raise InputError(f"--outcomes {path!r}: no such file (write one with --samples-csv)")
-    with file.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        need = {"index", "controller", "success", "friction"}
-        if reader.fieldnames is None or not need <= set(reader.fieldnames):
-            raise InputError(
-                f"--outcomes {path!r}: expected the columns {sorted(need)} of "
-                f"robustness --samples-csv, got {reader.fieldnames}"
-            )
-        rows = {int(r["index"]): r for r in reader if r["controller"] == controller}
+    all_rows = _read_rows(path)
+    need = {"index", "controller", "success", "friction"}
+    if not all_rows or not need <= set(all_rows[0]):
+        raise InputError(
+            f"--outcomes {path!r}: expected the columns {sorted(need)} of "
+            f"robustness --samples-csv, got {sorted(all_rows[0]) if all_rows else 'no rows'}"
+        )
+    rows = {int(r["index"]): r for r in all_rows if r["controller"] == controller}
     missing = [i for i in range(samples) if i not in rows]
     if missing:
         raise InputError(
@@ -274,6 +336,14 @@ def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[b
                 f"but seed {seed} draws {f!r}: the file comes from another run"
             )
     return [rows[i]["success"] == "True" for i in range(samples)]
+
+
+def _read_rows(path: str) -> list[dict[str, str]]:
+    """The rows of a CSV file with a header line, as strings."""
+    import csv
+
+    with Path(path).open(newline="") as fh:
+        return list(csv.DictReader(fh))
 
 
 def _write_csv(path: str, rows: list[dict[str, Any]]) -> None:

@@ -31,8 +31,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any, Literal, TypeVar
 
@@ -196,11 +196,13 @@ class MonteCarloResult:
     results: dict[str, tuple[SampleResult, ...]]
     summary: dict[str, ControllerSummary]
     meta: dict[str, Any] = field(default_factory=dict)
+    resumed: int = 0
 
     @property
     def rollouts_per_second(self) -> float:
-        """Closed-loop rollouts (samples × controllers) per wall-clock second."""
-        total = sum(len(v) for v in self.results.values())
+        """Closed-loop rollouts (samples × controllers) run by this call per wall-clock
+        second (the ``resumed`` ones, given to it as ``done``, are not counted)."""
+        total = sum(len(v) for v in self.results.values()) - self.resumed
         return total / self.wall_time if self.wall_time > 0 else math.inf
 
     def columns(self, controller: str) -> dict[str, FloatArray]:
@@ -215,13 +217,11 @@ class MonteCarloResult:
         }
 
     def rows(self) -> list[dict[str, Any]]:
-        """Every sample's outcome, one row per sample and controller (for a CSV file); the
-        peak torque is the largest joint's."""
-        return [
-            {**dataclasses.asdict(r), "peak_torque": max(r.peak_torque)}
-            for rs in self.results.values()
-            for r in rs
-        ]
+        """Every sample's outcome, one row per sample and controller (for a CSV file).
+
+        See :func:`sample_rows`; :func:`results_from_rows` reads them back.
+        """
+        return sample_rows(self.config, [r for rs in self.results.values() for r in rs])
 
     def to_dict(self) -> dict[str, Any]:
         """Summaries and configuration as JSON-ready values."""
@@ -232,8 +232,91 @@ class MonteCarloResult:
             "wall_time": self.wall_time,
             "rollouts_per_second": self.rollouts_per_second,
             "controllers": {k: dataclasses.asdict(v) for k, v in self.summary.items()},
+            "resumed": self.resumed,
             **self.meta,
         }
+
+
+#: The run's settings each CSV row carries, so a file is only resumed by the same run.
+ROW_CONFIG = ("seed", "duration", "plant", "encoders", "gyro")
+
+
+def sample_rows(config: MonteCarloConfig, results: Iterable[SampleResult]) -> list[dict[str, Any]]:
+    """Samples' outcomes as flat rows (one per sample and controller, for a CSV file).
+
+    Each row holds the :class:`SampleResult` fields, with ``peak_torque`` the largest
+    joint's and ``peak_torque_q2`` … the actuated joints' own (joint 1, the hands, is
+    passive), and the run's settings :data:`ROW_CONFIG`.
+    """
+    out = []
+    for r in results:
+        row = {**dataclasses.asdict(r), "peak_torque": max(r.peak_torque)}
+        row.update({f"peak_torque_q{j + 2}": v for j, v in enumerate(r.peak_torque)})
+        row.update({k: getattr(config, k) for k in ROW_CONFIG})
+        out.append(row)
+    return out
+
+
+def results_from_rows(
+    config: MonteCarloConfig, rows: Iterable[Mapping[str, str]], source: str = "rows"
+) -> list[SampleResult]:
+    """Read back :func:`sample_rows`' rows (as a CSV file gives them: strings).
+
+    Raises
+    ------
+    InputError
+        If a column is missing, a value does not parse, or a row's settings
+        (:data:`ROW_CONFIG`) differ from ``config``'s, naming the row and the value.
+    """
+    out = []
+    for k, row in enumerate(rows):
+        where = f"{source}, row {k + 1}"
+        try:
+            for name in ROW_CONFIG:
+                want = getattr(config, name)
+                got = row[name]
+                if isinstance(want, bool):
+                    same = got == str(want)
+                elif isinstance(want, str):
+                    same = got == want
+                else:
+                    same = float(got) == want
+                if not same:
+                    raise InputError(
+                        f"{where}: {name} is {got!r}, but this run has {name} = {want!r}: "
+                        "the file comes from another run"
+                    )
+            peaks = sorted(
+                (int(c[len("peak_torque_q") :]), float(v))
+                for c, v in row.items()
+                if c.startswith("peak_torque_q")
+            )
+            if not peaks:
+                raise InputError(
+                    f"{where}: no peak_torque_q2 … columns (a file from before --resume)"
+                )
+            if row["success"] not in ("True", "False"):
+                raise InputError(f"{where}: success must be True or False, got {row['success']!r}")
+            out.append(
+                SampleResult(
+                    index=int(row["index"]),
+                    controller=row["controller"],
+                    success=row["success"] == "True",
+                    fell_at=float(row["fell_at"]) if row["fell_at"] else None,
+                    peak_torque=tuple(v for _, v in peaks),
+                    reason=row["reason"],
+                    lean=float(row["lean"]),
+                    friction=float(row["friction"]),
+                    deadzone=float(row["deadzone"]),
+                )
+            )
+        except InputError:
+            raise
+        except KeyError as e:
+            raise InputError(f"{where}: no column {e.args[0]!r}") from None
+        except ValueError as e:
+            raise InputError(f"{where}: {e}") from None
+    return out
 
 
 # --------------------------------------------------------------------------- draws
@@ -429,9 +512,57 @@ def _run_chunk(
     return out
 
 
-def _chunks(n: int, parts: int) -> list[tuple[int, ...]]:
+def _chunks(indices: Sequence[int], parts: int, size: int | None = None) -> list[tuple[int, ...]]:
+    """``indices`` dealt round-robin into ``parts`` work units, more if a unit would hold
+    more than ``size`` samples."""
+    n = len(indices)
+    if size is not None:
+        parts = max(parts, -(-n // size))
     parts = max(1, min(n, parts))
-    return [tuple(range(k, n, parts)) for k in range(parts)]
+    return [tuple(indices[k::parts]) for k in range(parts)]
+
+
+def check_done(
+    controllers: Iterable[str],
+    config: MonteCarloConfig,
+    done: Iterable[SampleResult],
+    source: str = "done",
+) -> dict[tuple[int, str], SampleResult]:
+    """Earlier results (``run_montecarlo``'s ``done``) by (index, controller), each checked
+    to be a sample of this run.
+
+    Raises
+    ------
+    InputError
+        Naming ``source`` and the result: a controller the run does not run (resuming
+        would drop it), an index outside ``0 … samples − 1``, a pair given twice, or a
+        friction, dead zone or lean that is not the draw of its index under ``config``.
+    """
+    names = tuple(controllers)
+    out: dict[tuple[int, str], SampleResult] = {}
+    draws: dict[int, SampleDraw] = {}
+    for r in done:
+        if r.controller not in names:
+            raise InputError(
+                f"{source}: a result of controller {r.controller!r}, which this run does not "
+                f"run (it runs {list(names)}); resuming would drop it"
+            )
+        if not (0 <= r.index < config.samples):
+            raise InputError(
+                f"{source}: sample {r.index} of {r.controller!r} is outside this run's "
+                f"0…{config.samples - 1} (samples = {config.samples})"
+            )
+        if (r.index, r.controller) in out:
+            raise InputError(f"{source}: sample {r.index} of {r.controller!r} appears twice")
+        d = draws.setdefault(r.index, draw_sample(config, r.index))
+        for what in ("friction", "deadzone", "lean"):
+            if abs(getattr(r, what) - getattr(d, what)) > 1e-12:
+                raise InputError(
+                    f"{source}: sample {r.index} has {what} {getattr(r, what)!r}, but seed "
+                    f"{config.seed} draws {getattr(d, what)!r}: it comes from another run"
+                )
+        out[(r.index, r.controller)] = r
+    return out
 
 
 _T = TypeVar("_T")
@@ -441,24 +572,26 @@ def _map_local(
     fn: Callable[..., _T],
     jobs: Sequence[tuple[Any, ...]],
     workers: int,
-    progress: Callable[[int, int], None] | None = None,
+    each: Callable[[_T], None] | None = None,
 ) -> list[_T]:
-    """``fn(*job)`` for every job, in order: in this process for one worker, else on a
-    ``ProcessPoolExecutor``; ``progress(done, total)`` after each."""
-    out: list[_T] = []
+    """``fn(*job)`` for every job, returned in the jobs' order: in this process for one
+    worker, else on a ``ProcessPoolExecutor``; ``each(result)`` is called in this process
+    as each job finishes (in any order)."""
     if workers == 1:
-        for k, job in enumerate(jobs):
+        out: list[_T] = []
+        for job in jobs:
             out.append(fn(*job))
-            if progress:
-                progress(k + 1, len(jobs))
+            if each:
+                each(out[-1])
         return out
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futs = [pool.submit(fn, *job) for job in jobs]
-        for k, fut in enumerate(futs):
-            out.append(fut.result())
-            if progress:
-                progress(k + 1, len(jobs))
-    return out
+        futs = {pool.submit(fn, *job): k for k, job in enumerate(jobs)}
+        got: dict[int, _T] = {}
+        for fut in as_completed(futs):
+            got[futs[fut]] = fut.result()
+            if each:
+                each(got[futs[fut]])
+    return [got[k] for k in range(len(jobs))]
 
 
 def _summary(name: str, rs: Sequence[SampleResult]) -> ControllerSummary:
@@ -485,7 +618,10 @@ def run_montecarlo(
     client: Any = None,
     options: dict[str, dict[str, Any]] | None = None,
     chunks_per_worker: int = 4,
+    chunk_size: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    done: Iterable[SampleResult] = (),
+    on_chunk: Callable[[list[SampleResult]], None] | None = None,
 ) -> MonteCarloResult:
     """Run every controller on the same ``config.samples`` samples.
 
@@ -507,8 +643,25 @@ def run_montecarlo(
         Per controller name, keyword options of its factory.
     chunks_per_worker
         Work units per worker (load balancing).
+    chunk_size
+        At most this many samples per work unit (more units if needed): the grain of
+        ``on_chunk``, so of what an interrupted run keeps.
     progress
         Called with (chunks done, chunks total).
+    done
+        Results of an earlier, interrupted run of the same configuration (e.g.
+        :func:`results_from_rows` of its CSV file): those (sample, controller) pairs are
+        not run again, and the result holds them beside the new ones (``resumed`` counts
+        them). Each is checked against this run's draw of its index.
+    on_chunk
+        Called in this process with each finished work unit's results, as they finish
+        (in any order): the hook for writing a checkpoint.
+
+    Raises
+    ------
+    InputError
+        For an unknown controller or option, bad ``workers``/``engine``, or a ``done``
+        result that is not this run's (another controller, index, or draw).
     """
     names = tuple(controllers)
     if not names:
@@ -519,15 +672,36 @@ def run_montecarlo(
         raise InputError(f"workers must be a positive integer, got {workers!r}")
     if engine not in ("local", "dask"):
         raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")
+    if chunk_size is not None and not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise InputError(f"chunk_size must be a positive integer or None, got {chunk_size!r}")
     opts = dict(options or {})
-    parts = _chunks(config.samples, workers * max(1, chunks_per_worker))
+    have = check_done(names, config, done)
+    todo: dict[tuple[str, ...], list[int]] = {}  # controllers still to run -> samples
+    for i in range(config.samples):
+        need = tuple(c for c in names if (i, c) not in have)
+        if need:
+            todo.setdefault(need, []).append(i)
+    jobs = [
+        (need, config, idx, opts)
+        for need, indices in todo.items()
+        for idx in _chunks(indices, workers * max(1, chunks_per_worker), chunk_size)
+    ]
     t0 = time.perf_counter()
-    flat: list[SampleResult] = []
-    if engine == "local":
-        jobs = [(names, config, idx, opts) for idx in parts]
-        flat = [r for rs in _map_local(_run_chunk, jobs, workers, progress) for r in rs]
-    else:
-        flat = _run_dask(names, config, parts, opts, workers, client, progress)
+    flat: list[SampleResult] = list(have.values())
+    finished = 0
+
+    def each(rs: list[SampleResult]) -> None:
+        nonlocal finished
+        finished += 1
+        if on_chunk:
+            on_chunk(rs)
+        if progress:
+            progress(finished, len(jobs))
+
+    if jobs and engine == "local":
+        flat += [r for rs in _map_local(_run_chunk, jobs, workers, each) for r in rs]
+    elif jobs:
+        flat += [r for rs in _run_dask(jobs, workers, client, each) for r in rs]
     wall = time.perf_counter() - t0
     results = {
         nm: tuple(sorted((r for r in flat if r.controller == nm), key=lambda r: r.index))
@@ -540,19 +714,21 @@ def run_montecarlo(
         wall_time=wall,
         results=results,
         summary={nm: _summary(nm, rs) for nm, rs in results.items()},
+        resumed=len(have),
     )
 
 
+_Job = tuple[tuple[str, ...], MonteCarloConfig, tuple[int, ...], dict[str, dict[str, Any]]]
+
+
 def _run_dask(
-    names: tuple[str, ...],
-    config: MonteCarloConfig,
-    parts: list[tuple[int, ...]],
-    opts: dict[str, dict[str, Any]],
+    jobs: Sequence[_Job],
     workers: int,
     client: Any,
-    progress: Callable[[int, int], None] | None,
-) -> list[SampleResult]:
-    from distributed import Client, LocalCluster, as_completed
+    each: Callable[[list[SampleResult]], None],
+) -> list[list[SampleResult]]:
+    from distributed import Client, LocalCluster
+    from distributed import as_completed as dask_completed
 
     own_cluster = None
     own_client = None
@@ -568,13 +744,12 @@ def _run_dask(
     else:
         cl = client
     try:
-        futs = [cl.submit(_run_chunk, names, config, idx, opts, pure=False) for idx in parts]
-        flat: list[SampleResult] = []
-        for k, fut in enumerate(as_completed(futs)):  # type: ignore[no-untyped-call]
-            flat.extend(fut.result())
-            if progress:
-                progress(k + 1, len(parts))
-        return flat
+        futs = [cl.submit(_run_chunk, *job, pure=False) for job in jobs]
+        out: list[list[SampleResult]] = []
+        for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
+            out.append(fut.result())
+            each(out[-1])
+        return out
     finally:
         if own_client is not None:
             own_client.close()  # type: ignore[no-untyped-call]
@@ -780,7 +955,7 @@ def recovery_excursions(
     """:func:`sample_recovery` of every sample of ``config`` (index order), on local processes."""
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be a positive integer, got {workers!r}")
-    jobs = [(config, idx, duration) for idx in _chunks(config.samples, workers * 4)]
+    jobs = [(config, idx, duration) for idx in _chunks(range(config.samples), workers * 4)]
     out = np.empty(config.samples)
     for pairs in _map_local(_recovery_chunk, jobs, workers):
         for i, v in pairs:
