@@ -274,8 +274,12 @@ def test_a_stopped_robustness_run_keeps_its_chunks_and_resumes(tmp_path: Path) -
 
     def stop_after_a_chunk(extra: list[str], sig: int) -> tuple[int, str]:
         before = len(rows(part)) if part.exists() else 0
-        proc = subprocess.Popen(
-            [*cmd, *extra], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        proc = subprocess.Popen(  # SIGINT as at a terminal, even where pytest ignores it
+            [*cmd, *extra],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         )
         deadline = time.monotonic() + 120
         while proc.poll() is None and time.monotonic() < deadline:
