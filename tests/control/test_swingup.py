@@ -94,6 +94,21 @@ def test_swingup_reaches_and_holds_on_both_plants(
     assert out["switched_at"] is not None
 
 
+@pytest.mark.slow
+def test_swingup_hands_over_to_the_identified_controller(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """The chosen balance controller: the hanging experiment first (the robot starts there),
+    then the swing-up, then `identified` designed on the experiment's estimate."""
+    argv = ["simulate", "swingup", "--plant", "mujoco", "--controller", "identified"]
+    assert main([*argv, "--hold", "4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["held"] is True, out["reason"]
+    assert out["controller"] == "identified"
+    assert out["reached_at"] is not None and out["reached_at"] <= out["plan_duration"] + 1.0
+    assert max(out["peak_torque"]) <= 2.0 + 1e-9
+
+
 def test_swingup_cli_refuses_a_bad_plant(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "swingup", "--plant", "moon"]) == 2
     err = capsys.readouterr().err

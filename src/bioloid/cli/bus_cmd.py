@@ -152,7 +152,10 @@ def register(app: typer.Typer) -> None:
         ),
         period: float = typer.Option(0.01, "--period", help="--clock lockstep: seconds a step."),
         x0: str | None = typer.Option(
-            None, "--x0", help="--physics: initial 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (0.05,0,0,0,0,0)."
+            None,
+            "--x0",
+            help="--physics: initial 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (0.05,0,0,0,0,0), or 'hanging' "
+            "(at rest below the bar, joints at the hanging experiment's centre).",
         ),
         deadzone: float = typer.Option(0.0, "--deadzone", help="--physics: servo dead zone."),
         friction: bool = typer.Option(False, "--friction", help="--physics: hand-bar friction."),

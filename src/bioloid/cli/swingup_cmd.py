@@ -52,30 +52,40 @@ def run_swingup(
     hold: float = 5.0,
 ) -> tuple[SwingupOutcome, Any]:
     """Plan, track and balance; returns the outcome and the :class:`SimResult`."""
-    from bioloid.control.registry import make_controller
+    from bioloid.control.registry import NEEDS_IDENTIFICATION, make_controller
     from bioloid.control.swingup import swingup_controller
     from bioloid.robots import load_chain_robot
     from bioloid.simulation.actuators import ServoActuator
+    from bioloid.simulation.hangtest import plant_controller
     from bioloid.simulation.loop import FALL_ANGLE, simulate
     from bioloid.simulation.plants import make_plant
+    from bioloid.simulation.sensors import SensorConfig
 
     if plant not in ("planar", "mujoco"):
         raise InputError(f"--plant must be 'planar' or 'mujoco', got {plant!r}")
     if not (math.isfinite(hold) and hold > 0):
         raise InputError(f"--hold must be a positive number of seconds, got {hold!r}")
     robot = load_chain_robot("gymnast")
+    p = make_plant(plant, robot, com="real", friction=True, h=1e-3)  # type: ignore[arg-type]
+    actuator = ServoActuator(robot)
     options: dict[str, Any] = {"ts": 0.01}
     if controller == "robust":
         options["deadzone"] = 0.0  # the swing-up runs without a dead zone (issue 7)
-    balance = make_controller(controller, robot, **options)
+    if controller in NEEDS_IDENTIFICATION:
+        # the robot starts hanging: the hanging experiment runs first, on the same plant,
+        # sensors and servos as the swing-up, and the balance is designed on its estimate
+        balance = plant_controller(
+            controller, robot, p, sensors=SensorConfig(), actuator=actuator, **options
+        )
+    else:
+        balance = make_controller(controller, robot, **options)
     ctrl, plan = swingup_controller(balance, robot)
-    p = make_plant(plant, robot, com="real", friction=True, h=1e-3)  # type: ignore[arg-type]
     res = simulate(
         p,
         ctrl,
         duration=plan.duration + hold,
         q0=[-math.pi / 2, 0.0, 0.0],
-        actuator=ServoActuator(robot),
+        actuator=actuator,
         fall_angle=math.pi,  # the run starts hanging: judged below, not by the loop
         meta={"scenario": "swingup", "controller": ctrl.name},
     )

@@ -671,7 +671,8 @@ def identified_controller(
         raise InputError(
             "controller 'identified' is designed on the hanging experiment's estimate: "
             "run it through the simulator (bioloid simulate handstand, bioloid robustness), "
-            "which identifies the robot on the bar first"
+            "which identifies the robot on the bar first, or through the bus with the "
+            "estimate of bioloid run hangtest (bioloid run handstand --identification FILE)"
         )
     robot = robot if robot is not None else load_chain_robot("gymnast")
     if estimator not in ESTIMATORS:

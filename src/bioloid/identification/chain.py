@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -32,6 +33,9 @@ from bioloid.errors import InputError
 from bioloid.robots.model import ChainParameters
 
 FloatArray = NDArray[np.float64]
+
+#: The ``format`` field of a saved :class:`ChainIdentification` (``bioloid run hangtest``).
+IDENTIFICATION_FORMAT = "bioloid-chain-identification/1"
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,67 @@ class ChainIdentification:
     def chain(self, template: ChainParameters) -> PlanarChain:
         """The identified chain (kinematics from ``template``, dynamics from the estimate)."""
         return PlanarChain.from_base_parameters(template, self.theta, friction=self.friction)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (what ``bioloid run hangtest --save`` writes, with the format)."""
+        return {
+            "format": IDENTIFICATION_FORMAT,
+            "theta": [float(v) for v in self.theta],
+            "friction": [float(v) for v in self.friction],
+            "deadzone_torque": [float(v) for v in self.deadzone_torque],
+            "rms": float(self.rms),
+            "rows": int(self.rows),
+            "condition": float(self.condition),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, template: ChainParameters) -> ChainIdentification:
+        """The estimate written by :meth:`to_dict`, checked against the chain ``template``.
+
+        Raises
+        ------
+        InputError
+            Not this format, a missing field, or a value of the wrong size or sign (named).
+        """
+        if not isinstance(data, dict):
+            raise InputError(f"expected a JSON object, got {type(data).__name__}")
+        if data.get("format") != IDENTIFICATION_FORMAT:
+            raise InputError(
+                f"format is {data.get('format')!r}, expected {IDENTIFICATION_FORMAT!r}"
+            )
+        n = len(template.mass)
+        n_act = int(np.count_nonzero(template.actuated))
+        n_base = PlanarChain(template).n_base
+        sizes = {"theta": n_base, "friction": n, "deadzone_torque": n_act}
+        arrays: dict[str, FloatArray] = {}
+        for key, size in sizes.items():
+            val = data.get(key)
+            try:
+                arr = np.asarray(val, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"{key} must be a list of numbers, got {val!r}") from None
+            if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+                raise InputError(
+                    f"{key} must be {size} finite numbers for this {n}-link chain, got {val!r}"
+                )
+            arrays[key] = arr
+        for key in ("friction", "deadzone_torque"):
+            if np.any(arrays[key] < 0):
+                raise InputError(f"{key} must not be negative, got {arrays[key].tolist()!r}")
+        scalars: dict[str, float] = {}
+        for key in ("rms", "rows", "condition"):
+            val = data.get(key)
+            if isinstance(val, bool) or not isinstance(val, (int, float)):
+                raise InputError(f"{key} must be a number, got {val!r}")
+            scalars[key] = float(val)
+        return cls(
+            theta=arrays["theta"],
+            friction=arrays["friction"],
+            deadzone_torque=arrays["deadzone_torque"],
+            rms=scalars["rms"],
+            rows=int(scalars["rows"]),
+            condition=scalars["condition"],
+        )
 
 
 def _uniform_step(t: FloatArray) -> float:

@@ -49,6 +49,13 @@ from bioloid.io import atomic_path, check_writable
 from bioloid.protocol.table import register
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.servo.ax12 import JointActuator
+from bioloid.simulation.hangtest import (
+    ExcitationController,
+    HangingExperiment,
+    HangingRecord,
+    excitation_record,
+    hanging_x0,
+)
 from bioloid.simulation.loop import FALL_ANGLE
 from bioloid.simulation.plants import PlantKind, make_plant
 from bioloid.simulation.scenarios import DEFAULT_X0
@@ -486,6 +493,71 @@ class HandstandRunner:
         )
 
 
+def run_hanging_experiment_bus(
+    bus: Bus,
+    robot: ChainRobot,
+    *,
+    experiment: HangingExperiment | None = None,
+    rate: float = 100.0,
+    board_id: int = BOARD_ID,
+    pace: bool = True,
+    hands: Literal["board", "gyro"] = "board",
+    hands_start: float | None = None,
+    log: str | Path | None = None,
+) -> tuple[RunReport, HangingRecord | None]:
+    """The hanging experiment through the bus, and the chain identified from its log.
+
+    The same :class:`~bioloid.simulation.hangtest.ExcitationController` as the simulator's
+    :func:`~bioloid.simulation.hangtest.run_hanging_experiment` runs in a
+    :class:`HandstandRunner` (the gymnast hanging: no fall angle, the joint limits kept),
+    and :func:`~bioloid.simulation.hangtest.excitation_record` identifies the chain from
+    what the loop measured and commanded. On a lockstep virtual gymnast started at
+    :func:`~bioloid.simulation.hangtest.hanging_x0` this is the simulator's experiment.
+
+    Parameters
+    ----------
+    bus
+        The bus to the hanging gymnast.
+    robot
+        Nominal robot data (servo ids, sensors, the identification's kinematics).
+    experiment
+        The excitation (default :class:`~bioloid.simulation.hangtest.HangingExperiment`
+        at ``1/rate``); its ``ts`` must be ``1/rate``. The run lasts its ``duration``.
+    rate, board_id, pace, hands, log
+        As :class:`HandstandRunner` and :meth:`HandstandRunner.run`.
+    hands_start
+        ``hands="gyro"``: q1 at the first cycle (rad; default: hanging at rest with the
+        joints at the excitation's centre, on the nominal data).
+
+    Returns
+    -------
+    tuple
+        The run's :class:`RunReport`, and the :class:`~bioloid.simulation.hangtest.
+        HangingRecord` (None when the run stopped early: nothing is identified from part
+        of an experiment).
+    """
+    exp = experiment if experiment is not None else HangingExperiment(ts=1.0 / rate)
+    ctrl = ExcitationController.for_robot(exp, robot)
+    if hands_start is None:
+        nominal = make_plant("planar", robot, com="axis")
+        hands_start = float(hanging_x0(nominal, exp)[0]) + math.pi / 2
+    runner = HandstandRunner(
+        bus,
+        ctrl,
+        robot,
+        rate=rate,
+        board_id=board_id,
+        fall_angle=math.pi,
+        pace=pace,
+        hands=hands,
+        hands_start=hands_start,
+    )
+    rep = runner.run(exp.duration, log)
+    if not rep.ok:
+        return rep, None
+    return rep, excitation_record(ctrl, robot, reason=rep.reason)
+
+
 @dataclass(frozen=True)
 class VirtualGymnast:
     """A physics-backed virtual gymnast on a virtual bus (what ``bus serve --physics`` serves).
@@ -514,7 +586,7 @@ def virtual_gymnast(
     clock: Literal["realtime", "lockstep"] = "lockstep",
     *,
     period: float = 0.01,
-    x0: Sequence[float] = DEFAULT_X0,
+    x0: ArrayLike = DEFAULT_X0,
     deadzone: float = 0.0,
     friction: bool = False,
     voltage: float = 10.0,
@@ -554,7 +626,7 @@ def virtual_gymnast(
     state = np.asarray(x0, dtype=float).reshape(-1)
     robot = robot if robot is not None else load_chain_robot("gymnast")
     if state.size != 2 * robot.n or not np.all(np.isfinite(state)):
-        raise InputError(f"--x0 must be {2 * robot.n} finite numbers, got {list(x0)!r}")
+        raise InputError(f"--x0 must be {2 * robot.n} finite numbers, got {state.tolist()!r}")
     plant = make_plant(physics, robot, friction=friction)
     one = JointActuator(servos=1, deadzone=deadzone)
 
@@ -596,5 +668,6 @@ __all__ = [
     "loop_report",
     "palindrome_order",
     "read_log",
+    "run_hanging_experiment_bus",
     "virtual_gymnast",
 ]

@@ -115,6 +115,23 @@ class ExcitationController:
         self.log_q: list[FloatArray] = []
         self.log_u: list[FloatArray] = []
 
+    @classmethod
+    def for_robot(cls, experiment: HangingExperiment, robot: ChainRobot) -> ExcitationController:
+        """The excitation of ``robot``'s actuated joints.
+
+        Raises
+        ------
+        InputError
+            If the experiment moves another number of joints than the robot actuates.
+        """
+        act = np.array([j.actuated for j in robot.joints])
+        if len(experiment.centre) != int(act.sum()):
+            raise InputError(
+                f"the experiment moves {len(experiment.centre)} joints, the robot has "
+                f"{int(act.sum())} actuated"
+            )
+        return cls(experiment, act)
+
     def reset(self) -> None:
         """Forget the log."""
         self.log_t, self.log_q, self.log_u = [], [], []
@@ -192,14 +209,7 @@ def run_hanging_experiment(
         If the experiment does not fit the robot or ends early (a joint limit).
     """
     exp = experiment if experiment is not None else HangingExperiment()
-    robot = plant.robot
-    act = np.array([j.actuated for j in robot.joints])
-    if len(exp.centre) != int(act.sum()):
-        raise InputError(
-            f"the experiment moves {len(exp.centre)} joints, the robot has {int(act.sum())} "
-            "actuated"
-        )
-    ctrl = ExcitationController(exp, act)
+    ctrl = ExcitationController.for_robot(exp, plant.robot)
     q0 = hanging_rest(plant, np.asarray(exp.centre, dtype=float))
     res = simulate(
         plant,
@@ -213,11 +223,50 @@ def run_hanging_experiment(
     )
     if not res.outcome.balanced:  # here: the run ended early (a joint limit)
         raise InputError(f"the hanging experiment did not complete: {res.outcome.reason}")
+    return excitation_record(ctrl, plant.robot, reason=res.outcome.reason)
+
+
+def excitation_record(
+    ctrl: ExcitationController, robot: ChainRobot, *, reason: str = ""
+) -> HangingRecord:
+    """Identify the chain from what ``ctrl`` logged during a completed hanging experiment.
+
+    Shared by the simulator (:func:`run_hanging_experiment`) and the bus
+    (:func:`bioloid.simulation.busloop.run_hanging_experiment_bus`): the estimate uses the
+    log only, with ``robot``'s nominal kinematics as the template.
+    """
     t = np.asarray(ctrl.log_t)
     q = np.asarray(ctrl.log_q)
     u = np.asarray(ctrl.log_u)
-    ident = identify_chain(t, q, u, plant.robot.view("controller", friction=False))
-    return HangingRecord(t=t, q=q, u=u, identification=ident, meta={"reason": res.outcome.reason})
+    ident = identify_chain(t, q, u, robot.view("controller", friction=False))
+    return HangingRecord(t=t, q=q, u=u, identification=ident, meta={"reason": reason})
+
+
+def controller_options(ident: ChainIdentification, robot: ChainRobot) -> dict[str, Any]:
+    """The ``identified`` controller's options from an estimate.
+
+    Returns
+    -------
+    dict
+        ``{"chain": the identified PlanarChain (``robot``'s nominal kinematics), "deadzone_torque":
+        its dead zones clipped at 0 (N·m)}``.
+    """
+    return {
+        "chain": ident.chain(robot.view("controller", friction=False)),
+        "deadzone_torque": np.clip(ident.deadzone_torque, 0.0, None),
+    }
+
+
+def hanging_x0(plant: Plant, experiment: HangingExperiment | None = None) -> FloatArray:
+    """Where the hanging experiment starts, as a scenario's ``x0``: [q1 − π/2, q2, …, rates].
+
+    At rest below the bar with the actuated joints at the excitation's centre (what
+    ``bioloid bus serve --physics … --x0 hanging`` serves).
+    """
+    exp = experiment if experiment is not None else HangingExperiment()
+    q = hanging_rest(plant, np.asarray(exp.centre, dtype=float))
+    q[0] -= math.pi / 2
+    return np.concatenate([q, np.zeros_like(q)])
 
 
 def identification_options(
@@ -251,11 +300,7 @@ def identification_options(
     rec = run_hanging_experiment(
         plant, experiment=exp, sensors=sensors, actuator=actuator, seed=seed
     )
-    ident = rec.identification
-    return {
-        "chain": ident.chain(plant.robot.view("controller", friction=False)),
-        "deadzone_torque": np.clip(ident.deadzone_torque, 0.0, None),
-    }
+    return controller_options(rec.identification, plant.robot)
 
 
 def plant_controller(
