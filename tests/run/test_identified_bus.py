@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
@@ -21,9 +22,10 @@ import pytest
 
 from bioloid.bus import Bus, MemoryTransport
 from bioloid.cli.main import main
+from bioloid.cli.run_cmd import load_identification
 from bioloid.control.registry import make_controller
 from bioloid.identification.chain import IDENTIFICATION_FORMAT, ChainIdentification
-from bioloid.robots import load_chain_robot
+from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.simulation.busloop import (
     HandstandRunner,
@@ -36,6 +38,7 @@ from bioloid.simulation.hangtest import (
     hanging_x0,
     run_hanging_experiment,
 )
+from bioloid.simulation.loop import simulate
 from bioloid.simulation.plants import make_plant
 from bioloid.simulation.scenarios import get_scenario, run_scenario
 from bioloid.simulation.sensors import SensorConfig
@@ -45,11 +48,15 @@ from .conftest import BIOLOID, ENV, Proc
 TOL = 1e-12
 
 
+def _real(robot: ChainRobot) -> ChainRobot:
+    """The gymnast with the bar's friction, 0.3 N·m·s/rad (what `--friction` serves)."""
+    hands = dataclasses.replace(robot.joints[0], friction=0.3)
+    return dataclasses.replace(robot, joints=(hands, *robot.joints[1:]))
+
+
 def _direct_experiment(deadzone: float) -> tuple[HangingRecord, np.ndarray]:
     """The simulator's hanging experiment on the planar gymnast with the bar's friction."""
-    robot = load_chain_robot("gymnast")
-    hands = dataclasses.replace(robot.joints[0], friction=0.3)
-    real = dataclasses.replace(robot, joints=(hands, *robot.joints[1:]))
+    real = _real(load_chain_robot("gymnast"))
     plant = make_plant("planar", real, com="real", friction=True)
     rec = run_hanging_experiment(
         plant,
@@ -136,8 +143,23 @@ def test_hangtest_then_handstand_over_a_pty(gymnast: Callable[..., Proc], tmp_pa
     assert json.loads(run2.stdout)["ok"]
     assert srv2.stop() == 0
     srv2.output()
+    # the direct simulation of the controller designed on the file (its experiment is the
+    # one compared above, so none is run again here)
+    robot = load_chain_robot("gymnast")
+    options = load_identification(str(ident_file), robot)
+    ctrl = make_controller("identified", robot, ts=0.01, **options)
+    real = _real(robot)
+    res = simulate(
+        make_plant("planar", real, com="real", friction=True),
+        ctrl,
+        duration=2.0,
+        q0=[math.pi / 2 + 0.05, 0.0, 0.0],
+        sensors=SensorConfig(encoder=True, gyro=True),
+        actuator=ServoActuator(real, deadzone=0.10),
+    )
+    tr = res.trajectory
     true = np.loadtxt(rec, delimiter=",", skiprows=1, ndmin=2)
-    np.testing.assert_allclose(true, _direct_handstand(2.0), rtol=0, atol=TOL)
+    np.testing.assert_allclose(true, np.column_stack([tr.t, tr.q, tr.qd, tr.u]), rtol=0, atol=TOL)
 
 
 @pytest.mark.serial
