@@ -109,3 +109,25 @@ def test_bad_limits_are_refused() -> None:
             x_lower=[0.0],
             x_upper=[0.1],
         )
+
+
+def test_a_failed_qp_prints_nothing_on_standard_output(capfd: pytest.CaptureFixture[str]) -> None:
+    """qpOASES prints "Premature homotopy termination because QP is infeasible" on file
+    descriptor 1 once a process has made a second solver, whatever its printLevel; through
+    a `--json` command that would corrupt the report. The failure is counted instead."""
+    from bioloid.control.registry import make_controller
+
+    robot = load_chain_robot("gymnast")
+    rng = np.random.default_rng(0)
+    for _ in range(2):  # the second solver is the one that prints
+        ctrl = make_controller("robust", robot, ts=0.01, mpc_horizon=40)
+        mpc = ctrl._mpc
+        assert mpc is not None
+        for scale in (0.5, 1.0):
+            for _ in range(8):
+                u = mpc(rng.normal(0.0, scale, 6))
+                assert u.shape == (2,) and np.all(np.isfinite(u))
+                assert np.all(u >= mpc.u_lower - 1e-9) and np.all(u <= mpc.u_upper + 1e-9)
+    assert mpc.fallbacks > 0  # infeasible QPs happened: the case that printed
+    out = capfd.readouterr().out
+    assert out == "", out[:200]

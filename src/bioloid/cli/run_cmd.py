@@ -307,7 +307,6 @@ def register(app: typer.Typer) -> None:
         retries: int = RETRIES,
         latency: float = LATENCY,
         board_id: int = BOARD_ID,
-        hands: str = HANDS,
         pace: bool = PACE,
         json_out: bool = JSON_OUT,
     ) -> None:
@@ -318,8 +317,10 @@ def register(app: typer.Typer) -> None:
         what it read and commanded, and the chain's base parameters, the hand friction and
         the servos' dead zones are identified from that log alone (as the simulator does
         before every `identified` run). The estimate is written to --save only when the
-        experiment ran its whole duration. Exit 0: saved; 1: stopped early (nothing
-        saved); 130: Ctrl-C.
+        experiment ran its whole duration. The hands' angle comes from the sensor board's
+        angle channel: integrated from the 10 °/s gyro over the experiment's swings it
+        drifts 0.08 rad in 10 s and the estimate is unusable (docs/run.md). Exit 0: saved;
+        1: stopped early (nothing saved); 130: Ctrl-C.
 
         Example: bioloid run hangtest --port /tmp/bioloid-bus --save hang.json --json
         """
@@ -329,7 +330,7 @@ def register(app: typer.Typer) -> None:
         from bioloid.simulation.busloop import run_hanging_experiment_bus
         from bioloid.simulation.hangtest import HangingExperiment
 
-        _check_loop(rate, duration, board_id, hands)
+        _check_loop(rate, duration, board_id, "board")
         check_writable(Path(save))
         if log is not None:
             check_writable(Path(log))
@@ -344,7 +345,6 @@ def register(app: typer.Typer) -> None:
                 rate=rate,
                 board_id=board_id,
                 pace=pace,
-                hands="gyro" if hands == "gyro" else "board",
                 log=log,
             )
         finally:

@@ -37,7 +37,7 @@ FloatArray = NDArray[np.float64]
 
 @contextmanager
 def _quiet_stdout() -> Iterator[None]:
-    """Silence standard output, Python's and file descriptor 1, while qpOASES prints its banner.
+    """Silence standard output, Python's and file descriptor 1, while qpOASES may print.
 
     casadi routes its C++ output through ``sys.stdout``, the library may also write to the
     descriptor directly; both are sent away for the duration.
@@ -177,15 +177,19 @@ class ConstrainedLQR:
         self.solves += 1
         ca = self._ca
         free = self._sphi @ x0
-        sol = self._qp(
-            h=self._hd,
-            g=ca.DM(self._f @ x0),
-            a=self._ad,
-            lba=ca.DM(self._xlo - free),
-            uba=ca.DM(self._xhi - free),
-            lbx=ca.DM(self._ulo),
-            ubx=ca.DM(self._uhi),
-        )
+        # qpOASES reports a failed homotopy ("QP is infeasible") on standard output whatever
+        # its printLevel, once a process has made more than one solver: it would land in a
+        # --json report (the failure is counted in `fallbacks` instead)
+        with _quiet_stdout():
+            sol = self._qp(
+                h=self._hd,
+                g=ca.DM(self._f @ x0),
+                a=self._ad,
+                lba=ca.DM(self._xlo - free),
+                uba=ca.DM(self._xhi - free),
+                lbx=ca.DM(self._ulo),
+                ubx=ca.DM(self._uhi),
+            )
         u = np.asarray(sol["x"], dtype=float).reshape(-1)
         if not (self._qp.stats().get("success", False) and np.all(np.isfinite(u))):
             self.fallbacks += 1

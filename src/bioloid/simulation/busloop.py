@@ -527,7 +527,9 @@ def run_hanging_experiment_bus(
         As :class:`HandstandRunner` and :meth:`HandstandRunner.run`.
     hands_start
         ``hands="gyro"``: q1 at the first cycle (rad; default: hanging at rest with the
-        joints at the excitation's centre, on the nominal data).
+        joints at the excitation's centre, on the nominal data). With the gymnast's 10 °/s
+        gyro the integrated q1 drifts 0.08 rad over the experiment's 10 s of swinging and
+        the estimate is poor (docs/run.md); ``bioloid run hangtest`` reads the board.
 
     Returns
     -------
