@@ -139,7 +139,7 @@ def _print_report(rep: Any, rate: float) -> None:
         )
 
 
-def save_identification(path: Path, record: Any, port: str, rate: float) -> None:
+def save_identification(path: Path, record: Any, robot: str, port: str, rate: float) -> None:
     """Write the hanging experiment's estimate to ``path`` as JSON, atomically."""
     import json
 
@@ -148,7 +148,7 @@ def save_identification(path: Path, record: Any, port: str, rate: float) -> None
     ident = record.identification
     data = {
         **ident.to_dict(),
-        "robot": "gymnast",
+        "robot": robot,
         "port": port,
         "rate": rate,
         "samples": len(record.t),
@@ -350,7 +350,7 @@ def register(app: typer.Typer) -> None:
         finally:
             bus.close()
         if record is not None:
-            save_identification(Path(save), record, port, rate)
+            save_identification(Path(save), record, robot.name, port, rate)
         if json_out:
             emit_json(
                 {

@@ -52,7 +52,6 @@ def run_swingup(
     hold: float = 5.0,
 ) -> tuple[SwingupOutcome, Any]:
     """Plan, track and balance; returns the outcome and the :class:`SimResult`."""
-    from bioloid.control.registry import NEEDS_IDENTIFICATION, make_controller
     from bioloid.control.swingup import swingup_controller
     from bioloid.robots import load_chain_robot
     from bioloid.simulation.actuators import ServoActuator
@@ -71,14 +70,11 @@ def run_swingup(
     options: dict[str, Any] = {"ts": 0.01}
     if controller == "robust":
         options["deadzone"] = 0.0  # the swing-up runs without a dead zone (issue 7)
-    if controller in NEEDS_IDENTIFICATION:
-        # the robot starts hanging: the hanging experiment runs first, on the same plant,
-        # sensors and servos as the swing-up, and the balance is designed on its estimate
-        balance = plant_controller(
-            controller, robot, p, sensors=SensorConfig(), actuator=actuator, **options
-        )
-    else:
-        balance = make_controller(controller, robot, **options)
+    # `identified` is designed on the hanging experiment, run first on the same plant,
+    # sensors and servos (the robot starts hanging); any other comes from the registry
+    balance = plant_controller(
+        controller, robot, p, sensors=SensorConfig(), actuator=actuator, **options
+    )
     ctrl, plan = swingup_controller(balance, robot)
     res = simulate(
         p,

@@ -97,10 +97,12 @@ class ChainIdentification:
             raise InputError(
                 f"format is {data.get('format')!r}, expected {IDENTIFICATION_FORMAT!r}"
             )
-        n = len(template.mass)
-        n_act = int(np.count_nonzero(template.actuated))
-        n_base = PlanarChain(template).n_base
-        sizes = {"theta": n_base, "friction": n, "deadzone_torque": n_act}
+        n = template.n
+        sizes = {
+            "theta": PlanarChain(template).n_base,
+            "friction": n,
+            "deadzone_torque": template.n_inputs,
+        }
         arrays: dict[str, FloatArray] = {}
         for key, size in sizes.items():
             val = data.get(key)
