@@ -93,42 +93,45 @@ def test_three_links_equal_eqs_5_9_to_5_12(rng: np.random.Generator) -> None:
 
 @functools.cache
 def sympy_lagrangian(n: int):  # type: ignore[no-untyped-def]
-    """An independent derivation: Lagrange's equations (eqs. 5.4-5.8) with CoG offsets, in sympy."""
-    t = sp.Symbol("t")
-    qs = [sp.Function(f"q{i}")(t) for i in range(n)]
+    """An independent derivation: Lagrange's equations (eqs. 5.4-5.8) with CoG offsets, in sympy.
+
+    The angles Q, rates D and accelerations A are plain symbols and d/dt is the chain rule
+    (d/dt f = Σⱼ ∂f/∂Qⱼ·Dⱼ + ∂f/∂Dⱼ·Aⱼ), which sympy differentiates 2× faster than functions
+    of t; ``cse`` keeps the generated code small (n = 5: 3.4 s against 14 s before, the
+    same equations to 1e-14).
+    """
+    q = sp.symbols(f"Q0:{n}")
+    d = sp.symbols(f"D0:{n}")
+    acc = sp.symbols(f"A0:{n}")
     ls = sp.symbols(f"l0:{n}")
     a = sp.symbols(f"a0:{n}")
     b = sp.symbols(f"b0:{n}")
     m = sp.symbols(f"m0:{n}")
     inertia = sp.symbols(f"I0:{n}")
     g = sp.Symbol("g")
-    theta = [sum(qs[: i + 1]) for i in range(n)]
+    theta = [sum(q[: i + 1]) for i in range(n)]
+    omega = [sum(d[: i + 1]) for i in range(n)]
+
+    def rate(f):  # type: ignore[no-untyped-def]
+        return sum(sp.diff(f, q[j]) * d[j] for j in range(n))
+
     lag = 0
     x0 = y0 = 0
     for i in range(n):
         xc = x0 + a[i] * sp.cos(theta[i]) - b[i] * sp.sin(theta[i])
         yc = y0 + a[i] * sp.sin(theta[i]) + b[i] * sp.cos(theta[i])
-        vx, vy = sp.diff(xc, t), sp.diff(yc, t)
-        lag += sp.Rational(1, 2) * (m[i] * (vx**2 + vy**2) + inertia[i] * sp.diff(theta[i], t) ** 2)
+        vx, vy = rate(xc), rate(yc)
+        lag += sp.Rational(1, 2) * (m[i] * (vx**2 + vy**2) + inertia[i] * omega[i] ** 2)
         lag -= m[i] * g * yc
         x0 += ls[i] * sp.cos(theta[i])
         y0 += ls[i] * sp.sin(theta[i])
-    qsym = sp.symbols(f"Q0:{n}")
-    dsym = sp.symbols(f"D0:{n}")
-    asym = sp.symbols(f"A0:{n}")
-    subs = {}
-    for i in range(n):
-        subs[sp.diff(qs[i], t, 2)] = asym[i]
-    for i in range(n):
-        subs[sp.diff(qs[i], t)] = dsym[i]
-    for i in range(n):
-        subs[qs[i]] = qsym[i]
     eqs = []
     for i in range(n):
-        e = sp.diff(sp.diff(lag, sp.diff(qs[i], t)), t) - sp.diff(lag, qs[i])
-        eqs.append(e.subs(subs))
-    args = (*qsym, *dsym, *asym, *ls, *a, *b, *m, *inertia, g)
-    return sp.lambdify(args, eqs, "numpy")
+        p = sp.diff(lag, d[i])
+        dp_dt = rate(p) + sum(sp.diff(p, d[j]) * acc[j] for j in range(n))
+        eqs.append(dp_dt - sp.diff(lag, q[i]))
+    args = (*q, *d, *acc, *ls, *a, *b, *m, *inertia, g)
+    return sp.lambdify(args, eqs, "numpy", cse=True)
 
 
 # n = 6 took 52 s of sympy on CI and shows nothing n = 5 does not (the loops are generic in n)
