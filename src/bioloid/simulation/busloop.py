@@ -540,14 +540,23 @@ def run_hanging_experiment_bus(
     """
     exp = experiment if experiment is not None else HangingExperiment(ts=1.0 / rate)
     ctrl = ExcitationController.for_robot(exp, robot)
-    if hands == "gyro" and hands_start is None:
-        nominal = make_plant("planar", robot, com="axis")
-        hands_start = float(hanging_x0(nominal, exp)[0]) + math.pi / 2
-    start = {} if hands_start is None else {"hands_start": hands_start}  # used by "gyro" only
+    start: dict[str, float] = {}  # the runner reads hands_start for "gyro" only
+    if hands == "gyro":
+        if hands_start is None:
+            nominal = make_plant("planar", robot, com="axis")
+            hands_start = float(hanging_x0(nominal, exp)[0]) + math.pi / 2
+        start["hands_start"] = hands_start
     runner = HandstandRunner(
-        bus, ctrl, robot, rate=rate, board_id=board_id, fall_angle=math.pi, pace=pace,
-        hands=hands, **start,
-    )  # fmt: skip
+        bus,
+        ctrl,
+        robot,
+        rate=rate,
+        board_id=board_id,
+        fall_angle=math.pi,
+        pace=pace,
+        hands=hands,
+        **start,
+    )
     rep = runner.run(exp.duration, log)
     if not rep.ok:
         return rep, None
