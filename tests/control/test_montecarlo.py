@@ -328,9 +328,9 @@ def test_robustness_cli_bad_input(
 def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
     """40 samples at 5 s (the 1,000 × 30 s figures of docs/control.md take ~90 min).
 
-    Measured 2026-12-16 on the float plant: `identified` 38 of these 40 (Wilson
-    83.5–98.6 %), `dlqr` 0 of 40 (0–8.8 %); on the first 100 samples, 95 and 0. 40 samples
-    keep the two intervals apart at under half the time of 100 (about 2 min on 2 cores)."""
+    Measured 2026-12-17 with the soft limits and the hips at 0.1 rad: `identified` 40 of
+    these 40 (Wilson 91.2–100 %; 38 before them), `dlqr` 0 of 40 (0–8.8 %). 40 samples keep
+    the two intervals apart at under half the time of 100 (about 2.5 min on 2 cores)."""
     cfg = MonteCarloConfig(samples=40, seed=0, duration=HORIZON)
     mc = run_montecarlo(("identified", "dlqr"), cfg, workers=2)
     ours, base = mc.summary["identified"], mc.summary["dlqr"]
@@ -342,8 +342,8 @@ def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
     _, _, base_high = success_rate([r.success for r in mc.results["dlqr"]])
     assert low > base_high
     # measured on these samples: see docs/control.md (the 1,000 × 30 s run gives less);
-    # 0.75 is 36 of 40, two falls more than measured (one round-off-sensitive draw may flip)
-    assert low > 0.75
+    # 0.83 is 38 of 40 (Wilson 83.5 %), two falls more than measured
+    assert low > 0.83
     assert max(ours.peak_torque) <= 2.0
     print(json.dumps(mc.to_dict()["controllers"], indent=1))
 

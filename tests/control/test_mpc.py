@@ -21,7 +21,7 @@ def _gymnast() -> tuple[np.ndarray, np.ndarray]:
     return lin.A, lin.B
 
 
-def _mpc(horizon: int = 20, hip_low: float = -0.15) -> ConstrainedLQR:
+def _mpc(horizon: int = 20, hip_low: float = -0.15, soft: float = 0.0) -> ConstrainedLQR:
     a, b = _gymnast()
     return ConstrainedLQR(
         a,
@@ -34,6 +34,7 @@ def _mpc(horizon: int = 20, hip_low: float = -0.15) -> ConstrainedLQR:
         states=[1, 2],
         x_lower=[-0.6, hip_low],
         x_upper=[0.6, 0.8],
+        soft=soft,
     )
 
 
@@ -46,49 +47,100 @@ def test_without_active_limits_it_is_the_dlqr() -> None:
     assert mpc.solves == 0
 
 
-def test_with_active_limits_it_solves_the_qp_of_an_independent_solver() -> None:
+def _reference_qp(x0: np.ndarray, n: int, hip_low: float, soft: float = 0.0) -> np.ndarray:
+    """The MPC problem written out and solved by SciPy's SLSQP on z = (u₀…u_{n−1}, s).
+
+    The predicted path is X = X₀ + G·U, its columns rolled out from unit inputs (not the
+    controller's condensed matrices); with ``soft`` > 0 one slack per constrained joint
+    widens its bounds and costs ρ·(2s + s²). Exact gradients, and the cost scaled to order
+    one, keep SLSQP on the optimum.
+    """
+    import scipy.linalg
+
     a, b = _gymnast()
-    q, r, n = 100 * np.eye(6), 10 * np.eye(2), 15
+    q, r = 100 * np.eye(6), 10 * np.eye(2)
+    p = scipy.linalg.solve_discrete_are(a, b, q, r)
+    ns = 2 if soft > 0 else 0
+
+    def rollout(u_flat: np.ndarray, x: np.ndarray) -> np.ndarray:
+        xs = []
+        for u in u_flat.reshape(n, 2):
+            x = a @ x + b @ u
+            xs.append(x)
+        return np.concatenate(xs)
+
+    free = rollout(np.zeros(2 * n), x0)
+    g = np.column_stack([rollout(e, np.zeros(6)) for e in np.eye(2 * n)])
+    w = scipy.linalg.block_diag(*([q] * (n - 1) + [p]))
+    scale = 1.0 / (1.0 + float(free @ w @ free))
+
+    def cost(z: np.ndarray) -> tuple[float, np.ndarray]:
+        u, sl = z[: 2 * n], z[2 * n :]
+        x = free + g @ u
+        value = x @ w @ x + 10 * u @ u + soft * np.sum(2 * sl + sl**2)
+        grad = np.r_[2 * g.T @ w @ x + 20 * u, soft * (2 + 2 * sl)]
+        return scale * float(value), scale * grad
+
+    rows: list[tuple[np.ndarray, np.ndarray]] = []  # rows·z + c >= 0
+    for joint, (lo, hi) in ((1, (-0.6, 0.6)), (2, (hip_low, 0.8))):
+        pick = g[joint::6]
+        col = np.zeros((n, ns))
+        if ns:
+            col[:, joint - 1] = 1.0
+        rows.append((np.hstack([pick, col]), free[joint::6] - lo))
+        rows.append((np.hstack([-pick, col]), hi - free[joint::6]))
+    cons = [
+        {"type": "ineq", "fun": lambda z, m=m, c=c: m @ z + c, "jac": lambda z, m=m: m}
+        for m, c in rows
+    ]
+    ref = minimize(
+        cost,
+        np.r_[np.zeros(2 * n), np.ones(ns)],  # a feasible start
+        jac=True,
+        method="SLSQP",
+        bounds=[(-2.0, 2.0)] * (2 * n) + [(0.0, None)] * ns,
+        constraints=cons,
+        options={"maxiter": 1000, "ftol": 1e-15},
+    )
+    assert ref.success, ref.message
+    return np.asarray(ref.x)
+
+
+def test_with_active_limits_it_solves_the_qp_of_an_independent_solver() -> None:
+    n = 15
     mpc = _mpc(horizon=n, hip_low=-0.02)
     x0 = np.r_[0.02, 0.0, 0.0, 0.0, 0.0, 0.0]  # the DLQR would throw the hips back
     u_mpc = mpc(x0)
     assert mpc.solves == 1 and mpc.fallbacks == 0
-    # the same problem, written out and solved by SciPy's SLSQP on the stacked inputs
-    import scipy.linalg
-
-    p = scipy.linalg.solve_discrete_are(a, b, q, r)
-
-    def rollout(u_flat: np.ndarray) -> np.ndarray:
-        x, xs = x0, []
-        for u in u_flat.reshape(n, 2):
-            x = a @ x + b @ u
-            xs.append(x)
-        return np.array(xs)
-
-    def cost(u_flat: np.ndarray) -> float:
-        xs = rollout(u_flat)
-        us = u_flat.reshape(n, 2)
-        stage = sum(float(xk @ q @ xk) for xk in xs[:-1]) + sum(float(uk @ r @ uk) for uk in us)
-        return stage + float(xs[-1] @ p @ xs[-1])
-
-    cons = [
-        {"type": "ineq", "fun": lambda u: rollout(u)[:, 2] + 0.02},
-        {"type": "ineq", "fun": lambda u: 0.8 - rollout(u)[:, 2]},
-        {"type": "ineq", "fun": lambda u: rollout(u)[:, 1] + 0.6},
-        {"type": "ineq", "fun": lambda u: 0.6 - rollout(u)[:, 1]},
-    ]
-    ref = minimize(
-        cost,
-        np.zeros(2 * n),
-        method="SLSQP",
-        bounds=[(-2.0, 2.0)] * (2 * n),
-        constraints=cons,
-        options={"maxiter": 500, "ftol": 1e-12},
-    )
-    assert ref.success
-    assert_allclose(u_mpc, ref.x[:2], atol=2e-3)
+    assert_allclose(u_mpc, _reference_qp(x0, n, -0.02)[:2], atol=2e-3)
     # and the DLQR's own first move differs: the limit was active
     assert np.abs(-mpc.K @ x0 - u_mpc).max() > 0.01
+
+
+def test_soft_limits_give_the_hard_solution_where_that_is_feasible() -> None:
+    """The slack's linear price makes the penalty exact: with the hip limit active and the
+    hard QP feasible, ρ = 10⁸ gives the hard QP's move (slack 0)."""
+    x0 = np.r_[0.02, 0.0, 0.0, 0.0, 0.0, 0.0]
+    hard, soft = _mpc(horizon=15, hip_low=-0.02), _mpc(horizon=15, hip_low=-0.02, soft=1e8)
+    u_hard, u_soft = hard(x0), soft(x0)
+    assert hard.solves == soft.solves == 1 and hard.fallbacks == soft.fallbacks == 0
+    assert np.abs(-hard.K @ x0 - u_hard).max() > 0.01  # the limit is active
+    assert_allclose(u_soft, u_hard, atol=1e-6)
+
+
+def test_soft_limits_keep_the_qp_feasible_where_the_hard_one_is_not() -> None:
+    """Hips at −0.01 rad moving back at 12 rad/s cannot stop before −0.02: the hard QP
+    fails (clipped DLQR), the soft one solves the penalised problem of SLSQP."""
+    n, x0 = 15, np.r_[0.0, 0.0, -0.01, 0.0, 0.0, -12.0]
+    hard = _mpc(horizon=n, hip_low=-0.02)
+    hard(x0)
+    assert hard.fallbacks == 1
+    soft = _mpc(horizon=n, hip_low=-0.02, soft=1e3)
+    u = soft(x0)
+    assert soft.solves == 1 and soft.fallbacks == 0
+    ref = _reference_qp(x0, n, -0.02, soft=1e3)
+    assert ref[2 * n + 1] > 0.01  # the hip limit is broken: its slack is in use
+    assert_allclose(u, ref[:2], atol=1e-5)
 
 
 def test_bad_limits_are_refused() -> None:
@@ -96,6 +148,9 @@ def test_bad_limits_are_refused() -> None:
     kw = dict(u_lower=[-2, -2], u_upper=[2, 2], states=[2], x_lower=[0.1], x_upper=[0.1])
     with pytest.raises(InputError, match="state bounds need lower < upper"):
         ConstrainedLQR(a, b, np.eye(6), np.eye(2), horizon=5, **kw)  # type: ignore[arg-type]
+    ok = {**kw, "x_upper": [0.2]}  # feasible bounds: only the price is wrong
+    with pytest.raises(InputError, match="soft must be a finite price >= 0, got -1"):
+        ConstrainedLQR(a, b, np.eye(6), np.eye(2), horizon=5, **ok, soft=-1)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="horizon must be a positive"):
         ConstrainedLQR(
             a,

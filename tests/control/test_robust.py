@@ -311,7 +311,9 @@ def test_a_torque_dither_decorrelates_the_rounding_near_fstar() -> None:
     the filter averages them away. The estimate's errors against the simulated truth drop
     (measured: q̇₁ 0.0075 → 0.0052 rad/s, q₁ 0.00087 → 0.00053 rad)."""
     stiffer = np.diag([100.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])
-    plain = _estimate_errors(71, 3.0, estimator="momentum", Q=stiffer)
-    dithered = _estimate_errors(71, 3.0, estimator="momentum", Q=stiffer, dither=0.1)
+    # the law of the dither study (docs/control.md): hips straight, hard MPC limits
+    law = dict(estimator="momentum", Q=stiffer, posture=(0.0, 0.0), mpc_soft=0.0)
+    plain = _estimate_errors(71, 3.0, **law)
+    dithered = _estimate_errors(71, 3.0, **law, dither=0.1)
     assert dithered[0] < 0.75 * plain[0]
     assert dithered[1] < 0.8 * plain[1]

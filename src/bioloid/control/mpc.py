@@ -15,11 +15,20 @@ dense (inputs only, states condensed out) and solved by qpOASES through casadi's
 interface: an exact active-set method (ProxQP and OSQP, at their tolerances, balanced fewer
 Monte Carlo samples). If the QP fails, the clipped DLQR law is used and counted in
 :attr:`fallbacks`.
+
+With ``soft`` = ρ > 0 the state limits become soft: one slack sⱼ ≥ 0 per constrained
+state, shared by the whole horizon, widens its bounds to [lower − sⱼ, upper + sⱼ], and
+J + ρ·Σⱼ(2sⱼ + sⱼ²) is minimised instead (the QP's ½zᵀHz + gᵀz carries ρ on both terms).
+The QP is then feasible for every state, so the law never falls back for want of a
+feasible path; the linear term makes the penalty exact: wherever the hard QP is feasible
+and ρ exceeds the sum of each state's multipliers, both give the same solution (sⱼ = 0).
+The torque limits stay hard.
 """
 
 from __future__ import annotations
 
 import io
+import math
 import os
 import sys
 from collections.abc import Iterator
@@ -72,6 +81,9 @@ class ConstrainedLQR:
         Indices of the constrained states.
     x_lower, x_upper
         Their bounds (deviations), one per index.
+    soft
+        Price ρ ≥ 0 of the state limits' slacks (see the module docstring); 0 (default)
+        keeps them hard.
     """
 
     def __init__(
@@ -87,6 +99,7 @@ class ConstrainedLQR:
         states: ArrayLike,
         x_lower: ArrayLike,
         x_upper: ArrayLike,
+        soft: float = 0.0,
     ) -> None:
         import casadi as ca
 
@@ -105,6 +118,9 @@ class ConstrainedLQR:
                 f"state bounds need lower < upper, one pair per index, got {lo.tolist()}, "
                 f"{hi.tolist()} for {idx.tolist()}"
             )
+        if not (isinstance(soft, (int, float)) and math.isfinite(soft) and soft >= 0):
+            raise InputError(f"soft must be a finite price >= 0, got {soft!r}")
+        self.soft = float(soft)
         self.u_lower = np.asarray(u_lower, dtype=float).reshape(nu)
         self.u_upper = np.asarray(u_upper, dtype=float).reshape(nu)
         if not np.all(self.u_lower < self.u_upper):
@@ -128,13 +144,20 @@ class ConstrainedLQR:
         qbar = scipy.linalg.block_diag(*([q] * (n - 1) + [p]))
         rbar = scipy.linalg.block_diag(*([r] * n))
         h = gam.T @ qbar @ gam + rbar
-        self._h = 0.5 * (h + h.T)
         self._f = gam.T @ qbar @ phi
         sel = np.zeros((n * idx.size, n * nx))
         for k in range(n):
             sel[k * idx.size + np.arange(idx.size), k * nx + idx] = 1.0
         self._sphi = sel @ phi
         self._sgam = sel @ gam
+        # soft limits: decision z = (U, s); rows Γ U − s ≤ upper − free, Γ U + s ≥ lower − free
+        self._ns = idx.size if self.soft > 0 else 0
+        a_rows = self._sgam
+        if self._ns:
+            h = scipy.linalg.block_diag(h, self.soft * np.eye(self._ns))
+            ones = np.tile(np.eye(self._ns), (n, 1))
+            a_rows = np.vstack([np.hstack([self._sgam, -ones]), np.hstack([self._sgam, ones])])
+        self._h = 0.5 * (h + h.T)
         self._xlo = np.tile(lo, n)
         self._xhi = np.tile(hi, n)
         self._ulo = np.tile(self.u_lower, n)
@@ -150,7 +173,7 @@ class ConstrainedLQR:
         self._nu = nu
         self._ca = ca
         self._hd = ca.DM(self._h)
-        self._ad = ca.DM(self._sgam)
+        self._ad = ca.DM(a_rows)
         with _quiet_stdout():  # qpOASES's licence banner would land in --json output
             self._qp: Any = ca.conic(
                 "mpc",
@@ -180,17 +203,26 @@ class ConstrainedLQR:
         # qpOASES reports a failed homotopy ("QP is infeasible") on standard output whatever
         # its printLevel, once a process has made more than one solver: it would land in a
         # --json report (the failure is counted in `fallbacks` instead)
+        g = self._f @ x0
+        lba, uba = self._xlo - free, self._xhi - free
+        lbx, ubx = self._ulo, self._uhi
+        if self._ns:
+            inf = np.full(lba.size, np.inf)
+            g = np.concatenate([g, np.full(self._ns, self.soft)])
+            lba, uba = np.concatenate([-inf, lba]), np.concatenate([uba, inf])
+            lbx = np.concatenate([lbx, np.zeros(self._ns)])
+            ubx = np.concatenate([ubx, np.full(self._ns, np.inf)])
         with _quiet_stdout():
             sol = self._qp(
                 h=self._hd,
-                g=ca.DM(self._f @ x0),
+                g=ca.DM(g),
                 a=self._ad,
-                lba=ca.DM(self._xlo - free),
-                uba=ca.DM(self._xhi - free),
-                lbx=ca.DM(self._ulo),
-                ubx=ca.DM(self._uhi),
+                lba=ca.DM(lba),
+                uba=ca.DM(uba),
+                lbx=ca.DM(lbx),
+                ubx=ca.DM(ubx),
             )
-        u = np.asarray(sol["x"], dtype=float).reshape(-1)
+        u = np.asarray(sol["x"], dtype=float).reshape(-1)[: self._nu * self.horizon]
         if not (self._qp.stats().get("success", False) and np.all(np.isfinite(u))):
             self.fallbacks += 1
             return np.asarray(np.clip(u_path[: self._nu], self.u_lower, self.u_upper))

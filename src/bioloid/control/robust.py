@@ -314,6 +314,18 @@ class RobustBalance:
     model
         The view of the data the controller's model uses: ``"controller"`` (CoGs on the link
         axes, the default and what the issue asks) or ``"real"`` (the measured offsets).
+    mpc_horizon
+        Horizon (samples) of the :class:`~bioloid.control.mpc.ConstrainedLQR` that enforces
+        the torque and joint limits where the DLQR's predicted path breaks them; 0 (default)
+        for the clipped DLQR alone.
+    mpc_box
+        Half-widths (rad) of the actuated joints' boxes about the set point, inside which
+        the MPC keeps them (besides the joint limits).
+    mpc_margin
+        Distance (rad) the MPC keeps from the joint limits.
+    mpc_soft
+        Price of the MPC's soft joint limits (``soft`` of
+        :class:`~bioloid.control.mpc.ConstrainedLQR`); 0 (default) keeps them hard.
     """
 
     def __init__(
@@ -340,6 +352,7 @@ class RobustBalance:
         mpc_horizon: int = 0,
         mpc_box: Sequence[float] = (0.6, 0.8),
         mpc_margin: float = 0.05,
+        mpc_soft: float = 0.0,
         torque_noise: float = 0.0,
         cells: bool = False,
         cell_margin: float = 0.0,
@@ -490,6 +503,7 @@ class RobustBalance:
                 states=acts,
                 x_lower=lo - ref[acts],
                 x_upper=hi - ref[acts],
+                soft=mpc_soft,
             )
         # Kalman filter on δx; measurement noise = quantisation variances
         rn = np.diag(
@@ -618,8 +632,13 @@ def robust_controller(
     return RobustBalance(robot, ts=ts, compensation=compensation, **options)
 
 
-#: Posture of the ``identified`` controller (rad): the Monte Carlo's and the scenarios' start.
-IDENTIFIED_POSTURE = (0.0, 0.0)
+#: Posture of the ``identified`` controller (rad): the hips held 0.1 rad forward, as in
+#: :data:`DEFAULT_POSTURE` (the Monte Carlo and the scenarios start straight).
+IDENTIFIED_POSTURE = (0.0, 0.1)
+
+#: Price of the ``identified`` controller's soft joint limits (``mpc_soft``): the MPC's QP
+#: stays feasible where the hard one fails (docs/control.md).
+IDENTIFIED_MPC_SOFT = 1e8
 
 #: Process-noise models of the ``identified`` controller's Kalman filter (``estimator``):
 #: the options of :class:`RobustBalance` each sets; ``"auto"`` chooses by the side of f*.
@@ -638,6 +657,7 @@ def identified_controller(
     deadzone_torque: ArrayLike | None = None,
     posture: Sequence[float] = IDENTIFIED_POSTURE,
     mpc_horizon: int = 40,
+    mpc_soft: float = IDENTIFIED_MPC_SOFT,
     estimator: str = "auto",
     **options: Any,
 ) -> RobustBalance:
@@ -660,6 +680,11 @@ def identified_controller(
     (the rates filter none), while above it (tried with 3 N·m, 0.01 rad/s) it lost 8 of
     the 15 that the rates filter holds (docs/control.md). ``process_noise`` /
     ``torque_noise`` given in ``options`` win.
+
+    The hips are held at 0.1 rad (``posture``, :data:`IDENTIFIED_POSTURE`) and the MPC's
+    joint limits are soft (``mpc_soft``, :data:`IDENTIFIED_MPC_SOFT`): with both, 930 of
+    the 1,000 Monte Carlo draws (30 s) balance, against 914 with the hips straight and
+    hard limits (docs/control.md, "The hips' stop falls").
 
     Raises
     ------
@@ -691,6 +716,7 @@ def identified_controller(
         setpoint="model",
         posture=posture,
         mpc_horizon=mpc_horizon,
+        mpc_soft=mpc_soft,
         **options,
     )
     ctrl.name = "identified"
