@@ -233,6 +233,8 @@ def test_an_unknown_estimator_is_refused_by_name() -> None:
         uncontrollable_friction(chain, step=0.0)
     with pytest.raises(InputError, match="cell_margin must be a finite number >= 0, got -1"):
         identified_controller(robot, chain=chain, cells=True, cell_margin=-1)
+    with pytest.raises(InputError, match=r"mpc_soft must be a finite price >= 0, got -1\.0"):
+        identified_controller(robot, chain=chain, mpc_soft=-1.0)
 
 
 def test_dither_is_the_documented_sinusoid_added_to_the_request() -> None:

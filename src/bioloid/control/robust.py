@@ -486,6 +486,10 @@ class RobustBalance:
                 )
             if not (math.isfinite(mpc_margin) and mpc_margin >= 0):
                 raise InputError(f"mpc_margin must be >= 0 rad, got {mpc_margin!r}")
+            if not (
+                isinstance(mpc_soft, (int, float)) and math.isfinite(mpc_soft) and mpc_soft >= 0
+            ):
+                raise InputError(f"mpc_soft must be a finite price >= 0, got {mpc_soft!r}")
             ref = self.q_star + self._dx_fixed[:n]
             acts = self._act
             lo = np.maximum(robot.lower[acts] + mpc_margin, ref[acts] - box)
