@@ -162,6 +162,12 @@ class ConstrainedLQR:
         self._xhi = np.tile(hi, n)
         self._ulo = np.tile(self.u_lower, n)
         self._uhi = np.tile(self.u_upper, n)
+        # the QP's constant parts: the slacks' price and bounds, the rows' open sides
+        ns, rows = self._ns, self._xlo.size
+        self._g_slack = np.full(ns, self.soft)
+        self._open = np.full(rows if ns else 0, np.inf)
+        self._lbz = np.concatenate([self._ulo, np.zeros(ns)])
+        self._ubz = np.concatenate([self._uhi, np.full(ns, np.inf)])
         # the DLQR's own predicted path: x_k = (A − BK)^k x0, u_k = −K x_k
         acl = a - b @ self.K
         path = [np.eye(nx)]
@@ -203,15 +209,10 @@ class ConstrainedLQR:
         # qpOASES reports a failed homotopy ("QP is infeasible") on standard output whatever
         # its printLevel, once a process has made more than one solver: it would land in a
         # --json report (the failure is counted in `fallbacks` instead)
-        g = self._f @ x0
-        lba, uba = self._xlo - free, self._xhi - free
-        lbx, ubx = self._ulo, self._uhi
-        if self._ns:
-            inf = np.full(lba.size, np.inf)
-            g = np.concatenate([g, np.full(self._ns, self.soft)])
-            lba, uba = np.concatenate([-inf, lba]), np.concatenate([uba, inf])
-            lbx = np.concatenate([lbx, np.zeros(self._ns)])
-            ubx = np.concatenate([ubx, np.full(self._ns, np.inf)])
+        g = np.concatenate([self._f @ x0, self._g_slack])
+        # soft: the upper rows (Γ U − s) have no lower side, the lower rows (Γ U + s) no upper
+        lba = np.concatenate([-self._open, self._xlo - free])
+        uba = np.concatenate([self._xhi - free, self._open])
         with _quiet_stdout():
             sol = self._qp(
                 h=self._hd,
@@ -219,8 +220,8 @@ class ConstrainedLQR:
                 a=self._ad,
                 lba=ca.DM(lba),
                 uba=ca.DM(uba),
-                lbx=ca.DM(lbx),
-                ubx=ca.DM(ubx),
+                lbx=ca.DM(self._lbz),
+                ubx=ca.DM(self._ubz),
             )
         u = np.asarray(sol["x"], dtype=float).reshape(-1)[: self._nu * self.horizon]
         if not (self._qp.stats().get("success", False) and np.all(np.isfinite(u))):
