@@ -29,7 +29,11 @@ import numpy as np
 import bioloid.control.registry as registry
 import bioloid.simulation.hangtest as hangtest
 from bioloid.control.base import Controller
-from bioloid.control.robust import identified_controller, uncontrollable_friction
+from bioloid.control.robust import (
+    IDENTIFIED_POSTURE,
+    identified_controller,
+    uncontrollable_friction,
+)
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation import montecarlo as mc
@@ -51,7 +55,7 @@ def near_controller(
     **options: Any,
 ) -> Controller:
     """``identified``, with ``near`` applied when the identified |f − f*| < ``band``."""
-    f_star, _ = uncontrollable_friction(chain, options.get("posture", (0.0, 0.0)))
+    f_star, _ = uncontrollable_friction(chain, options.get("posture", IDENTIFIED_POSTURE))
     f_hat = float(np.max(chain.params.friction[~chain.params.actuated]))
     if near and abs(f_hat - f_star) < band:
         options = {**options, **near}

@@ -308,14 +308,19 @@ def test_the_momentum_filter_tracks_the_hands_rate_through_the_10_deg_s_gyro() -
 
 def test_a_torque_dither_decorrelates_the_rounding_near_fstar() -> None:
     """Monte Carlo sample 71 (0.0035 above its f*), the stiffer law (angle weights x10) with
-    the momentum filter, 3 s: a 0.1 N·m, 13.7 Hz shoulder/hip dither makes the 10 °/s gyro
+    the momentum filter, 10 s: a 0.1 N·m, 13.7 Hz shoulder/hip dither makes the 10 °/s gyro
     and the 0.293° encoders change cell often, so their rounding errors stop repeating and
-    the filter averages them away. The estimate's errors against the simulated truth drop
-    (measured: q̇₁ 0.0075 → 0.0052 rad/s, q₁ 0.00087 → 0.00053 rad)."""
+    the filter averages them away. The estimate's errors against the simulated truth drop.
+
+    This loop sits 0.0035 from f*, where the last bits of the arithmetic change the path, so
+    the errors differ between CPUs (docs/control.md, "A torque dither"). Measured: q₁
+    0.00087 → 0.00050 rad and q̇₁ 0.0076 → 0.0054 rad/s on the VM of the study; 0.00082 →
+    0.00055 rad and 0.0069 → 0.0057 rad/s (ratios 0.68, 0.82) on an AMD EPYC VM (AVX2). Far
+    from f* (sample 6) the dither changes q̇₁'s error by 2 %, which these bounds refuse."""
     stiffer = np.diag([100.0, 1000.0, 1000.0, 100.0, 100.0, 100.0])
     # the law of the dither study (docs/control.md): hips straight, hard MPC limits
     law = dict(estimator="momentum", Q=stiffer, posture=(0.0, 0.0), mpc_soft=0.0)
-    plain = _estimate_errors(71, 3.0, **law)
-    dithered = _estimate_errors(71, 3.0, **law, dither=0.1)
-    assert dithered[0] < 0.75 * plain[0]
-    assert dithered[1] < 0.8 * plain[1]
+    plain = _estimate_errors(71, 10.0, **law)
+    dithered = _estimate_errors(71, 10.0, **law, dither=0.1)
+    assert dithered[0] < 0.8 * plain[0]
+    assert dithered[1] < 0.9 * plain[1]
