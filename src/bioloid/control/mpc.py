@@ -64,6 +64,13 @@ def _quiet_stdout() -> Iterator[None]:
         os.close(null)
 
 
+def _check_price(name: str, value: float) -> float:
+    """``value`` as a slack price: finite and >= 0, else an error that names ``name``."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise InputError(f"{name} must be a finite price >= 0, got {value!r}")
+    return float(value)
+
+
 class ConstrainedLQR:
     """DLQR with box limits on inputs and on chosen states, enforced by MPC when active.
 
@@ -118,9 +125,7 @@ class ConstrainedLQR:
                 f"state bounds need lower < upper, one pair per index, got {lo.tolist()}, "
                 f"{hi.tolist()} for {idx.tolist()}"
             )
-        if not (isinstance(soft, (int, float)) and math.isfinite(soft) and soft >= 0):
-            raise InputError(f"soft must be a finite price >= 0, got {soft!r}")
-        self.soft = float(soft)
+        self.soft = _check_price("soft", soft)
         self.u_lower = np.asarray(u_lower, dtype=float).reshape(nu)
         self.u_upper = np.asarray(u_upper, dtype=float).reshape(nu)
         if not np.all(self.u_lower < self.u_upper):

@@ -45,7 +45,7 @@ from bioloid.control.estimators import (
     quantization_variance,
 )
 from bioloid.control.lqr import LQRResult, dlqr
-from bioloid.control.mpc import ConstrainedLQR
+from bioloid.control.mpc import ConstrainedLQR, _check_price
 from bioloid.dynamics import PlanarChain, linearize
 from bioloid.errors import InputError
 from bioloid.robots import ChainParameters, ChainRobot, load_chain_robot
@@ -486,10 +486,7 @@ class RobustBalance:
                 )
             if not (math.isfinite(mpc_margin) and mpc_margin >= 0):
                 raise InputError(f"mpc_margin must be >= 0 rad, got {mpc_margin!r}")
-            if not (
-                isinstance(mpc_soft, (int, float)) and math.isfinite(mpc_soft) and mpc_soft >= 0
-            ):
-                raise InputError(f"mpc_soft must be a finite price >= 0, got {mpc_soft!r}")
+            _check_price("mpc_soft", mpc_soft)
             ref = self.q_star + self._dx_fixed[:n]
             acts = self._act
             lo = np.maximum(robot.lower[acts] + mpc_margin, ref[acts] - box)
@@ -636,9 +633,9 @@ def robust_controller(
     return RobustBalance(robot, ts=ts, compensation=compensation, **options)
 
 
-#: Posture of the ``identified`` controller (rad): the hips held 0.1 rad forward, as in
-#: :data:`DEFAULT_POSTURE` (the Monte Carlo and the scenarios start straight).
-IDENTIFIED_POSTURE = (0.0, 0.1)
+#: Posture of the ``identified`` controller (rad): :data:`DEFAULT_POSTURE`, the hips held
+#: 0.1 rad forward (the Monte Carlo and the scenarios start straight).
+IDENTIFIED_POSTURE = DEFAULT_POSTURE
 
 #: Price of the ``identified`` controller's soft joint limits (``mpc_soft``): the MPC's QP
 #: stays feasible where the hard one fails (docs/control.md).
