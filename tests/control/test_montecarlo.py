@@ -84,6 +84,8 @@ def test_dask_local_cluster_gives_the_same_answers() -> None:
     from distributed import Client, LocalCluster
 
     local = run_montecarlo(("robust",), SMALL, workers=1)
+    leans = [0.0, 0.03, -0.03, 0.2]
+    basin_local = basin_sweeps(("robust", "dlqr"), leans, duration=0.5, workers=1)
     with (
         LocalCluster(
             n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
@@ -99,9 +101,20 @@ def test_dask_local_cluster_gives_the_same_answers() -> None:
             workers=2,
             on_chunk=lambda rs: seen.extend(r.index for r in rs),
         )
+        # the basin sweep runs on the same cluster, point by point, in the sweep's order
+        basin_dist = basin_sweeps(
+            ("robust", "dlqr"), leans, duration=0.5, workers=2, engine="dask", client=client
+        )
+        assert client.status == "running"  # a given client is the caller's: left open
     assert [_key(r) for r in dist.results["robust"]] == [_key(r) for r in local.results["robust"]]
     assert sorted(seen) == list(range(SMALL.samples))  # each chunk handed back once
     assert dist.engine == "dask"
+    for name in ("robust", "dlqr"):
+        assert basin_dist[name].success.tolist() == basin_local[name].success.tolist()
+        assert basin_dist[name].radius == basin_local[name].radius
+    assert basin_local["robust"].success.tolist() == [True, True, True, False]
+    with pytest.raises(InputError, match="engine must be 'local' or 'dask', got 'ray'"):
+        basin_sweeps(("dlqr",), leans, engine="ray")  # type: ignore[arg-type]
 
 
 def test_basin_sweeps_on_two_processes_equal_one() -> None:
@@ -156,6 +169,28 @@ def test_robustness_cli_json_and_plot(capsys: pytest.CaptureFixture[str], tmp_pa
     assert 0.0 <= rob["success_rate"] <= 1.0 and "basin" in rob and "basin" in base
     assert out["rollouts_per_second"] > 0
     assert png.stat().st_size > 1000
+
+
+def test_robustness_cli_on_dask_gives_the_local_answers(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """``--engine dask`` runs the samples and the basin sweep on one LocalCluster, with the
+    local processes' outcomes point by point."""
+    argv = ["robustness", "--controller", "robust", "--samples", "2", "--duration", "0.3"]
+    argv += ["--workers", "2", "--json"]
+    out = {}
+    for engine in ("local", "dask"):
+        assert main([*argv, "--engine", engine]) == 0
+        out[engine] = json.loads(capsys.readouterr().out)
+    assert out["dask"]["engine"] == "dask"
+    for name in ("robust", "dlqr"):
+        loc, dist = out["local"]["controllers"][name], out["dask"]["controllers"][name]
+        assert len(dist["basin_success"]) == 13
+        for key in ("basin", "basin_leans", "basin_success", "successes", "peak_torque"):
+            assert dist[key] == loc[key], (name, key)
+    # the two sweeps are not swapped: robust holds the upright start (lean 0), the DLQR not
+    rob, base = (out["dask"]["controllers"][n]["basin_success"] for n in ("robust", "dlqr"))
+    assert rob[6] is True and base[6] is False and sum(rob) > sum(base)
 
 
 def test_the_gyro_switch_reaches_the_run() -> None:

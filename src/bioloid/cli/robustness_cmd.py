@@ -9,6 +9,7 @@ Exit code 0 when the sweep completed (the rates are data); 2 for bad input.
 from __future__ import annotations
 
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -85,6 +86,7 @@ def register(app: typer.Typer) -> None:
             SampleResult,
             basin_sweeps,
             check_done,
+            dask_client,
             results_from_rows,
             run_montecarlo,
             sample_rows,
@@ -138,38 +140,45 @@ def register(app: typer.Typer) -> None:
             kept.sort(key=lambda r: (names.index(r.controller), r.index))
             _write_csv(partial, sample_rows(cfg, kept))
 
-        try:
-            mc = run_montecarlo(
-                names,
-                cfg,
-                workers=workers,
-                engine=engine,  # type: ignore[arg-type]
-                client=scheduler,
-                chunk_size=CHECKPOINT_SAMPLES,
-                done=done,
-                on_chunk=checkpoint if samples_csv is not None else None,
+        with ExitStack() as stack:
+            # one Dask client (and LocalCluster) for the samples and the basin sweep
+            client = (
+                stack.enter_context(dask_client(workers, scheduler)) if engine == "dask" else None
             )
-        except KeyboardInterrupt:
-            if samples_csv is not None and Path(partial).is_file():
-                print(
-                    f"interrupted: {len(kept)} outcomes kept in {partial}; "
-                    "the same command with --resume goes on",
-                    file=sys.stderr,
+            try:
+                mc = run_montecarlo(
+                    names,
+                    cfg,
+                    workers=workers,
+                    engine=engine,  # type: ignore[arg-type]
+                    client=client,
+                    chunk_size=CHECKPOINT_SAMPLES,
+                    done=done,
+                    on_chunk=checkpoint if samples_csv is not None else None,
                 )
-            raise
-        if samples_csv is not None:
-            _write_csv(samples_csv, mc.rows())
-            Path(partial).unlink(missing_ok=True)
-        basins = {}
-        if basin:  # on local processes, whatever the engine: 2 x 13 rollouts
-            basins = basin_sweeps(
-                names,
-                BASIN_LEANS,
-                duration=duration,
-                encoders=cfg.encoders,
-                gyro=cfg.gyro,
-                workers=workers,
-            )
+            except KeyboardInterrupt:
+                if samples_csv is not None and Path(partial).is_file():
+                    print(
+                        f"interrupted: {len(kept)} outcomes kept in {partial}; "
+                        "the same command with --resume goes on",
+                        file=sys.stderr,
+                    )
+                raise
+            if samples_csv is not None:
+                _write_csv(samples_csv, mc.rows())
+                Path(partial).unlink(missing_ok=True)
+            basins = {}
+            if basin:  # 13 leans per controller, on the same engine as the samples
+                basins = basin_sweeps(
+                    names,
+                    BASIN_LEANS,
+                    duration=duration,
+                    encoders=cfg.encoders,
+                    gyro=cfg.gyro,
+                    workers=workers,
+                    engine=engine,  # type: ignore[arg-type]
+                    client=client,
+                )
         result: dict[str, Any] = mc.to_dict()
         for nm, b in basins.items():
             result["controllers"][nm]["basin"] = b.radius

@@ -31,8 +31,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Literal, TypeVar
 
@@ -698,10 +699,8 @@ def run_montecarlo(
         if progress:
             progress(finished, len(jobs))
 
-    if jobs and engine == "local":
-        flat += [r for rs in _map_local(_run_chunk, jobs, workers, each) for r in rs]
-    elif jobs:
-        flat += [r for rs in _run_dask(jobs, workers, client, each) for r in rs]
+    if jobs:
+        flat += [r for rs in _map(_run_chunk, jobs, workers, engine, client, each) for r in rs]
     wall = time.perf_counter() - t0
     results = {
         nm: tuple(sorted((r for r in flat if r.controller == nm), key=lambda r: r.index))
@@ -718,43 +717,73 @@ def run_montecarlo(
     )
 
 
-_Job = tuple[tuple[str, ...], MonteCarloConfig, tuple[int, ...], dict[str, dict[str, Any]]]
+@contextmanager
+def dask_client(workers: int, client: Any = None) -> Iterator[Any]:
+    """The ``distributed.Client`` a Dask run submits to, closed afterwards if opened here.
 
-
-def _run_dask(
-    jobs: Sequence[_Job],
-    workers: int,
-    client: Any,
-    each: Callable[[list[SampleResult]], None],
-) -> list[list[SampleResult]]:
+    Parameters
+    ----------
+    workers
+        Workers of the ``LocalCluster`` started when ``client`` is ``None``.
+    client
+        A ``distributed.Client`` (used as it is, left open), a scheduler address
+        (``"tcp://host:8786"``: connected, then closed) or ``None`` (a
+        ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)`` for the
+        block).
+    """
     from distributed import Client, LocalCluster
-    from distributed import as_completed as dask_completed
 
-    own_cluster = None
-    own_client = None
+    if client is not None and not isinstance(client, str):
+        yield client
+        return
+    cluster = None
     if client is None:
-        own_cluster = LocalCluster(  # type: ignore[no-untyped-call]
+        cluster = LocalCluster(  # type: ignore[no-untyped-call]
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
         )
-        own_client = Client(own_cluster)  # type: ignore[no-untyped-call]
-        cl = own_client
-    elif isinstance(client, str):
-        own_client = Client(client)  # type: ignore[no-untyped-call]
-        cl = own_client
-    else:
-        cl = client
+    cl = Client(cluster if cluster is not None else client)  # type: ignore[no-untyped-call]
     try:
-        futs = [cl.submit(_run_chunk, *job, pure=False) for job in jobs]
-        out: list[list[SampleResult]] = []
-        for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
-            out.append(fut.result())
-            each(out[-1])
-        return out
+        yield cl
     finally:
-        if own_client is not None:
-            own_client.close()  # type: ignore[no-untyped-call]
-        if own_cluster is not None:
-            own_cluster.close()
+        cl.close()  # type: ignore[no-untyped-call]
+        if cluster is not None:
+            cluster.close()
+
+
+def _map_dask(
+    fn: Callable[..., _T],
+    jobs: Sequence[tuple[Any, ...]],
+    workers: int,
+    client: Any,
+    each: Callable[[_T], None] | None = None,
+) -> list[_T]:
+    """``fn(*job)`` for every job on Dask (:func:`dask_client`), in the jobs' order;
+    ``each(result)`` is called in this process as each job finishes (in any order)."""
+    from distributed import as_completed as dask_completed
+
+    with dask_client(workers, client) as cl:
+        futs = [cl.submit(fn, *job, pure=False) for job in jobs]
+        where = {f.key: k for k, f in enumerate(futs)}
+        got: dict[int, _T] = {}
+        for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
+            got[where[fut.key]] = fut.result()
+            if each:
+                each(got[where[fut.key]])
+    return [got[k] for k in range(len(jobs))]
+
+
+def _map(
+    fn: Callable[..., _T],
+    jobs: Sequence[tuple[Any, ...]],
+    workers: int,
+    engine: Engine,
+    client: Any = None,
+    each: Callable[[_T], None] | None = None,
+) -> list[_T]:
+    """``fn(*job)`` for every job on ``engine``, in the jobs' order."""
+    if engine == "dask":
+        return _map_dask(fn, jobs, workers, client, each)
+    return _map_local(fn, jobs, workers, each)
 
 
 # --------------------------------------------------------------------------- basin
@@ -847,14 +876,20 @@ def basin_sweeps(
     encoders: bool = True,
     gyro: bool = True,
     workers: int = 1,
+    engine: Engine = "local",
+    client: Any = None,
 ) -> dict[str, BasinResult]:
     """:func:`basin_of_attraction` for each of ``controllers``, every point of every sweep
-    on a pool of ``workers`` local processes (in this process for one).
+    a job on ``engine``: a pool of ``workers`` local processes (in this process for one),
+    or Dask (``client`` as in :func:`run_montecarlo`).
 
-    Point ``k`` of a sweep is the same rollout whatever the workers (its seed is ``k``).
+    Point ``k`` of a sweep is the same rollout whatever the engine and the workers (its
+    seed is ``k``).
     """
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if engine not in ("local", "dask"):
+        raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")
     lv = np.asarray(leans, dtype=float)
     cfg = MonteCarloConfig(
         samples=1,
@@ -870,7 +905,7 @@ def basin_sweeps(
         for c in controllers
         for k, lean in enumerate(lv)
     ]
-    ok = np.array(_map_local(_basin_point, jobs, min(workers, len(jobs))), dtype=bool)
+    ok = np.array(_map(_basin_point, jobs, min(workers, len(jobs)), engine, client), dtype=bool)
     out = {}
     for j, c in enumerate(controllers):
         s = ok[j * lv.size : (j + 1) * lv.size]
