@@ -101,9 +101,14 @@ def test_dask_local_cluster_gives_the_same_answers() -> None:
             workers=2,
             on_chunk=lambda rs: seen.extend(r.index for r in rs),
         )
-        # the basin sweep runs on the same cluster, point by point, in the sweep's order
+        # the basin sweep on the same cluster, through its scheduler's address this time
         basin_dist = basin_sweeps(
-            ("robust", "dlqr"), leans, duration=0.5, workers=2, engine="dask", client=client
+            ("robust", "dlqr"),
+            leans,
+            duration=0.5,
+            workers=2,
+            engine="dask",
+            client=cluster.scheduler_address,
         )
         assert client.status == "running"  # a given client is the caller's: left open
     assert [_key(r) for r in dist.results["robust"]] == [_key(r) for r in local.results["robust"]]

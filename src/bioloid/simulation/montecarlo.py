@@ -737,15 +737,17 @@ def dask_client(workers: int, client: Any = None) -> Iterator[Any]:
         yield client
         return
     cluster = None
-    if client is None:
-        cluster = LocalCluster(  # type: ignore[no-untyped-call]
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-    cl = Client(cluster if cluster is not None else client)  # type: ignore[no-untyped-call]
     try:
-        yield cl
-    finally:
-        cl.close()  # type: ignore[no-untyped-call]
+        if client is None:
+            cluster = LocalCluster(  # type: ignore[no-untyped-call]
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+        cl = Client(cluster if cluster is not None else client)  # type: ignore[no-untyped-call]
+        try:
+            yield cl
+        finally:
+            cl.close()  # type: ignore[no-untyped-call]
+    finally:  # the cluster goes even when the client could not connect
         if cluster is not None:
             cluster.close()
 
