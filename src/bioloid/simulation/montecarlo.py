@@ -671,8 +671,7 @@ def run_montecarlo(
         check_controller(nm, ts=config.ts, **((options or {}).get(nm) or {}))
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be a positive integer, got {workers!r}")
-    if engine not in ("local", "dask"):
-        raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")
+    _check_engine(engine)
     if chunk_size is not None and not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise InputError(f"chunk_size must be a positive integer or None, got {chunk_size!r}")
     opts = dict(options or {})
@@ -772,6 +771,11 @@ def _map_dask(
             if each:
                 each(got[where[fut.key]])
     return [got[k] for k in range(len(jobs))]
+
+
+def _check_engine(engine: str) -> None:
+    if engine not in ("local", "dask"):
+        raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")
 
 
 def _map(
@@ -890,8 +894,7 @@ def basin_sweeps(
     """
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
-    if engine not in ("local", "dask"):
-        raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")
+    _check_engine(engine)
     lv = np.asarray(leans, dtype=float)
     cfg = MonteCarloConfig(
         samples=1,
