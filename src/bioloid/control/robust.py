@@ -685,7 +685,9 @@ def identified_controller(
     The hips are held at 0.1 rad (``posture``, :data:`IDENTIFIED_POSTURE`) and the MPC's
     joint limits are soft (``mpc_soft``, :data:`IDENTIFIED_MPC_SOFT`): with both, 930 of
     the 1,000 Monte Carlo draws (30 s) balance, against 914 with the hips straight and
-    hard limits (docs/control.md, "The hips' stop falls").
+    hard limits (docs/control.md, "The hips' stop falls"); 920 in one run of
+    ``bioloid robustness --samples 1000 --duration 30`` on another machine (near f* the
+    outcomes move with the arithmetic's last bits).
 
     Raises
     ------
