@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.conftest import best_time
-from bioloid.simulation.montecarlo import MonteCarloConfig, run_montecarlo
+from bioloid.simulation.montecarlo import MonteCarloConfig, local_cluster, run_montecarlo
 
 CONFIG = MonteCarloConfig(samples=8, seed=0, duration=2.0)
 CONTROLLERS = ("identified", "dlqr")
@@ -28,14 +28,9 @@ def serial_time() -> float:
 def test_montecarlo_throughput(benchmark, engine: str, serial_time: float) -> None:  # type: ignore[no-untyped-def]
     base = serial_time
     if engine == "dask":
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
-        with (
-            LocalCluster(
-                n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
-            ) as cluster,
-            Client(cluster) as client,
-        ):
+        with local_cluster(2) as cluster, Client(cluster) as client:
             client.run(lambda: __import__("bioloid.simulation.montecarlo"))  # warm imports
             result = benchmark.pedantic(
                 run_montecarlo,

@@ -21,6 +21,8 @@ so a caller (and the command line) can catch them all in one place::
 
 from __future__ import annotations
 
+import math
+
 ERROR_BIT_NAMES = (
     "INPUT_VOLTAGE",
     "ANGLE_LIMIT",
@@ -114,3 +116,27 @@ class DivergenceError(SimulationError):
 
 class RunFailed(BioloidError):
     """A run finished but did not reach its goal."""
+
+
+def check_nonnegative(
+    name: str, value: object, *, what: str = "a finite number", unit: str = ""
+) -> float:
+    """``value`` as a float, if it is a finite real number >= 0.
+
+    Parameters
+    ----------
+    name
+        The option's name, for the message.
+    value
+        The value given.
+    what, unit
+        How the message words the expectation: ``"{name} must be {what} >= 0{unit}"``.
+
+    Raises
+    ------
+    InputError
+        Naming ``name`` and ``value`` when it is not a finite int or float >= 0.
+    """
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise InputError(f"{name} must be {what} >= 0{unit}, got {value!r}")
+    return float(value)

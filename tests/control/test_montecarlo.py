@@ -19,6 +19,7 @@ from bioloid.simulation.montecarlo import (
     basin_radius,
     basin_sweeps,
     draw_sample,
+    local_cluster,
     perturbed_robot,
     run_montecarlo,
     run_sample,
@@ -81,17 +82,12 @@ def test_local_processes_give_the_same_answers_as_one_process() -> None:
 
 
 def test_dask_local_cluster_gives_the_same_answers() -> None:
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     local = run_montecarlo(("robust",), SMALL, workers=1)
     leans = [0.0, 0.03, -0.03, 0.2]
     basin_local = basin_sweeps(("robust", "dlqr"), leans, duration=0.5, workers=1)
-    with (
-        LocalCluster(
-            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with local_cluster(2) as cluster, Client(cluster) as client:
         seen: list[int] = []
         dist = run_montecarlo(
             ("robust",),

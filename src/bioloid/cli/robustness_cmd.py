@@ -9,7 +9,7 @@ Exit code 0 when the sweep completed (the rates are data); 2 for bad input.
 from __future__ import annotations
 
 import sys
-from contextlib import ExitStack
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -140,11 +140,8 @@ def register(app: typer.Typer) -> None:
             kept.sort(key=lambda r: (names.index(r.controller), r.index))
             _write_csv(partial, sample_rows(cfg, kept))
 
-        with ExitStack() as stack:
-            # one Dask client (and LocalCluster) for the samples and the basin sweep
-            client = (
-                stack.enter_context(dask_client(workers, scheduler)) if engine == "dask" else None
-            )
+        # one Dask client (and LocalCluster) for the samples and the basin sweep
+        with dask_client(workers, scheduler) if engine == "dask" else nullcontext() as client:
             try:
                 mc = run_montecarlo(
                     names,

@@ -28,7 +28,6 @@ The torque limits stay hard.
 from __future__ import annotations
 
 import io
-import math
 import os
 import sys
 from collections.abc import Iterator
@@ -39,7 +38,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from bioloid.errors import InputError
+from bioloid.errors import InputError, check_nonnegative
 
 FloatArray = NDArray[np.float64]
 
@@ -62,13 +61,6 @@ def _quiet_stdout() -> Iterator[None]:
         os.dup2(saved, 1)
         os.close(saved)
         os.close(null)
-
-
-def _check_price(name: str, value: float) -> float:
-    """``value`` as a slack price: finite and >= 0, else an error that names ``name``."""
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise InputError(f"{name} must be a finite price >= 0, got {value!r}")
-    return float(value)
 
 
 class ConstrainedLQR:
@@ -125,7 +117,7 @@ class ConstrainedLQR:
                 f"state bounds need lower < upper, one pair per index, got {lo.tolist()}, "
                 f"{hi.tolist()} for {idx.tolist()}"
             )
-        self.soft = _check_price("soft", soft)
+        self.soft = check_nonnegative("soft", soft, what="a finite price")
         self.u_lower = np.asarray(u_lower, dtype=float).reshape(nu)
         self.u_upper = np.asarray(u_upper, dtype=float).reshape(nu)
         if not np.all(self.u_lower < self.u_upper):

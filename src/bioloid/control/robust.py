@@ -45,9 +45,9 @@ from bioloid.control.estimators import (
     quantization_variance,
 )
 from bioloid.control.lqr import LQRResult, dlqr
-from bioloid.control.mpc import ConstrainedLQR, _check_price
+from bioloid.control.mpc import ConstrainedLQR
 from bioloid.dynamics import PlanarChain, linearize
-from bioloid.errors import InputError
+from bioloid.errors import InputError, check_nonnegative
 from bioloid.robots import ChainParameters, ChainRobot, load_chain_robot
 from bioloid.robots.model import ChainView
 from bioloid.servo.ax12 import JointActuator
@@ -72,12 +72,6 @@ def _fraction(name: str, value: float, upper: float = 1.0) -> float:
 def _positive(name: str, value: float) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise InputError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
-
-
-def _nonnegative(name: str, value: float, unit: str = "") -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise InputError(f"{name} must be a finite number >= 0{unit}, got {value!r}")
     return float(value)
 
 
@@ -378,7 +372,7 @@ class RobustBalance:
         self.smoothing = _positive("smoothing", smoothing)
         self.deadzone = _fraction("deadzone", deadzone)
         self.process_noise = _positive("process_noise", process_noise)
-        self.torque_noise = _nonnegative("torque_noise", torque_noise, " N·m")
+        self.torque_noise = check_nonnegative("torque_noise", torque_noise, unit=" N·m")
         self.n = n
         self.posture = post
         if model not in ("controller", "real"):
@@ -486,7 +480,7 @@ class RobustBalance:
                 )
             if not (math.isfinite(mpc_margin) and mpc_margin >= 0):
                 raise InputError(f"mpc_margin must be >= 0 rad, got {mpc_margin!r}")
-            _check_price("mpc_soft", mpc_soft)
+            check_nonnegative("mpc_soft", mpc_soft, what="a finite price")
             ref = self.q_star + self._dx_fixed[:n]
             acts = self._act
             lo = np.maximum(robot.lower[acts] + mpc_margin, ref[acts] - box)
@@ -530,7 +524,7 @@ class RobustBalance:
             rows[n, n : n + k + 1] = 1.0  # the gyroscope: the absolute rate of link k
             rows[n + 1 :, n + 1 :] = np.eye(n - 1)
             steps = [RAD_PER_TICK] * n + [robot.gyro_resolution] + [RADS_PER_SPEED_UNIT] * (n - 1)
-            margin = _nonnegative("cell_margin", cell_margin)
+            margin = check_nonnegative("cell_margin", cell_margin)
             self._kf = CellKalmanFilter(ad, bd, rows, steps, qn, self.kalman_design.P, margin)
         else:
             self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)

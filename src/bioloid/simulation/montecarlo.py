@@ -716,6 +716,23 @@ def run_montecarlo(
     )
 
 
+def local_cluster(workers: int) -> Any:
+    """A ``distributed.LocalCluster`` of ``workers`` single-threaded worker processes.
+
+    No dashboard, and the scheduler's HTTP server on a free port (``":0"``), so that two
+    runs on one machine do not compete for port 8787.
+    """
+    from distributed import LocalCluster
+
+    return LocalCluster(  # type: ignore[no-untyped-call]
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",
+        scheduler_kwargs={"dashboard": False},
+    )
+
+
 @contextmanager
 def dask_client(workers: int, client: Any = None) -> Iterator[Any]:
     """The ``distributed.Client`` a Dask run submits to, closed afterwards if opened here.
@@ -730,7 +747,7 @@ def dask_client(workers: int, client: Any = None) -> Iterator[Any]:
         ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)`` for the
         block).
     """
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if client is not None and not isinstance(client, str):
         yield client
@@ -738,9 +755,7 @@ def dask_client(workers: int, client: Any = None) -> Iterator[Any]:
     cluster = None
     try:
         if client is None:
-            cluster = LocalCluster(  # type: ignore[no-untyped-call]
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-            )
+            cluster = local_cluster(workers)
         cl = Client(cluster if cluster is not None else client)  # type: ignore[no-untyped-call]
         try:
             yield cl
