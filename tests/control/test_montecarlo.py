@@ -350,6 +350,9 @@ def test_a_stopped_robustness_run_keeps_its_chunks_and_resumes(tmp_path: Path) -
         (["robustness", "--controller", "nope"], "nope"),
         (["robustness", "--workers", "0"], "--workers"),
         (["robustness", "--engine", "ray"], "ray"),
+        (["robustness", "--scheduler", "tcp://h:8786"], "needs --engine dask"),
+        (["recovery", "--engine", "ray"], "ray"),
+        (["recovery", "--scheduler", "tcp://h:8786"], "needs --engine dask"),
     ],
 )
 def test_robustness_cli_bad_input(

@@ -173,5 +173,9 @@ def test_recovery_excursions_are_the_same_on_two_processes_as_in_one() -> None:
     one = recovery_excursions(cfg, workers=1)
     assert np.array_equal(one, recovery_excursions(cfg, workers=2))  # index order kept
     assert one[3] == sample_recovery(cfg, 3)  # each entry is its own sample's bound
+    # on Dask's LocalCluster: the same bounds, in the same order
+    assert np.array_equal(one, recovery_excursions(cfg, workers=2, engine="dask"))
+    with pytest.raises(InputError, match="engine must be 'local' or 'dask', got 'ray'"):
+        recovery_excursions(cfg, engine="ray")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="workers must be a positive integer, got 0"):
         recovery_excursions(cfg, workers=0)

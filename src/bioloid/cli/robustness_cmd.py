@@ -99,6 +99,10 @@ def register(app: typer.Typer) -> None:
                 )
         if engine not in ("local", "dask"):
             raise InputError(f"--engine must be 'local' or 'dask', got {engine!r}")
+        if scheduler is not None and engine != "dask":
+            raise InputError(
+                f"--scheduler {scheduler!r} needs --engine dask, got --engine {engine}"
+            )
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}")
         for path in (plot, samples_csv):
@@ -224,6 +228,10 @@ def register(app: typer.Typer) -> None:
         samples: int = typer.Option(100, "--samples", help="Monte Carlo samples."),
         seed: int = typer.Option(0, "--seed", help="Seed of the draws."),
         workers: int = typer.Option(1, "--workers", help="Worker processes."),
+        engine: str = typer.Option("local", "--engine", help="local (processes) or dask."),
+        scheduler: str | None = typer.Option(
+            None, "--scheduler", help="Dask scheduler address (default: a LocalCluster)."
+        ),
         horizon: float = typer.Option(
             0.8, "--horizon", help="Seconds within which the unstable modes must be cancelled."
         ),
@@ -256,13 +264,25 @@ def register(app: typer.Typer) -> None:
 
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}")
+        if engine not in ("local", "dask"):
+            raise InputError(f"--engine must be 'local' or 'dask', got {engine!r}")
+        if scheduler is not None and engine != "dask":
+            raise InputError(
+                f"--scheduler {scheduler!r} needs --engine dask, got --engine {engine}"
+            )
         if not (math.isfinite(horizon) and 0.01 <= horizon <= 5.0):
             raise InputError(f"--horizon must be 0.01…5 s, got {horizon!r}")
         cfg = MonteCarloConfig(samples=samples, seed=seed)
         ok = read_outcomes(outcomes, controller, samples, seed) if outcomes else None
         if samples_csv is not None:
             check_writable(samples_csv)
-        exc = recovery_excursions(cfg, workers=workers, duration=horizon)
+        exc = recovery_excursions(
+            cfg,
+            workers=workers,
+            duration=horizon,
+            engine=engine,  # type: ignore[arg-type]
+            client=scheduler,
+        )
         if samples_csv is not None:
             rows = [
                 {"index": i, "recovery_excursion": float(v)}

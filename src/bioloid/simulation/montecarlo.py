@@ -1005,14 +1005,35 @@ def _recovery_chunk(
 
 
 def recovery_excursions(
-    config: MonteCarloConfig, *, workers: int = 1, duration: float = RECOVERY_HORIZON
+    config: MonteCarloConfig,
+    *,
+    workers: int = 1,
+    duration: float = RECOVERY_HORIZON,
+    engine: Engine = "local",
+    client: Any = None,
 ) -> FloatArray:
-    """:func:`sample_recovery` of every sample of ``config`` (index order), on local processes."""
+    """:func:`sample_recovery` of every sample of ``config``, in index order.
+
+    Parameters
+    ----------
+    config
+        The Monte Carlo draws (``samples`` and ``seed`` as the run whose draws they bound).
+    workers
+        Local processes, or the ``LocalCluster``'s workers when ``engine="dask"`` starts one.
+    duration
+        Seconds within which the unstable modes must be cancelled.
+    engine
+        ``"local"`` (processes) or ``"dask"``, as :func:`run_montecarlo`.
+    client
+        For ``"dask"``: a ``distributed.Client``, a scheduler address or ``None``
+        (:func:`dask_client`).
+    """
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"workers must be a positive integer, got {workers!r}")
+    _check_engine(engine)
     jobs = [(config, idx, duration) for idx in _chunks(range(config.samples), workers * 4)]
     out = np.empty(config.samples)
-    for pairs in _map_local(_recovery_chunk, jobs, workers):
+    for pairs in _map(_recovery_chunk, jobs, workers, engine, client):
         for i, v in pairs:
             out[i] = v
     return out
