@@ -32,6 +32,14 @@ CHECKPOINT_SAMPLES = 10
 BASIN_LEANS = (-0.06, -0.05, -0.04, -0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
 
 
+def _check_engine(engine: str, scheduler: str | None) -> None:
+    """Refuse an unknown ``--engine``, and a ``--scheduler`` that it would not use."""
+    if engine not in ("local", "dask"):
+        raise InputError(f"--engine must be 'local' or 'dask', got {engine!r}")
+    if scheduler is not None and engine != "dask":
+        raise InputError(f"--scheduler {scheduler!r} needs --engine dask, got --engine {engine}")
+
+
 def register(app: typer.Typer) -> None:
     """Add the top-level ``robustness`` command."""
 
@@ -97,12 +105,7 @@ def register(app: typer.Typer) -> None:
                 raise InputError(
                     f"{what} {name!r} is unknown; expected one of {sorted(CONTROLLERS)}"
                 )
-        if engine not in ("local", "dask"):
-            raise InputError(f"--engine must be 'local' or 'dask', got {engine!r}")
-        if scheduler is not None and engine != "dask":
-            raise InputError(
-                f"--scheduler {scheduler!r} needs --engine dask, got --engine {engine}"
-            )
+        _check_engine(engine, scheduler)
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}")
         for path in (plot, samples_csv):
@@ -264,12 +267,7 @@ def register(app: typer.Typer) -> None:
 
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}")
-        if engine not in ("local", "dask"):
-            raise InputError(f"--engine must be 'local' or 'dask', got {engine!r}")
-        if scheduler is not None and engine != "dask":
-            raise InputError(
-                f"--scheduler {scheduler!r} needs --engine dask, got --engine {engine}"
-            )
+        _check_engine(engine, scheduler)
         if not (math.isfinite(horizon) and 0.01 <= horizon <= 5.0):
             raise InputError(f"--horizon must be 0.01…5 s, got {horizon!r}")
         cfg = MonteCarloConfig(samples=samples, seed=seed)
