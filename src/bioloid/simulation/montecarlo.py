@@ -669,9 +669,7 @@ def run_montecarlo(
         raise InputError("run_montecarlo: give at least one controller")
     for nm in names:  # fail early, in this process, on an unknown name or option
         check_controller(nm, ts=config.ts, **((options or {}).get(nm) or {}))
-    if not (isinstance(workers, int) and workers >= 1):
-        raise InputError(f"workers must be a positive integer, got {workers!r}")
-    _check_engine(engine)
+    _check_pool(workers, engine)
     if chunk_size is not None and not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise InputError(f"chunk_size must be a positive integer or None, got {chunk_size!r}")
     opts = dict(options or {})
@@ -744,8 +742,7 @@ def dask_client(workers: int, client: Any = None) -> Iterator[Any]:
     client
         A ``distributed.Client`` (used as it is, left open), a scheduler address
         (``"tcp://host:8786"``: connected, then closed) or ``None`` (a
-        ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)`` for the
-        block).
+        :func:`local_cluster` of ``workers`` for the block).
     """
     from distributed import Client
 
@@ -791,6 +788,13 @@ def _map_dask(
 def _check_engine(engine: str) -> None:
     if engine not in ("local", "dask"):
         raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")
+
+
+def _check_pool(workers: int, engine: str) -> None:
+    """Refuse a worker count that is not a positive integer, and an unknown engine."""
+    if not (isinstance(workers, int) and workers >= 1):
+        raise InputError(f"workers must be a positive integer, got {workers!r}")
+    _check_engine(engine)
 
 
 def _map(
@@ -1028,9 +1032,7 @@ def recovery_excursions(
         For ``"dask"``: a ``distributed.Client``, a scheduler address or ``None``
         (:func:`dask_client`).
     """
-    if not (isinstance(workers, int) and workers >= 1):
-        raise InputError(f"workers must be a positive integer, got {workers!r}")
-    _check_engine(engine)
+    _check_pool(workers, engine)
     jobs = [(config, idx, duration) for idx in _chunks(range(config.samples), workers * 4)]
     out = np.empty(config.samples)
     for pairs in _map(_recovery_chunk, jobs, workers, engine, client):
