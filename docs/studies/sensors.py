@@ -1,0 +1,111 @@
+"""Study: the Monte Carlo with finer sensors than the thesis's (docs/control.md).
+
+Not part of the package and not run by the tests: it reproduces the table of
+docs/control.md, "Finer sensors: what 95 % takes". The draws are those of ``bioloid
+robustness`` (seed 0, 30 s), run through ``montecarlo.run_sample``. The only change is
+the sensors' resolution, and the controller is told the new one:
+
+* the robot data's gyroscope step (``ChainRobot.gyro_resolution``, 10 °/s in the
+  thesis, chapter 4, "Friction and Gyroscope resolution") is replaced, so that the
+  plant's gyroscope and the controller's Kalman filter both use the new step;
+* the encoders' step (0.293°, the AX-12's 1,024 ticks over 300°) is replaced in the
+  sensors and in the filter's quantisation variance (``bioloid.control.robust``
+  reads it from ``bioloid.units.RAD_PER_TICK``, which this script rebinds there).
+
+The servos' speed readings keep their 0.111 rpm step. ``NAME`` and ``OPTS`` are as in
+``near_fstar.py run`` (it registers the ``near`` controller).
+
+Usage::
+
+    python docs/studies/sensors.py run NAME IDX.json OPTS GYRO_DEG_S ENC_DEG OUT.jsonl
+    python docs/studies/sensors.py bands OUT.jsonl [OUT.jsonl ...]
+
+``run`` appends one JSON line per draw to ``OUT.jsonl`` and skips the draws already there,
+so a stopped run goes on where it stopped; ``bands`` counts the balanced draws of the
+files together by d = f − f* (``data/d_fstar_seed0_1000.json``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import lzma
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import near_fstar  # noqa: F401  (registers the study controller ``near``)
+
+import bioloid.control.robust as robust
+from bioloid.robots import load_chain_robot
+from bioloid.simulation import montecarlo as mc
+from bioloid.simulation.sensors import SensorConfig
+
+HERE = Path(__file__).parent / "data"
+EDGES = (-0.06, -0.012, 0.012, 0.06)
+LABELS = ("< -0.06", "-0.06…-0.012", "-0.012…+0.012", "+0.012…+0.06", "> +0.06")
+
+
+def use_sensors(gyro_deg_s: float, encoder_deg: float) -> None:
+    """Give the plant and the controller a gyroscope step and an encoder step (degrees)."""
+    encoder = math.radians(encoder_deg)
+    robot = dataclasses.replace(
+        load_chain_robot("gymnast"), gyro_resolution=math.radians(gyro_deg_s)
+    )
+    patches: list[tuple[ModuleType, str, object]] = [
+        (mc, "load_chain_robot", lambda name: robot),  # build_sample's nominal robot
+        (mc, "SensorConfig", functools.partial(SensorConfig, encoder_resolution=encoder)),
+        (robust, "RAD_PER_TICK", encoder),  # RobustBalance's quantisation variance
+    ]
+    for module, name, value in patches:  # looked up at call time, so rebinding them works
+        setattr(module, name, value)
+
+
+def _one(job: tuple[str, int, dict[str, Any], float, float]) -> dict[str, Any]:
+    name, index, opts, gyro, encoder = job
+    use_sensors(gyro, encoder)
+    cfg = mc.MonteCarloConfig(samples=1000, duration=30.0)
+    r = mc.run_sample(name, cfg, index, opts)
+    return {"i": index, "ok": r.success, "fell": r.fell_at, "reason": r.reason}
+
+
+def _read(paths: list[str]) -> dict[int, bool]:
+    out: dict[int, bool] = {}
+    for path in paths:
+        opener = lzma.open if path.endswith(".xz") else open
+        with opener(path, "rt") as fh:
+            for line in fh:
+                r = json.loads(line)
+                out[int(r["i"])] = bool(r["ok"])
+    return out
+
+
+def main(argv: list[str]) -> None:
+    """Command line (see the module docstring)."""
+    if argv[0] == "bands":
+        got = _read(argv[1:])
+        d = json.loads((HERE / "d_fstar_seed0_1000.json").read_text())
+        for k, label in enumerate(LABELS):
+            band = [i for i in got if sum(d[str(i)] >= e for e in EDGES) == k]
+            print(f"{label:>15}: {sum(got[i] for i in band)}/{len(band)}")
+        print(f"{'all':>15}: {sum(got.values())}/{len(got)}")
+        return
+    name, opts = argv[1], json.loads(argv[3])
+    gyro, encoder, path = float(argv[4]), float(argv[5]), Path(argv[6])
+    indices = [int(i) for i in json.loads(Path(argv[2]).read_text())]
+    done = set(_read([str(path)])) if path.exists() else set()
+    jobs = [(name, i, opts, gyro, encoder) for i in indices if i not in done]
+    with ProcessPoolExecutor(2) as pool, open(path, "a") as fh:
+        for r in pool.map(_one, jobs, chunksize=1):
+            fh.write(json.dumps(r) + "\n")
+            fh.flush()
+    got = _read([str(path)])
+    print(sum(got.values()), "/", len(got))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
