@@ -24,6 +24,7 @@ from pathlib import Path
 
 HERE = Path(__file__).parent / "data"
 EDGES = (-0.06, -0.012, 0.012, 0.06)
+LABELS = ("< -0.06", "-0.06…-0.012", "-0.012…+0.012", "+0.012…+0.06", "> +0.06")
 
 
 def band(d: float) -> int:
@@ -46,7 +47,6 @@ def main(argv: list[str]) -> None:
     dpath = Path(argv[1]) if len(argv) > 1 else HERE / "d_fstar_seed0_1000.json"
     d = {int(k): v for k, v in json.loads(dpath.read_text()).items()}
     rows = read_rows(samples)
-    labels = ["< -0.06", "-0.06…-0.012", "-0.012…+0.012", "+0.012…+0.06", "> +0.06"]
     for name in sorted({r["controller"] for r in rows}):
         mine = [r for r in rows if r["controller"] == name]
         ok, tot = Counter[int](), Counter[int]()
@@ -60,7 +60,7 @@ def main(argv: list[str]) -> None:
                 why["joint limit" if "past its limit" in r["reason"] else "CoG / other"] += 1
         good = sum(ok.values())
         print(f"{name}: {good} of {len(mine)} ({100 * good / len(mine):.1f} %)")
-        for b, lab in enumerate(labels):
+        for b, lab in enumerate(LABELS):
             print(f"  d {lab:>14}: {ok[b]:4d} / {tot[b]:4d}")
         print("  falls:", dict(why))
 

@@ -39,6 +39,7 @@ from types import ModuleType
 from typing import Any
 
 import near_fstar  # noqa: F401  (registers the study controller ``near``)
+from bands import LABELS, band
 
 import bioloid.control.robust as robust
 from bioloid.robots import load_chain_robot
@@ -46,8 +47,6 @@ from bioloid.simulation import montecarlo as mc
 from bioloid.simulation.sensors import SensorConfig
 
 HERE = Path(__file__).parent / "data"
-EDGES = (-0.06, -0.012, 0.012, 0.06)
-LABELS = ("< -0.06", "-0.06…-0.012", "-0.012…+0.012", "+0.012…+0.06", "> +0.06")
 
 
 def use_sensors(gyro_deg_s: float, encoder_deg: float) -> None:
@@ -86,14 +85,16 @@ def _read(paths: list[str]) -> dict[int, bool]:
 
 def main(argv: list[str]) -> None:
     """Command line (see the module docstring)."""
-    if argv[0] == "bands":
+    if argv[:1] == ["bands"] and len(argv) > 1:
         got = _read(argv[1:])
         d = json.loads((HERE / "d_fstar_seed0_1000.json").read_text())
         for k, label in enumerate(LABELS):
-            band = [i for i in got if sum(d[str(i)] >= e for e in EDGES) == k]
-            print(f"{label:>15}: {sum(got[i] for i in band)}/{len(band)}")
+            members = [i for i in got if band(d[str(i)]) == k]
+            print(f"{label:>15}: {sum(got[i] for i in members)}/{len(members)}")
         print(f"{'all':>15}: {sum(got.values())}/{len(got)}")
         return
+    if argv[:1] != ["run"] or len(argv) != 7:
+        raise SystemExit(f"usage: see the docstring\n{__doc__}")
     name, opts = argv[1], json.loads(argv[3])
     gyro, encoder, path = float(argv[4]), float(argv[5]), Path(argv[6])
     indices = [int(i) for i in json.loads(Path(argv[2]).read_text())]
