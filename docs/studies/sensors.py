@@ -64,9 +64,8 @@ def use_sensors(gyro_deg_s: float, encoder_deg: float) -> None:
         setattr(module, name, value)
 
 
-def _one(job: tuple[str, int, dict[str, Any], float, float]) -> dict[str, Any]:
-    name, index, opts, gyro, encoder = job
-    use_sensors(gyro, encoder)
+def _one(job: tuple[str, int, dict[str, Any]]) -> dict[str, Any]:
+    name, index, opts = job
     cfg = mc.MonteCarloConfig(samples=1000, duration=30.0)
     r = mc.run_sample(name, cfg, index, opts)
     return {"i": index, "ok": r.success, "fell": r.fell_at, "reason": r.reason}
@@ -99,8 +98,10 @@ def main(argv: list[str]) -> None:
     gyro, encoder, path = float(argv[4]), float(argv[5]), Path(argv[6])
     indices = [int(i) for i in json.loads(Path(argv[2]).read_text())]
     done = set(_read([str(path)])) if path.exists() else set()
-    jobs = [(name, i, opts, gyro, encoder) for i in indices if i not in done]
-    with ProcessPoolExecutor(2) as pool, open(path, "a") as fh:
+    jobs = [(name, i, opts) for i in indices if i not in done]
+    # each worker process takes the sensors once, before its first draw
+    pool = ProcessPoolExecutor(2, initializer=use_sensors, initargs=(gyro, encoder))
+    with pool, open(path, "a") as fh:
         for r in pool.map(_one, jobs, chunksize=1):
             fh.write(json.dumps(r) + "\n")
             fh.flush()
