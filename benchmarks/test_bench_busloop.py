@@ -18,8 +18,8 @@ import pytest
 from bioloid.bus import Bus, MemoryTransport
 from bioloid.control.registry import make_controller
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.busloop import HandstandRunner, virtual_gymnast
-from bioloid.simulation.scenarios import get_scenario, run_scenario
+from bioloid.run import HandstandRunner, virtual_gymnast
+from bioloid.studies.scenarios import get_scenario, run_scenario
 
 from .conftest import best_time
 

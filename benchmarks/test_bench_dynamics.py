@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from benchmarks.conftest import best_time
-from bioloid.dynamics import PlanarChain
-from bioloid.robots import ChainParameters
+from bioloid.dynamics import ChainParameters, PlanarChain
 
 BATCH = 10_000
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.conftest import best_time
-from bioloid.simulation.montecarlo import MonteCarloConfig, local_cluster, run_montecarlo
+from bioloid.studies.montecarlo import MonteCarloConfig, local_cluster, run_montecarlo
 
 CONFIG = MonteCarloConfig(samples=8, seed=0, duration=2.0)
 CONTROLLERS = ("identified", "dlqr")
@@ -31,7 +31,7 @@ def test_montecarlo_throughput(benchmark, engine: str, serial_time: float) -> No
         from distributed import Client
 
         with local_cluster(2) as cluster, Client(cluster) as client:
-            client.run(lambda: __import__("bioloid.simulation.montecarlo"))  # warm imports
+            client.run(lambda: __import__("bioloid.studies.montecarlo"))  # warm imports
             result = benchmark.pedantic(
                 run_montecarlo,
                 args=(CONTROLLERS, CONFIG),

@@ -13,7 +13,7 @@ import pytest
 
 from benchmarks.conftest import best_time
 from bioloid.simulation.plants import make_plant
-from bioloid.simulation.scenarios import get_scenario, run_scenario
+from bioloid.studies.scenarios import get_scenario, run_scenario
 
 DURATION = 10.0
 

@@ -24,7 +24,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "api.md"
 SKIP_PREFIXES = ("bioloid.cli",)
-# the layers, bottom-up (STYLE.md); modules outside them come after, by name
+# the layers, bottom-up (docs/architecture.md); modules outside them come after, by name
 LAYERS = (
     "errors",
     "units",
@@ -33,11 +33,16 @@ LAYERS = (
     "protocol",
     "bus",
     "servo",
-    "robots",
     "dynamics",
+    "robots",
     "control",
     "identification",
+    "motions",
+    "locomotion",
     "simulation",
+    "studies",
+    "run",
+    "envs",
     "viz",
 )
 

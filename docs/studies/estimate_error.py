@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from bioloid.control.base import Measurement
 from bioloid.control.robust import RobustBalance
-from bioloid.simulation.montecarlo import MonteCarloConfig, build_sample
+from bioloid.studies.montecarlo import MonteCarloConfig, build_sample
 
 
 class Logged:

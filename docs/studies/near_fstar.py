@@ -13,7 +13,7 @@ Usage::
 
 ``NAME`` is ``identified`` or ``near``; ``OPTS`` a JSON object of the factory's options
 (for ``near``: ``{"near": {"Q": [100, 1000, 1000, 100, 100, 100]}}``); ``CONFIG`` a JSON
-object of :class:`~bioloid.simulation.montecarlo.MonteCarloConfig` fields
+object of :class:`~bioloid.studies.montecarlo.MonteCarloConfig` fields
 (``{"gyro": false}`` gives the gyroscope the true rate).
 """
 
@@ -26,9 +26,8 @@ from typing import Any
 
 import numpy as np
 
-import bioloid.control.registry as registry
-import bioloid.simulation.hangtest as hangtest
 from bioloid.control.base import Controller
+from bioloid.control.registry import ControllerSpec, register_controller
 from bioloid.control.robust import (
     IDENTIFIED_POSTURE,
     identified_controller,
@@ -36,7 +35,7 @@ from bioloid.control.robust import (
 )
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import ChainRobot, load_chain_robot
-from bioloid.simulation import montecarlo as mc
+from bioloid.studies import montecarlo as mc
 
 
 def _options(opts: dict[str, Any]) -> dict[str, Any]:
@@ -62,9 +61,9 @@ def near_controller(
     return identified_controller(robot, chain=chain, **_options(options))
 
 
-registry.CONTROLLERS["near"] = near_controller
-registry.NEEDS_IDENTIFICATION = frozenset({*registry.NEEDS_IDENTIFICATION, "near"})
-hangtest.NEEDS_IDENTIFICATION = registry.NEEDS_IDENTIFICATION  # type: ignore[attr-defined]
+register_controller(
+    "near", ControllerSpec(near_controller, needs_identification=True), replace=True
+)
 
 
 def distance_to_fstar(index: int) -> tuple[int, float]:

@@ -11,7 +11,7 @@ Usage::
     python docs/studies/posture.py run IDX.json "[0.3, 1.2]" DUR OUT.json [CONFIG]
 
 ``IDX.json`` is a JSON list of sample indices; ``CONFIG`` a JSON object of
-:class:`~bioloid.simulation.montecarlo.MonteCarloConfig` fields (``{"encoders": false,
+:class:`~bioloid.studies.montecarlo.MonteCarloConfig` fields (``{"encoders": false,
 "gyro": false}`` gives both sensors the true values).
 """
 
@@ -26,10 +26,9 @@ from typing import Any
 import numpy as np
 
 from bioloid.control.robust import controllability_margin, uncontrollable_friction
-from bioloid.control.swingup import upright_equilibrium
-from bioloid.dynamics import PlanarChain
+from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.robots import load_chain_robot
-from bioloid.simulation import montecarlo as mc
+from bioloid.studies import montecarlo as mc
 
 
 def margin(posture: tuple[float, float]) -> None:

@@ -43,7 +43,7 @@ from bands import LABELS, band
 
 import bioloid.control.robust as robust
 from bioloid.robots import load_chain_robot
-from bioloid.simulation import montecarlo as mc
+from bioloid.studies import montecarlo as mc
 from bioloid.simulation.sensors import SensorConfig
 
 HERE = Path(__file__).parent / "data"

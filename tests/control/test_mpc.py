@@ -9,8 +9,7 @@ from scipy.optimize import minimize
 
 from bioloid.control.lqr import dlqr
 from bioloid.control.mpc import ConstrainedLQR
-from bioloid.control.swingup import upright_equilibrium
-from bioloid.dynamics import PlanarChain, linearize
+from bioloid.dynamics import PlanarChain, linearize, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 

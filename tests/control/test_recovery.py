@@ -14,16 +14,11 @@ from numpy.testing import assert_allclose
 from bioloid.cli.main import main
 from bioloid.control.recovery import recovery_excursion, recovery_lp, unstable_left_modes
 from bioloid.control.robust import hand_friction, uncontrollable_friction
-from bioloid.control.swingup import upright_equilibrium
-from bioloid.dynamics import PlanarChain
+from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.montecarlo import (
-    MonteCarloConfig,
-    draw_sample,
-    recovery_excursions,
-    sample_recovery,
-)
+from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample
+from bioloid.studies.recovery import recovery_excursions, sample_recovery
 
 
 @pytest.mark.parametrize(("a", "b", "n"), [(1.05, 0.2, 30), (1.3, -0.5, 8), (1.01, 1.0, 100)])

@@ -16,7 +16,7 @@ from bioloid.dynamics import PlanarChain, linearize
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 from bioloid.servo.ax12 import JointActuator
-from bioloid.simulation.scenarios import get_scenario, run_scenario
+from bioloid.studies.scenarios import get_scenario, run_scenario
 
 # eq. 6.8 (Ts = 0.01, Q = 100·I6, R = I2), with the ERRATA's sign of entry (2, 2)
 K_6_8 = np.array(
@@ -118,8 +118,7 @@ def test_uncontrollable_friction_is_the_two_link_closed_form(seed: int) -> None:
     λ² = −K₁₂/M₁₂ and f = (−K₁₁ − λ²M₁₁)/λ (K the gravity stiffness at the handstand).
     """
     from bioloid.control.robust import uncontrollable_friction
-    from bioloid.control.swingup import upright_equilibrium
-    from bioloid.robots import ChainParameters
+    from bioloid.dynamics import ChainParameters, upright_equilibrium
 
     rng = np.random.default_rng(seed)
     chain = PlanarChain(
@@ -267,7 +266,7 @@ def _estimate_errors(index: int, duration: float, **options: object) -> tuple[fl
     """Run ``identified`` with ``options`` on Monte Carlo draw ``index`` (seed 0, the issue's
     quantised sensors and the draw's dead zone, planar plant) for ``duration`` s; return the
     rms errors of its estimated q₁ (rad) and q̇₁ (rad/s) against the simulated truth."""
-    from bioloid.simulation.montecarlo import MonteCarloConfig, build_sample
+    from bioloid.studies.montecarlo import MonteCarloConfig, build_sample
 
     setup = build_sample("identified", MonteCarloConfig(samples=1), index, dict(options))
     ctrl = setup.controller

@@ -10,8 +10,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from bioloid.cli.main import main
-from bioloid.control.swingup import _casadi_dynamics, plan_swingup, upright_equilibrium
-from bioloid.dynamics import PlanarChain
+from bioloid.control.swingup import _casadi_dynamics, plan_swingup
+from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 

@@ -6,11 +6,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from bioloid.control.swingup import upright_equilibrium
-from bioloid.dynamics import PlanarChain
+from bioloid.dynamics import ChainParameters, PlanarChain, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
-from bioloid.robots.model import ChainParameters
 
 
 def _random_chain(n: int, seed: int) -> PlanarChain:

@@ -9,8 +9,8 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from bioloid.dynamics import PlanarChain
-from bioloid.robots import ChainParameters, load_chain_robot
+from bioloid.dynamics import ChainParameters, PlanarChain
+from bioloid.robots import load_chain_robot
 
 
 def thesis_3link(p: ChainParameters, q: np.ndarray, qd: np.ndarray):  # type: ignore[no-untyped-def]

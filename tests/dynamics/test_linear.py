@@ -9,6 +9,7 @@ import scipy.signal
 
 from bioloid.control.lqr import dlqr, lqr
 from bioloid.dynamics import (
+    ChainParameters,
     PlanarChain,
     equilibrium_input,
     handstand,
@@ -16,7 +17,7 @@ from bioloid.dynamics import (
     numeric_jacobian,
 )
 from bioloid.errors import InputError, ModelError
-from bioloid.robots import ChainParameters, load_chain_robot
+from bioloid.robots import load_chain_robot
 
 
 def random_chain(n: int, rng: np.random.Generator, *, offsets: bool = False) -> PlanarChain:

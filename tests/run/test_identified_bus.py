@@ -26,22 +26,22 @@ from bioloid.cli.run_cmd import load_identification
 from bioloid.control.registry import make_controller
 from bioloid.identification.chain import IDENTIFICATION_FORMAT, ChainIdentification
 from bioloid.robots import ChainRobot, load_chain_robot
-from bioloid.simulation.actuators import ServoActuator
-from bioloid.simulation.busloop import (
+from bioloid.run import (
     HandstandRunner,
     run_hanging_experiment_bus,
     virtual_gymnast,
 )
-from bioloid.simulation.hangtest import (
+from bioloid.simulation.actuators import ServoActuator
+from bioloid.simulation.loop import simulate
+from bioloid.simulation.plants import make_plant
+from bioloid.simulation.sensors import SensorConfig
+from bioloid.studies.hangtest import (
     HangingRecord,
     controller_options,
     hanging_x0,
     run_hanging_experiment,
 )
-from bioloid.simulation.loop import simulate
-from bioloid.simulation.plants import make_plant
-from bioloid.simulation.scenarios import get_scenario, run_scenario
-from bioloid.simulation.sensors import SensorConfig
+from bioloid.studies.scenarios import get_scenario, run_scenario
 
 from .conftest import BIOLOID, ENV, Proc
 

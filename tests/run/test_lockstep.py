@@ -23,8 +23,8 @@ from bioloid.bus import Bus, MemoryTransport
 from bioloid.control.registry import make_controller
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.busloop import HandstandRunner, read_log, virtual_gymnast
-from bioloid.simulation.scenarios import get_scenario, run_scenario
+from bioloid.run import HandstandRunner, read_log, virtual_gymnast
+from bioloid.studies.scenarios import get_scenario, run_scenario
 
 from .conftest import BIOLOID, ENV, Proc
 

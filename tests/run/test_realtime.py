@@ -16,7 +16,7 @@ import pytest
 
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.busloop import loop_report, read_log
+from bioloid.run import loop_report, read_log
 
 from .conftest import BIOLOID, ENV, Proc
 
@@ -157,10 +157,10 @@ def test_wall_clock_physics_holds_with_a_healthy_machines_timing(
     hips read after the gyro it fell within a second; read in a palindrome about the gyro
     (every joint's mean read time the gyro's) it holds."""
     import bioloid.bus.virtual as virtual
-    import bioloid.simulation.busloop as busloop
+    import bioloid.run.runner as busloop
     from bioloid.bus import Bus, MemoryTransport
     from bioloid.control.registry import make_controller
-    from bioloid.simulation.busloop import HandstandRunner, virtual_gymnast
+    from bioloid.run import HandstandRunner, virtual_gymnast
 
     clock = _FakeClock(seed, per_transaction, per_transaction / 3)
     monkeypatch.setattr(virtual, "time", clock)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from bioloid.bus import Bus
-from bioloid.simulation.busloop import read_log
+from bioloid.run import read_log
 
 from .conftest import BIOLOID, ENV, Proc, start_runner
 

@@ -12,8 +12,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from bioloid.simulation.montecarlo import MonteCarloConfig, run_montecarlo
-from bioloid.simulation.report import compare, report_markdown, run_suite
+from bioloid.studies.montecarlo import MonteCarloConfig, run_montecarlo
+from bioloid.studies.report import compare, report_markdown, run_suite
 
 DATA = Path(__file__).parent / "data" / "golden.json"
 

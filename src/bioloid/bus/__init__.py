@@ -6,7 +6,7 @@ from __future__ import annotations
 from bioloid.bus.budget import Budget, budget
 from bioloid.bus.client import Bus, BusStats, ScanResult
 from bioloid.bus.cm5 import CM5Client, CM5Endpoint, CM5Sample
-from bioloid.bus.loop import LoopReport, run_cm5_stream, run_loop
+from bioloid.bus.loop import LoopReport, loop_statistics, run_cm5_stream, run_loop, sleep_until
 from bioloid.bus.server import BusServer, EepromStore, LinePacer
 from bioloid.bus.transport import MemoryTransport, SerialTransport, Transport
 from bioloid.bus.virtual import BusDevice, DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
@@ -32,6 +32,8 @@ __all__ = [
     "VirtualAX12",
     "VirtualBus",
     "budget",
+    "loop_statistics",
     "run_cm5_stream",
     "run_loop",
+    "sleep_until",
 ]

@@ -6,11 +6,24 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from bioloid.bus.cm5 import CM5Client
 from bioloid.errors import InputError
+
+
+class Clock(Protocol):
+    """What :func:`sleep_until` needs of a clock: the ``time`` module's two functions."""
+
+    def monotonic(self) -> float:
+        """Seconds on a clock that never goes back."""
+        ...
+
+    def sleep(self, seconds: float, /) -> None:
+        """Wait ``seconds``."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -59,13 +72,35 @@ class LoopReport:
     elapsed: float = 0.0
 
 
-def _report(
+def loop_statistics(
     starts: Sequence[float],
     latencies: Sequence[float],
     nominal: float | None,
     missed: int = 0,
     elapsed: float | None = None,
 ) -> LoopReport:
+    """What a loop achieved, from its cycles' start times and round-trip latencies.
+
+    Parameters
+    ----------
+    starts
+        Each cycle's start (s, monotonic clock).
+    latencies
+        Each cycle's round trip (s).
+    nominal
+        The rate asked for (Hz), or ``None`` when free-running (jitter is then about the
+        mean period, and no overrun is counted).
+    missed
+        Slots skipped because the loop ran a whole period late.
+    elapsed
+        Wall time of the whole loop (s); default first start to last cycle's end.
+
+    Returns
+    -------
+    LoopReport
+        Rate, period and jitter percentiles (jitter = |period − 1/rate|), latency, overruns
+        (a round trip longer than the period).
+    """
     t = np.asarray(starts)
     lat = np.asarray(latencies)
     if len(t) < 2:
@@ -92,12 +127,18 @@ def _report(
     )
 
 
-def _sleep_until(deadline: float) -> None:
+def sleep_until(deadline: float, clock: Clock | None = None) -> None:
+    """Wait until ``clock.monotonic()`` reaches ``deadline``: sleep, then spin the last 0.5 ms.
+
+    ``clock`` is anything with ``monotonic()`` and ``sleep(seconds)``: the ``time`` module
+    (the default), or a caller's own (a simulated clock in a test).
+    """
+    c: Clock = clock if clock is not None else time
     while True:
-        left = deadline - time.monotonic()
+        left = deadline - c.monotonic()
         if left <= 0:
             return
-        time.sleep(left - 0.0005 if left > 0.001 else 0)
+        c.sleep(left - 0.0005 if left > 0.001 else 0)
 
 
 def run_loop(step: Callable[[int], object], cycles: int, rate: float | None = 100.0) -> LoopReport:
@@ -135,13 +176,13 @@ def run_loop(step: Callable[[int], object], cycles: int, rate: float | None = 10
                 missed += skip
                 slot += skip
                 deadline = t0 + slot * period
-            _sleep_until(deadline)
+            sleep_until(deadline)
         s = time.monotonic()
         step(k)
         starts.append(s)
         lat.append(time.monotonic() - s)
         slot += 1
-    return _report(starts, lat, rate or None, missed, time.monotonic() - t0)
+    return loop_statistics(starts, lat, rate or None, missed, time.monotonic() - t0)
 
 
 def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopReport:
@@ -167,4 +208,4 @@ def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopRep
             client.send()
         del k
     lat = [g - s for g, s in zip(got, sent, strict=True)]
-    return _report(got, lat, None, elapsed=got[-1] - sent[0])
+    return loop_statistics(got, lat, None, elapsed=got[-1] - sent[0])

@@ -35,8 +35,8 @@ def register(app: typer.Typer) -> None:
 
         Example: bioloid report thesis -o report/ --json
         """
-        from bioloid.simulation.report import compare, report_html, report_markdown, run_suite
-        from bioloid.simulation.scenarios import SCENARIOS
+        from bioloid.studies.report import compare, report_html, report_markdown, run_suite
+        from bioloid.studies.scenarios import SCENARIOS
         from bioloid.viz.trajectory_plot import plot_trajectory
 
         out_dir = Path(out)

@@ -89,10 +89,10 @@ def register(app: typer.Typer) -> None:
         Example: bioloid robustness --controller identified --samples 200 --workers 2 --json
         """
         from bioloid.control.registry import CONTROLLERS
-        from bioloid.simulation.montecarlo import (
+        from bioloid.studies.basin import basin_sweeps
+        from bioloid.studies.montecarlo import (
             MonteCarloConfig,
             SampleResult,
-            basin_sweeps,
             check_done,
             dask_client,
             results_from_rows,
@@ -263,7 +263,8 @@ def register(app: typer.Typer) -> None:
 
         import numpy as np
 
-        from bioloid.simulation.montecarlo import MonteCarloConfig, recovery_excursions
+        from bioloid.studies.montecarlo import MonteCarloConfig
+        from bioloid.studies.recovery import recovery_excursions
 
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}")
@@ -333,7 +334,7 @@ def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[b
     Each row's friction is checked against the draw of the same index (``seed``), so a file
     from another seed or configuration is refused rather than joined to the wrong draws.
     """
-    from bioloid.simulation.montecarlo import MonteCarloConfig, draw_sample
+    from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample
 
     if not Path(path).is_file():
         raise InputError(f"--outcomes {path!r}: no such file (write one with --samples-csv)")

@@ -50,8 +50,8 @@ def physics_bus(
     """
     from bioloid.bus.physics import world_csv
     from bioloid.io import atomic_write_text, check_writable
-    from bioloid.simulation.busloop import virtual_gymnast
-    from bioloid.simulation.scenarios import DEFAULT_X0
+    from bioloid.run import virtual_gymnast
+    from bioloid.studies.scenarios import DEFAULT_X0
 
     if robot_name != "gymnast":
         raise InputError(f"--physics needs --robot gymnast, got --robot {robot_name!r}")
@@ -59,8 +59,8 @@ def physics_bus(
         check_writable(Path(record))
     if x0 == "hanging":
         from bioloid.robots import load_chain_robot
-        from bioloid.simulation.hangtest import hanging_x0
         from bioloid.simulation.plants import make_plant
+        from bioloid.studies.hangtest import hanging_x0
 
         start: Any = hanging_x0(make_plant("planar", load_chain_robot("gymnast"), com="real"))
     else:
@@ -169,7 +169,7 @@ def load_identification(path: str, robot: Any) -> dict[str, Any]:
     import json
 
     from bioloid.identification.chain import ChainIdentification
-    from bioloid.simulation.hangtest import controller_options
+    from bioloid.studies.hangtest import controller_options
 
     file = Path(path)
     try:
@@ -239,7 +239,7 @@ def register(app: typer.Typer) -> None:
         from bioloid.bus import Bus, SerialTransport
         from bioloid.control.registry import CONTROLLERS, NEEDS_IDENTIFICATION, make_controller
         from bioloid.robots import load_chain_robot
-        from bioloid.simulation.busloop import HandstandRunner
+        from bioloid.run import HandstandRunner
 
         _check_loop(rate, duration, board_id, hands)
         if controller not in CONTROLLERS:
@@ -327,8 +327,8 @@ def register(app: typer.Typer) -> None:
         from bioloid.bus import Bus, SerialTransport
         from bioloid.io import check_writable
         from bioloid.robots import load_chain_robot
-        from bioloid.simulation.busloop import run_hanging_experiment_bus
-        from bioloid.simulation.hangtest import HangingExperiment
+        from bioloid.run import run_hanging_experiment_bus
+        from bioloid.studies.hangtest import HangingExperiment
 
         _check_loop(rate, duration, board_id, "board")
         check_writable(Path(save))

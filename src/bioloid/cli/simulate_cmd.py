@@ -56,7 +56,7 @@ def _compensation(text: str) -> Any:
 
 
 def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
-    from bioloid.simulation.scenarios import get_scenario, run_scenario
+    from bioloid.studies.scenarios import get_scenario, run_scenario
 
     sc = get_scenario(str(opts.get("scenario") or "dlqr-10ms"))
     x0 = opts.get("x0")
@@ -246,7 +246,7 @@ def register(app: typer.Typer) -> None:
 
         Example: bioloid simulate scenarios --json
         """
-        from bioloid.simulation.scenarios import SCENARIOS
+        from bioloid.studies.scenarios import SCENARIOS
 
         if json_out:
             emit_json([s.to_dict() for s in SCENARIOS.values()])

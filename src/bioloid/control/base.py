@@ -69,3 +69,34 @@ class Controller(Protocol):
     def compute(self, t: float, meas: Measurement) -> FloatArray:
         """Torques of the actuated joints (N·m), shape (l,), for the measurement at ``t``."""
         ...
+
+
+@runtime_checkable
+class HasSetPoint(Protocol):
+    """A controller that balances about a set point of its own (not the straight handstand).
+
+    Attributes
+    ----------
+    q_ref
+        The joint angles it steers to (rad, absolute q1), shape (n,).
+    """
+
+    @property
+    def q_ref(self) -> FloatArray:
+        """The set point's joint angles (rad)."""
+        ...
+
+
+@runtime_checkable
+class Named(Protocol):
+    """A controller with a name for logs and reports (``"dlqr"``, ``"identified"``, …)."""
+
+    @property
+    def name(self) -> str:
+        """The controller's name."""
+        ...
+
+
+def controller_name(controller: object) -> str:
+    """``controller.name`` for a :class:`Named` controller, else its class name."""
+    return controller.name if isinstance(controller, Named) else type(controller).__name__

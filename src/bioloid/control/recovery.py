@@ -288,7 +288,7 @@ def recovery_excursion(
     RecoveryBound
         ``value`` in rad.
     """
-    from bioloid.control.swingup import upright_equilibrium
+    from bioloid.dynamics import upright_equilibrium
 
     n = chain.n
     q = np.asarray(q0, dtype=float).reshape(-1)

@@ -46,10 +46,9 @@ from bioloid.control.estimators import (
 )
 from bioloid.control.lqr import LQRResult, dlqr
 from bioloid.control.mpc import ConstrainedLQR
-from bioloid.dynamics import PlanarChain, linearize
+from bioloid.dynamics import ChainParameters, ChainView, PlanarChain, linearize
 from bioloid.errors import InputError, check_nonnegative
-from bioloid.robots import ChainParameters, ChainRobot, load_chain_robot
-from bioloid.robots.model import ChainView
+from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.servo.ax12 import JointActuator
 from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
 
@@ -103,7 +102,7 @@ def plant_family(
     know), each with every hand–bar friction of ``friction``. Each is linearised where it
     balances with ``posture``.
     """
-    from bioloid.control.swingup import upright_equilibrium
+    from bioloid.dynamics import upright_equilibrium
 
     base = robot.view(view, friction=True)
     rng = np.random.default_rng(seed)
@@ -222,7 +221,7 @@ def uncontrollable_friction(
     """
     from scipy.optimize import minimize_scalar
 
-    from bioloid.control.swingup import upright_equilibrium
+    from bioloid.dynamics import upright_equilibrium
 
     if not (math.isfinite(upper) and upper > 0 and math.isfinite(step) and 0 < step < upper):
         raise InputError(f"need 0 < step < upper, got step {step!r}, upper {upper!r}")
@@ -353,7 +352,7 @@ class RobustBalance:
         dither: float | ArrayLike = 0.0,
         dither_hz: float = 13.7,
     ) -> None:
-        from bioloid.control.swingup import upright_equilibrium
+        from bioloid.dynamics import upright_equilibrium
 
         self.ts = _positive("ts", ts)
         self.name = "robust"
@@ -659,7 +658,7 @@ def identified_controller(
     """The balance controller designed on an identified chain (registry name ``identified``).
 
     :class:`RobustBalance` with the model, the hand friction and the dead zones measured by
-    the hanging experiment (:mod:`bioloid.simulation.hangtest`), and its set point at that
+    the hanging experiment (:mod:`bioloid.studies.hangtest`), and its set point at that
     model's own upright equilibrium. ``robot`` supplies only the joint limits, servo counts
     and sensor resolutions.
 

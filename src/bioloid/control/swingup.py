@@ -26,9 +26,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bioloid.control.base import Controller, Measurement
+from bioloid.control.base import Controller, Measurement, controller_name
 from bioloid.control.lqr import dlqr
 from bioloid.dynamics import PlanarChain, linearize
+from bioloid.dynamics.statics import upright_equilibrium
 from bioloid.errors import InputError, SimulationError
 from bioloid.robots import ChainRobot, load_chain_robot
 
@@ -74,30 +75,6 @@ class SwingupPlan:
         if t >= self.duration:
             return self.x_goal.copy()
         return np.array([np.interp(t, self.t, self.x[:, j]) for j in range(self.x.shape[1])])
-
-
-def upright_equilibrium(chain: PlanarChain, posture: ArrayLike | None = None) -> FloatArray:
-    """q1 that puts the whole CoG over the bar with the other joints at ``posture`` (rad).
-
-    Solved by Newton's method on the hands' gravity torque g·m·x_CoG (zero with the CoG over
-    the bar), from the handstand; it uses only the chain's dynamics, so it also serves a chain
-    built from identified base parameters.
-    """
-    n = chain.n
-    q = np.zeros(n)
-    q[0] = math.pi / 2
-    if posture is not None:
-        q[1:] = np.asarray(posture, dtype=float)
-    for _ in range(50):
-        x = float(chain.gravity(q)[0])
-        dq = q.copy()
-        dq[0] += 1e-7
-        slope = (float(chain.gravity(dq)[0]) - x) / 1e-7
-        step = x / slope
-        q[0] -= step
-        if abs(step) < 1e-13:
-            break
-    return q
 
 
 def _casadi_dynamics(chain: PlanarChain) -> Any:
@@ -410,7 +387,7 @@ class SwingupController:
         self.ts = gains.ts
         self.x_goal = np.asarray(x_goal, dtype=float)
         self.u_limit = float(u_limit)
-        self.name = f"swingup+{getattr(balance, 'name', type(balance).__name__)}"
+        self.name = f"swingup+{controller_name(balance)}"
         self.switched_at: float | None = None
 
     @property

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from bioloid.dynamics.parameters import ChainParameters
 from bioloid.errors import InputError
-from bioloid.robots.model import ChainParameters
 
 FloatArray = NDArray[np.float64]
 

@@ -28,9 +28,8 @@ import numpy as np
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
-from bioloid.dynamics import PlanarChain
+from bioloid.dynamics import ChainParameters, PlanarChain
 from bioloid.errors import InputError
-from bioloid.robots.model import ChainParameters
 
 FloatArray = NDArray[np.float64]
 

@@ -2,12 +2,13 @@
 
 ``load_chain_robot("gymnast")`` gives the gymnast; any TOML file with the same schema
 stands wherever ``"gymnast"`` does. ``load_humanoid()`` gives the 19-block walking humanoid.
+A chain robot builds the :class:`bioloid.dynamics.ChainParameters` its dynamics compute
+with (:meth:`ChainRobot.view`).
 """
 
 from __future__ import annotations
 
 from bioloid.robots.model import (
-    ChainParameters,
     ChainRobot,
     HumanoidBlock,
     HumanoidRobot,
@@ -19,7 +20,6 @@ from bioloid.robots.model import (
 )
 
 __all__ = [
-    "ChainParameters",
     "ChainRobot",
     "HumanoidBlock",
     "HumanoidRobot",

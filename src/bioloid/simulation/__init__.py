@@ -1,32 +1,33 @@
 """Simulation: plants (planar chain, MuJoCo) behind one interface, sensors, actuators, the
-sampled-data closed loop, and the chapter-6 scenario suite."""
+sampled-data closed loop and trajectories: what any robot's closed loop needs. The studies
+(the chapter-6 scenarios, the Monte Carlo) are in :mod:`bioloid.studies`."""
 
 from __future__ import annotations
 
 from bioloid.simulation.actuators import Actuator, IdealActuator, ServoActuator
 from bioloid.simulation.loop import FALL_ANGLE, Outcome, SimResult, simulate
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant, Plant, make_plant
-from bioloid.simulation.scenarios import SCENARIOS, Scenario, get_scenario, run_scenario
 from bioloid.simulation.sensors import SensorConfig, Sensors
+from bioloid.simulation.task import Handstand, HandstandRun, Task, TaskRun
 from bioloid.simulation.trajectory import Trajectory
 
 __all__ = [
     "FALL_ANGLE",
-    "SCENARIOS",
     "Actuator",
+    "Handstand",
+    "HandstandRun",
     "IdealActuator",
     "MujocoPlant",
     "Outcome",
     "PlanarPlant",
     "Plant",
-    "Scenario",
     "SensorConfig",
     "Sensors",
     "ServoActuator",
     "SimResult",
+    "Task",
+    "TaskRun",
     "Trajectory",
-    "get_scenario",
     "make_plant",
-    "run_scenario",
     "simulate",
 ]

@@ -24,6 +24,12 @@ FloatArray = NDArray[np.float64]
 class Actuator(Protocol):
     """Maps requested joint torques (N·m, shape (l,)) to the torques delivered."""
 
+    @property
+    def limit(self) -> FloatArray:
+        """The most torque each joint delivers (N·m, shape (l,)): a request beyond it is
+        counted as saturated (``Outcome.saturation``)."""
+        ...
+
     def __call__(self, u: ArrayLike) -> FloatArray:
         """The delivered torques (N·m)."""
         ...

@@ -2,10 +2,12 @@
 
 ``simulate`` is a pure function of its inputs: the plant is reset to ``q0``/``qd0``, the
 controller reset, the sensor noise reseeded from ``seed``. It never raises on divergence:
-a non-finite state, a joint past its limit or a fall ends the run with an :class:`Outcome`.
+a non-finite state, or the task's failure (:mod:`bioloid.simulation.task`: for the
+handstand a fall or a joint past its limit), ends the run with an :class:`Outcome`.
 
-Fall criterion (documented in docs/simulation.md): the whole CoG more than ``fall_angle``
-(default 30°) from the vertical through the bar, as seen from the bar.
+The task says what the run is for; the default is :class:`~bioloid.simulation.task.Handstand`
+(documented in docs/simulation.md): the whole CoG more than ``fall_angle`` (default 30°)
+from the vertical through the bar, as seen from the bar, is a fall.
 """
 
 from __future__ import annotations
@@ -17,19 +19,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bioloid.control.base import Controller
-from bioloid.dynamics import PlanarChain
+from bioloid.control.base import Controller, controller_name
 from bioloid.errors import InputError
-from bioloid.robots.model import ChainView
 from bioloid.simulation.actuators import Actuator, IdealActuator
 from bioloid.simulation.plants import Plant
 from bioloid.simulation.sensors import SensorConfig, Sensors
+from bioloid.simulation.task import FALL_ANGLE as FALL_ANGLE
+from bioloid.simulation.task import Handstand, Task
 from bioloid.simulation.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
-
-#: Default fall criterion: CoG angle from the vertical through the bar (rad).
-FALL_ANGLE = math.radians(30.0)
 
 
 @dataclass(frozen=True)
@@ -45,10 +44,11 @@ class Outcome:
     peak_torque, rms_torque
         Per actuated joint, of the delivered torque (N·m).
     final_error
-        Euclidean norm of q − q_ref at the end of the run (rad); q_ref is the controller's
-        set point (``controller.q_ref`` if it has one, else the handstand).
+        The task's distance of the final angles from its set point (rad; the handstand:
+        the Euclidean norm of q − q_ref, q_ref the controller's set point
+        (:class:`~bioloid.control.base.HasSetPoint`) if it has one, else the handstand).
     final_cog_angle
-        The CoG's angle from the vertical at the end (rad).
+        The task's final angle (rad; the handstand: the CoG's angle from the vertical).
     saturation
         Fraction of the samples at which some joint's request exceeded what it can deliver.
     reason
@@ -110,6 +110,7 @@ def simulate(
     sensors: SensorConfig | None = None,
     actuator: Actuator | None = None,
     seed: int = 0,
+    task: Task | None = None,
     fall_angle: float = FALL_ANGLE,
     check_limits: bool = True,
     meta: dict[str, Any] | None = None,
@@ -133,10 +134,13 @@ def simulate(
         Torque request → delivered torque (default: saturation at servos × 1 N·m).
     seed
         Seed of the sensor noise.
-    fall_angle
-        CoG angle from the vertical that counts as a fall (rad).
-    check_limits
-        End the run when an actuated joint passes its limit (§4.1).
+    task
+        What the run is for: its set point and what ends it as a failure (default
+        ``Handstand(fall_angle, check_limits)``).
+    fall_angle, check_limits
+        The default handstand's: the CoG angle from the vertical that counts as a fall
+        (rad), and whether an actuated joint past its limit (§4.1) ends the run. Not used
+        with a ``task``.
     meta
         Extra metadata stored in the trajectory.
 
@@ -147,8 +151,8 @@ def simulate(
     """
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
-    if not (math.isfinite(fall_angle) and 0 < fall_angle <= math.pi):
-        raise InputError(f"fall_angle must be in (0, π] rad, got {fall_angle!r}")
+    if task is None:
+        task = Handstand(fall_angle, check_limits)
     robot = plant.robot
     n = robot.n
     ts = float(controller.ts)
@@ -159,19 +163,15 @@ def simulate(
     act_mask = np.array([j.actuated for j in robot.joints])
     if actuator is None:
         actuator = IdealActuator([max(j.servos, 1) * 1.0 for j in robot.joints if j.actuated])
-    limit = np.asarray(getattr(actuator, "limit", np.full(int(act_mask.sum()), np.inf)))
+    limit = np.asarray(actuator.limit)
     sens = Sensors(
         sensors or SensorConfig(), act_mask, robot.gyro_link, robot.gyro_resolution, seed
     )
-    com_view: ChainView = "real" if getattr(plant, "com", "real") == "real" else "controller"
-    cog_chain = PlanarChain(robot.view(com_view, friction=False))
-    lower, upper = robot.lower, robot.upper
 
     plant.reset(q0, qd0)
     controller.reset()
     sens.reset(seed)
-    ref = getattr(controller, "q_ref", None)
-    q_ref = np.r_[math.pi / 2, np.zeros(n - 1)] if ref is None else np.asarray(ref, dtype=float)
+    run = task.start(plant, controller)
 
     l_in = int(act_mask.sum())
     t_log = np.zeros(n_samples + 1)
@@ -191,26 +191,10 @@ def simulate(
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             fell_at, reason, last = t, f"diverged at {t:.3f} s: non-finite state", k
             break
-        cog = cog_chain.com(q)
-        phi = math.atan2(float(cog[0]), float(cog[1]))
-        if abs(phi) > fall_angle:
-            fell_at, last = t, k
-            reason = (
-                f"fell at {t:.2f} s: CoG {math.degrees(phi):+.0f}° from the vertical "
-                f"(limit {math.degrees(fall_angle):.0f}°)"
-            )
+        failed = run.failure(t, q, qd)
+        if failed is not None:
+            fell_at, reason, last = t, failed, k
             break
-        if check_limits:
-            bad = np.flatnonzero(act_mask & ((q < lower) | (q > upper)))
-            if bad.size:
-                j = int(bad[0])
-                fell_at, last = t, k
-                reason = (
-                    f"{robot.joints[j].name} past its limit at {t:.2f} s "
-                    f"({math.degrees(q[j]):.1f}° outside {math.degrees(lower[j]):.1f}°"
-                    f"…{math.degrees(upper[j]):.1f}°)"
-                )
-                break
         meas = sens.measure(t, q, qd)
         u_cmd = np.asarray(controller.compute(t, meas), dtype=float).reshape(-1)
         if not np.all(np.isfinite(u_cmd)):
@@ -231,8 +215,6 @@ def simulate(
     peak = tuple(float(v) for v in np.abs(u_run).max(axis=0))
     rms = tuple(float(v) for v in np.sqrt(np.mean(u_run**2, axis=0)))
     q_end = q_log[last]
-    err = float(np.linalg.norm(q_end - q_ref)) if np.all(np.isfinite(q_end)) else math.inf
-    cog_end = cog_chain.com(q_end) if np.all(np.isfinite(q_end)) else np.array([np.nan, np.nan])
     balanced = fell_at is None
     if balanced:
         reason = f"balanced for {n_samples * dt:g} s"
@@ -241,8 +223,8 @@ def simulate(
         fell_at=fell_at,
         peak_torque=peak,
         rms_torque=rms,
-        final_error=err,
-        final_cog_angle=float(math.atan2(float(cog_end[0]), float(cog_end[1]))),
+        final_error=run.final_error(q_end),
+        final_cog_angle=run.final_angle(q_end),
         saturation=saturated / max(1, last + 1),
         reason=reason,
         duration=float(t_log[last]),
@@ -251,7 +233,7 @@ def simulate(
         "ts": ts,
         "plant_h": plant.h,
         "plant": type(plant).__name__,
-        "controller": getattr(controller, "name", type(controller).__name__),
+        "controller": controller_name(controller),
         "seed": seed,
         "balanced": balanced,
         "reason": reason,

@@ -16,10 +16,9 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bioloid.dynamics import PlanarChain
+from bioloid.dynamics import ChainView, PlanarChain
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
-from bioloid.robots.model import ChainView
 
 FloatArray = NDArray[np.float64]
 PlantKind = Literal["planar", "mujoco"]
@@ -35,10 +34,14 @@ class Plant(Protocol):
         The robot data the plant was built from.
     h
         The plant's integration step (s).
+    com
+        Where the plant's CoGs are: ``"real"`` (Table 4.1's offsets) or ``"axis"`` (on the
+        link axes, the controller's model); the task's CoG is computed on the same chain.
     """
 
     robot: ChainRobot
     h: float
+    com: Literal["real", "axis"]
 
     @property
     def n(self) -> int:

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
 from bioloid.io import atomic_path
-from bioloid.simulation.montecarlo import basin_radius as basin_of_attraction
+from bioloid.studies.basin import basin_radius as basin_of_attraction
 from bioloid.viz.trajectory_plot import plot_trajectory  # the simulator's plot, re-exported
 
 if TYPE_CHECKING:

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bioloid.control.base import Controller, Measurement
-from bioloid.control.registry import NEEDS_IDENTIFICATION, make_controller
+from bioloid.control.registry import controller_spec, make_controller
 from bioloid.errors import InputError
 from bioloid.identification.chain import ChainIdentification, identify_chain
 from bioloid.robots import ChainRobot
@@ -161,14 +161,11 @@ class HangingRecord:
 
 def hanging_rest(plant: Plant, posture: FloatArray) -> FloatArray:
     """The plant's hanging rest state with the actuated joints at ``posture`` (rad)."""
-    from bioloid.control.swingup import upright_equilibrium
-    from bioloid.dynamics import PlanarChain
+    from bioloid.dynamics import PlanarChain, hanging_equilibrium
 
-    view = "real" if getattr(plant, "com", "real") == "real" else "controller"
+    view = "real" if plant.com == "real" else "controller"
     chain = PlanarChain(plant.robot.view(view, friction=False))  # type: ignore[arg-type]
-    q = upright_equilibrium(chain, posture)
-    q[0] -= math.pi
-    return q
+    return hanging_equilibrium(chain, posture)
 
 
 def run_hanging_experiment(
@@ -232,7 +229,7 @@ def excitation_record(
     """Identify the chain from what ``ctrl`` logged during a completed hanging experiment.
 
     Shared by the simulator (:func:`run_hanging_experiment`) and the bus
-    (:func:`bioloid.simulation.busloop.run_hanging_experiment_bus`): the estimate uses the
+    (:func:`bioloid.run.runner.run_hanging_experiment_bus`): the estimate uses the
     log only, with ``robot``'s nominal kinematics as the template.
     """
     t = np.asarray(ctrl.log_t)
@@ -316,10 +313,11 @@ def plant_controller(
 ) -> Controller:
     """Build controller ``name`` for a run on ``plant``.
 
-    A controller of :data:`bioloid.control.registry.NEEDS_IDENTIFICATION` is designed on
-    the hanging experiment run first on ``plant`` with the same sensors and actuator; any
-    other comes from the registry with ``nominal``. The plant's own data serve the
-    experiment's physics only; the controller sees the experiment's log.
+    A controller whose :class:`~bioloid.control.registry.ControllerSpec` needs the
+    identification is designed on the hanging experiment run first on ``plant`` with the
+    same sensors and actuator; any other comes from the registry with ``nominal``. The
+    plant's own data serve the experiment's physics only; the controller sees the
+    experiment's log.
 
     Parameters
     ----------
@@ -342,7 +340,7 @@ def plant_controller(
     -------
     Controller
     """
-    if name in NEEDS_IDENTIFICATION:
+    if controller_spec(name).needs_identification:
         options = {
             **identification_options(
                 plant, ts=ts, sensors=sensors, actuator=actuator, seed=seed + 7919

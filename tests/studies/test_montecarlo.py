@@ -14,10 +14,9 @@ from numpy.testing import assert_allclose
 from bioloid.cli.main import main
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
-from bioloid.simulation.montecarlo import (
+from bioloid.studies.basin import basin_radius, basin_sweeps
+from bioloid.studies.montecarlo import (
     MonteCarloConfig,
-    basin_radius,
-    basin_sweeps,
     draw_sample,
     local_cluster,
     perturbed_robot,
@@ -233,7 +232,7 @@ def test_robustness_cli_samples_csv_matches_the_summary(
 def test_a_run_resumed_from_part_of_its_results_equals_the_whole_run() -> None:
     """Sample i's draw is ``default_rng([seed, i])``, so the samples an interrupted run
     finished are the whole run's: resuming runs only the others and changes nothing."""
-    from bioloid.simulation.montecarlo import results_from_rows, sample_rows
+    from bioloid.studies.montecarlo import results_from_rows, sample_rows
 
     names = ("robust", "dlqr")
     whole = run_montecarlo(names, SMALL, workers=1)
@@ -262,7 +261,7 @@ def test_a_run_resumed_from_part_of_its_results_equals_the_whole_run() -> None:
 
 
 def test_resuming_refuses_results_of_another_run() -> None:
-    from bioloid.simulation.montecarlo import check_done, results_from_rows, sample_rows
+    from bioloid.studies.montecarlo import check_done, results_from_rows, sample_rows
 
     one = run_montecarlo(("dlqr",), dataclasses.replace(SMALL, samples=2), workers=1)
     rs = list(one.results["dlqr"])

@@ -20,8 +20,8 @@ from bioloid.robots import load_chain_robot
 from bioloid.simulation.actuators import IdealActuator
 from bioloid.simulation.loop import simulate
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant
-from bioloid.simulation.report import compare, friction_growth_rate
-from bioloid.simulation.scenarios import SCENARIOS, get_scenario, run_scenario
+from bioloid.studies.report import compare, friction_growth_rate
+from bioloid.studies.scenarios import SCENARIOS, get_scenario, run_scenario
 
 EQ_6_5 = [
     [-146.7206, -63.3382, -23.2078, -25.2863, -11.8534, -5.0644],

@@ -40,25 +40,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid import units
-from bioloid.bus import Bus, LoopReport, VirtualBus
-from bioloid.bus.physics import BOARD_ID, PRESENT_ANGLE, GymnastWorld, PhysicsEndpoint
+from bioloid.bus import Bus, LoopReport, loop_statistics, sleep_until
+from bioloid.bus.physics import BOARD_ID, PRESENT_ANGLE
 from bioloid.control.base import Controller, Measurement
 from bioloid.dynamics import PlanarChain
 from bioloid.errors import BusError, BusTimeoutError, InputError, ProtocolError, ServoError
 from bioloid.io import atomic_path, check_writable
 from bioloid.protocol.table import register
-from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.robots import ChainRobot
 from bioloid.servo.ax12 import JointActuator
-from bioloid.simulation.hangtest import (
-    ExcitationController,
-    HangingExperiment,
-    HangingRecord,
-    excitation_record,
-    hanging_x0,
-)
 from bioloid.simulation.loop import FALL_ANGLE
-from bioloid.simulation.plants import PlantKind, make_plant
-from bioloid.simulation.scenarios import DEFAULT_X0
+from bioloid.studies.scenarios import DEFAULT_X0
 
 FloatArray = NDArray[np.float64]
 
@@ -135,11 +127,10 @@ class RunReport:
 
 def loop_report(starts: ArrayLike, latencies: ArrayLike, rate: float) -> LoopReport:
     """Rate, period and jitter percentiles, latency, as :func:`bioloid.bus.run_loop` reports
-    them (jitter = |period − 1/rate|; an overrun is a round trip longer than the period)."""
-    from bioloid.bus.loop import _report  # the one implementation of the loop statistics
-
+    them (:func:`bioloid.bus.loop_statistics`: jitter = |period − 1/rate|; an overrun is a
+    round trip longer than the period)."""
     t = np.asarray(starts, dtype=float).tolist()
-    return _report(t, np.asarray(latencies, dtype=float).tolist(), rate)
+    return loop_statistics(t, np.asarray(latencies, dtype=float).tolist(), rate)
 
 
 class _Stop(Exception):
@@ -185,14 +176,6 @@ def palindrome_order(joint_ids: Sequence[Sequence[int]], board_id: int) -> list[
         if len(ids) % 2:
             (left if len(left) <= len(right) else right).append(ids[half])
     return [*reversed(left), board_id, *right]
-
-
-def _sleep_until(deadline: float) -> None:
-    while True:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return
-        time.sleep(left - 0.0005 if left > 0.001 else 0)
 
 
 class HandstandRunner:
@@ -412,7 +395,7 @@ class HandstandRunner:
                 if flag:
                     raise _Stop(flag["signal"], f"stopped by {flag['signal'].upper()}")
                 if self.pace:
-                    _sleep_until(t0 + k * self.period)
+                    sleep_until(t0 + k * self.period, time)
                 s = time.monotonic()
                 t = k * self.period
                 raw = self.read()
@@ -493,166 +476,6 @@ class HandstandRunner:
         )
 
 
-def run_hanging_experiment_bus(
-    bus: Bus,
-    robot: ChainRobot,
-    *,
-    experiment: HangingExperiment | None = None,
-    rate: float = 100.0,
-    board_id: int = BOARD_ID,
-    pace: bool = True,
-    hands: Literal["board", "gyro"] = "board",
-    hands_start: float | None = None,
-    log: str | Path | None = None,
-) -> tuple[RunReport, HangingRecord | None]:
-    """The hanging experiment through the bus, and the chain identified from its log.
-
-    The same :class:`~bioloid.simulation.hangtest.ExcitationController` as the simulator's
-    :func:`~bioloid.simulation.hangtest.run_hanging_experiment` runs in a
-    :class:`HandstandRunner` (the gymnast hanging: no fall angle, the joint limits kept),
-    and :func:`~bioloid.simulation.hangtest.excitation_record` identifies the chain from
-    what the loop measured and commanded. On a lockstep virtual gymnast started at
-    :func:`~bioloid.simulation.hangtest.hanging_x0` this is the simulator's experiment.
-
-    Parameters
-    ----------
-    bus
-        The bus to the hanging gymnast.
-    robot
-        Nominal robot data (servo ids, sensors, the identification's kinematics).
-    experiment
-        The excitation (default :class:`~bioloid.simulation.hangtest.HangingExperiment`
-        at ``1/rate``); its ``ts`` must be ``1/rate``. The run lasts its ``duration``.
-    rate, board_id, pace, hands, log
-        As :class:`HandstandRunner` and :meth:`HandstandRunner.run`.
-    hands_start
-        ``hands="gyro"``: q1 at the first cycle (rad; default: hanging at rest with the
-        joints at the excitation's centre, on the nominal data). With the gymnast's 10 °/s
-        gyro the integrated q1 drifts 0.08 rad over the experiment's 10 s of swinging and
-        the estimate is poor (docs/run.md); ``bioloid run hangtest`` reads the board.
-
-    Returns
-    -------
-    tuple
-        The run's :class:`RunReport`, and the :class:`~bioloid.simulation.hangtest.
-        HangingRecord` (None when the run stopped early: nothing is identified from part
-        of an experiment).
-    """
-    exp = experiment if experiment is not None else HangingExperiment(ts=1.0 / rate)
-    ctrl = ExcitationController.for_robot(exp, robot)
-    start: dict[str, float] = {}  # the runner reads hands_start for "gyro" only
-    if hands == "gyro":
-        if hands_start is None:
-            nominal = make_plant("planar", robot, com="axis")
-            hands_start = float(hanging_x0(nominal, exp)[0]) + math.pi / 2
-        start["hands_start"] = hands_start
-    runner = HandstandRunner(
-        bus,
-        ctrl,
-        robot,
-        rate=rate,
-        board_id=board_id,
-        fall_angle=math.pi,
-        pace=pace,
-        hands=hands,
-        **start,
-    )
-    rep = runner.run(exp.duration, log)
-    if not rep.ok:
-        return rep, None
-    return rep, excitation_record(ctrl, robot, reason=rep.reason)
-
-
-@dataclass(frozen=True)
-class VirtualGymnast:
-    """A physics-backed virtual gymnast on a virtual bus (what ``bus serve --physics`` serves).
-
-    Attributes
-    ----------
-    world
-        The :class:`~bioloid.bus.physics.GymnastWorld` (plant, servos, sensor board).
-    bus
-        The :class:`~bioloid.bus.VirtualBus` holding its devices.
-    period
-        Lockstep: the physics time a SYNC WRITE advances (s).
-    """
-
-    world: GymnastWorld
-    bus: VirtualBus
-    period: float
-
-    def endpoint(self) -> PhysicsEndpoint:
-        """A byte endpoint for one connection (a pty, a socket, a memory transport)."""
-        return PhysicsEndpoint(self.bus, self.world, self.period)
-
-
-def virtual_gymnast(
-    physics: PlantKind = "mujoco",
-    clock: Literal["realtime", "lockstep"] = "lockstep",
-    *,
-    period: float = 0.01,
-    x0: ArrayLike = DEFAULT_X0,
-    deadzone: float = 0.0,
-    friction: bool = False,
-    voltage: float = 10.0,
-    robot: ChainRobot | None = None,
-) -> VirtualGymnast:
-    """Build the gymnast on ``physics`` behind virtual AX-12s and the KRG3 sensor board.
-
-    Parameters
-    ----------
-    physics
-        ``"mujoco"`` or ``"planar"`` (the plants of :mod:`bioloid.simulation.plants`, with the
-        real CoG offsets, as the chapter-6 scenarios use).
-    clock
-        ``"realtime"``: the physics follows the wall clock; ``"lockstep"``: it advances
-        ``period`` after each SYNC WRITE.
-    period
-        Lockstep step (s).
-    x0
-        Initial state [q1 − π/2, q2, q3, q̇1, q̇2, q̇3] (default the scenarios').
-    deadzone
-        Servo dead zone, fraction of the 1023-unit speed range (§6.4: 0.10).
-    friction
-        Hand-bar viscous friction (0.3 N·m·s/rad).
-    voltage
-        Battery voltage the servos see (V).
-    robot
-        Robot data (default the gymnast).
-    """
-    if physics not in ("mujoco", "planar"):
-        raise InputError(f"--physics {physics!r}: expected none, mujoco or planar")
-    if clock not in ("realtime", "lockstep"):
-        raise InputError(f"--clock {clock!r}: expected realtime or lockstep")
-    if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
-        raise InputError(f"--period {period!r}: expected a positive number of seconds")
-    if not 0.0 <= deadzone < 1.0:
-        raise InputError(f"--deadzone {deadzone!r}: expected a fraction in [0, 1)")
-    state = np.asarray(x0, dtype=float).reshape(-1)
-    robot = robot if robot is not None else load_chain_robot("gymnast")
-    if state.size != 2 * robot.n or not np.all(np.isfinite(state)):
-        raise InputError(f"--x0 must be {2 * robot.n} finite numbers, got {state.tolist()!r}")
-    plant = make_plant(physics, robot, friction=friction)
-    one = JointActuator(servos=1, deadzone=deadzone)
-
-    def servo_torque(u: float) -> float:
-        return float(one.output([u]))
-
-    q0 = state[: robot.n].copy()
-    q0[0] += math.pi / 2
-    world = GymnastWorld(
-        plant,
-        [j.servo_ids for j in robot.joints if j.actuated],
-        servo_torque,
-        q0=q0,
-        qd0=state[robot.n :],
-        rate_step=robot.gyro_resolution,
-        supply_voltage=voltage,
-    )
-    vbus = VirtualBus(world.devices(), clock="lockstep" if clock == "lockstep" else "wall")
-    return VirtualGymnast(world, vbus, float(period))
-
-
 def read_log(path: str | Path) -> tuple[dict[str, FloatArray], str]:
     """A run log's columns (as float arrays) and its ``# stop:`` line."""
     lines = Path(path).read_text(encoding="utf-8").splitlines()
@@ -669,10 +492,7 @@ __all__ = [
     "READ_ADDRESS",
     "HandstandRunner",
     "RunReport",
-    "VirtualGymnast",
     "loop_report",
     "palindrome_order",
     "read_log",
-    "run_hanging_experiment_bus",
-    "virtual_gymnast",
 ]

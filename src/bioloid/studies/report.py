@@ -20,7 +20,7 @@ from bioloid.control.controllers import dlqr_controller
 from bioloid.dynamics import PlanarChain, linearize
 from bioloid.robots import load_chain_robot
 from bioloid.simulation.loop import SimResult
-from bioloid.simulation.scenarios import SCENARIOS, Scenario, run_scenario
+from bioloid.studies.scenarios import SCENARIOS, Scenario, run_scenario
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,33 @@
+"""The bus in the loop: the same controllers the simulator runs, through a Dynamixel bus
+to a virtual or a real gymnast (built on :mod:`bioloid.bus`'s public API).
+
+* :mod:`bioloid.run.runner`: :class:`HandstandRunner`, the fixed-rate loop (read, estimate,
+  compute, SYNC WRITE, log) and its :class:`RunReport`;
+* :mod:`bioloid.run.hangtest`: the hanging experiment through the bus;
+* :mod:`bioloid.run.virtual`: a physics-backed virtual gymnast on a virtual bus.
+"""
+
+from __future__ import annotations
+
+from bioloid.run.hangtest import run_hanging_experiment_bus
+from bioloid.run.runner import (
+    READ_ADDRESS,
+    HandstandRunner,
+    RunReport,
+    loop_report,
+    palindrome_order,
+    read_log,
+)
+from bioloid.run.virtual import VirtualGymnast, virtual_gymnast
+
+__all__ = [
+    "READ_ADDRESS",
+    "HandstandRunner",
+    "RunReport",
+    "VirtualGymnast",
+    "loop_report",
+    "palindrome_order",
+    "read_log",
+    "run_hanging_experiment_bus",
+    "virtual_gymnast",
+]
