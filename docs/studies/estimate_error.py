@@ -12,8 +12,9 @@ Usage::
     python docs/studies/estimate_error.py INDEX DUR OPTS [OPTS ...]
 
 ``OPTS`` is a JSON object of controller options; ``"name"`` picks the controller
-(default ``identified``; ``near`` is the study controller of ``near_fstar.py``), e.g.
-``'{"estimator": "momentum", "cells": true}'``.
+(default ``identified``; ``near`` and ``identified-probed``, which takes the study options
+``cells`` and ``dither``, are registered by ``near_fstar.py``), e.g.
+``'{"name": "identified-probed", "estimator": "momentum", "cells": true}'``.
 """
 
 from __future__ import annotations

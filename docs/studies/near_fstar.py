@@ -11,7 +11,9 @@ Usage::
     python docs/studies/near_fstar.py fstar OUT.json                      # d = f - f* per draw
     python docs/studies/near_fstar.py run NAME IDX.json OPTS DUR OUT.json [CONFIG]
 
-``NAME`` is ``identified`` or ``near``; ``OPTS`` a JSON object of the factory's options
+``NAME`` is ``identified``, ``identified-probed`` (with the study options ``cells``,
+``dither``: :mod:`bioloid.studies.probes`) or ``near``; ``OPTS`` a JSON object of the
+factory's options
 (for ``near``: ``{"near": {"Q": [100, 1000, 1000, 100, 100, 100]}}``); ``CONFIG`` a JSON
 object of :class:`~bioloid.studies.montecarlo.MonteCarloConfig` fields
 (``{"gyro": false}`` gives the gyroscope the true rate).
@@ -28,14 +30,11 @@ import numpy as np
 
 from bioloid.control.base import Controller
 from bioloid.control.registry import ControllerSpec, register_controller
-from bioloid.control.robust import (
-    IDENTIFIED_POSTURE,
-    identified_controller,
-    uncontrollable_friction,
-)
+from bioloid.control.robust import IDENTIFIED_POSTURE, uncontrollable_friction
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.studies import montecarlo as mc
+from bioloid.studies.probes import probed_controller, register_probed
 
 
 def _options(opts: dict[str, Any]) -> dict[str, Any]:
@@ -58,12 +57,13 @@ def near_controller(
     f_hat = float(np.max(chain.params.friction[~chain.params.actuated]))
     if near and abs(f_hat - f_star) < band:
         options = {**options, **near}
-    return identified_controller(robot, chain=chain, **_options(options))
+    return probed_controller("identified", robot, chain=chain, **_options(options))
 
 
 register_controller(
     "near", ControllerSpec(near_controller, needs_identification=True), replace=True
 )
+register_probed()  # identified-probed: ``identified`` with the study options (cells, dither)
 
 
 def distance_to_fstar(index: int) -> tuple[int, float]:

@@ -10,7 +10,7 @@ import pytest
 
 from bioloid.cli.main import main
 from bioloid.control.registry import make_controller
-from bioloid.control.robust import IDENTIFIED_POSTURE, RobustBalance
+from bioloid.control.robust import IDENTIFIED_POSTURE, RobustBalance, RobustOptions
 from bioloid.dynamics import PlanarChain
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
@@ -71,7 +71,7 @@ def test_the_identified_controller_is_designed_on_the_estimate() -> None:
     )
     assert isinstance(ctrl, RobustBalance) and ctrl.name == "identified"
     # its gain is the DLQR of the real chain (CoG offsets and friction it measured) ...
-    oracle = RobustBalance(robot, model="real", posture=IDENTIFIED_POSTURE)
+    oracle = RobustBalance(robot, RobustOptions(model="real", posture=IDENTIFIED_POSTURE))
     assert np.abs(ctrl.K - oracle.K).max() / np.abs(oracle.K).max() < 0.12
     # ... and its set point the real chain's upright equilibrium
     assert abs(ctrl.q_ref[0] - oracle.q_star[0]) < 2e-3

@@ -31,6 +31,7 @@ import dataclasses
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -242,18 +243,12 @@ def uncontrollable_friction(
     return f_best, s_best
 
 
-class RobustBalance:
-    """Kalman filter + integral action (LQI) + dead-zone compensation, on a DLQR core.
+@dataclass(frozen=True)
+class RobustOptions:
+    """How a :class:`RobustBalance` is designed (every field has the default the package uses).
 
-    A :class:`~bioloid.control.base.Controller`. Build it with :func:`robust_controller`.
-
-    Parameters
+    Attributes
     ----------
-    robot
-        The robot data; the controller uses its *controller* view (CoGs on the link axes,
-        Table 5.1), never the real offsets.
-    ts
-        Sample time (s).
     Q, R
         DLQR weights on x = [q − q*, q̇] and u.
     Qi
@@ -284,29 +279,15 @@ class RobustBalance:
         model, entering through the input matrix: the model error the servos make (dead zone,
         rounding, saturation). It leaves the hands' angular momentum about the bar, which no
         servo torque changes, to the model; 0 (default) for the isotropic noise alone.
-    cells
-        Estimate with :class:`~bioloid.control.estimators.CellKalmanFilter` (each quantised
-        reading as the cell it names, the gyroscope as its own channel) instead of the
-        steady-state filter, with the same process noise (a study option, off by default;
-        docs/control.md gives what it changes).
-    cell_margin
-        The cell filter's ``margin`` (rad or rad/s, every channel).
-    dither
-        Amplitude (N·m, one value or one per actuated joint) of a sinusoidal torque added to
-        the request before it is clipped, so that the quantised readings change cell often
-        and their rounding errors decorrelate (non-subtractive dither). The filter predicts
-        with it, as with any applied torque. A study option, 0 (off) by default;
-        docs/control.md gives what it changes.
-    dither_hz
-        The dither's frequency (Hz), below the Nyquist rate ``0.5 / ts``; the joints' phases
-        are a quarter period apart.
     gain
         ``"lqr"``: the DLQR gain; ``"minimax"``: the static gain of :func:`minimax_gain` over
-        :func:`plant_family` (needs ``integral=False``; evaluated, not the default, see
-        docs/control.md).
+        :func:`plant_family` (needs ``integral=False``).
     model
         The view of the data the controller's model uses: ``"controller"`` (CoGs on the link
-        axes, the default and what the issue asks) or ``"real"`` (the measured offsets).
+        axes, the default) or ``"real"`` (the measured offsets).
+    setpoint
+        ``"compensation"``: the set point of ``compensation`` about the handstand;
+        ``"model"``: the model's own equilibrium with the posture held.
     mpc_horizon
         Horizon (samples) of the :class:`~bioloid.control.mpc.ConstrainedLQR` that enforces
         the torque and joint limits where the DLQR's predicted path breaks them; 0 (default)
@@ -321,43 +302,82 @@ class RobustBalance:
         :class:`~bioloid.control.mpc.ConstrainedLQR`); 0 (default) keeps them hard.
     """
 
+    Q: float | ArrayLike = 100.0
+    R: float | ArrayLike = 10.0
+    Qi: float = 100.0
+    posture: Sequence[float] = DEFAULT_POSTURE
+    friction: bool = True
+    kalman: bool = True
+    integral: bool = False
+    deadzone: float = 0.10
+    smoothing: float = 0.05
+    compensation: Compensation = "hands"
+    process_noise: float = PROCESS_NOISE
+    torque_noise: float = 0.0
+    gain: str = "lqr"
+    model: str = "controller"
+    setpoint: str = "compensation"
+    mpc_horizon: int = 0
+    mpc_box: Sequence[float] = (0.6, 0.8)
+    mpc_margin: float = 0.05
+    mpc_soft: float = 0.0
+
+
+class RobustBalance:
+    """Kalman filter + integral action (LQI) + dead-zone compensation, on a DLQR core.
+
+    A :class:`~bioloid.control.base.Controller`. Build it with :func:`robust_controller`
+    or :func:`identified_controller`, or directly from a :class:`RobustOptions`.
+
+    Parameters
+    ----------
+    robot
+        The robot data; the controller uses its *controller* view (CoGs on the link axes,
+        Table 5.1), never the real offsets.
+    options
+        The design (:class:`RobustOptions`).
+    ts
+        Sample time (s).
+    chain
+        The model's chain, in place of the robot data's view (an identified chain).
+    deadzone_torque
+        The dead zone to compensate as a torque per actuated joint (N·m; an identified one),
+        in place of ``options.deadzone``.
+    name
+        The controller's name in logs and reports.
+    estimator
+        The name of the process-noise model (:data:`ESTIMATORS`, or ``"custom"``).
+    """
+
     def __init__(
         self,
         robot: ChainRobot,
+        options: RobustOptions | None = None,
         *,
         ts: float = 0.01,
-        Q: float | ArrayLike = 100.0,
-        R: float | ArrayLike = 10.0,
-        Qi: float = 100.0,
-        posture: Sequence[float] = DEFAULT_POSTURE,
-        friction: bool = True,
-        kalman: bool = True,
-        integral: bool = False,
-        deadzone: float = 0.10,
-        smoothing: float = 0.05,
-        compensation: Compensation = "hands",
-        process_noise: float = PROCESS_NOISE,
-        gain: str = "lqr",
-        model: str = "controller",
         chain: PlanarChain | None = None,
         deadzone_torque: ArrayLike | None = None,
-        setpoint: str = "compensation",
-        mpc_horizon: int = 0,
-        mpc_box: Sequence[float] = (0.6, 0.8),
-        mpc_margin: float = 0.05,
-        mpc_soft: float = 0.0,
-        torque_noise: float = 0.0,
-        cells: bool = False,
-        cell_margin: float = 0.0,
-        dither: float | ArrayLike = 0.0,
-        dither_hz: float = 13.7,
+        name: str = "robust",
+        estimator: str = "custom",
     ) -> None:
         from bioloid.dynamics import upright_equilibrium
 
+        o = options if options is not None else RobustOptions()
+        self.options = o
+        Q, R, Qi, posture, friction = o.Q, o.R, o.Qi, o.posture, o.friction
+        kalman, integral, deadzone, smoothing = o.kalman, o.integral, o.deadzone, o.smoothing
+        compensation, process_noise, gain, model = o.compensation, o.process_noise, o.gain, o.model
+        setpoint, torque_noise = o.setpoint, o.torque_noise
+        mpc_horizon, mpc_box, mpc_margin, mpc_soft = (
+            o.mpc_horizon,
+            o.mpc_box,
+            o.mpc_margin,
+            o.mpc_soft,
+        )
         self.ts = _positive("ts", ts)
-        self.name = "robust"
-        #: The process-noise model's name (set by :func:`identified_controller`).
-        self.estimator = "custom"
+        self.name = name
+        #: The process-noise model's name (:data:`ESTIMATORS`, or ``"custom"``).
+        self.estimator = estimator
         n = robot.n
         post = np.asarray(posture, dtype=float).reshape(-1)
         if post.size != n - 1 or not np.all(np.isfinite(post)):
@@ -514,43 +534,12 @@ class RobustBalance:
         if self.torque_noise > 0:  # the servos' torque error, through the input matrix
             qn = qn + self.torque_noise**2 * (bd @ bd.T)
         self.kalman_design = kalman_gain(ad, np.eye(m), qn, rn)
-        self.cells = bool(cells)
-        self._kf: KalmanFilter | CellKalmanFilter
-        if self.cells:
-            k = robot.gyro_link
-            rows = np.zeros((2 * n, m))
-            rows[:n, :n] = np.eye(n)
-            rows[n, n : n + k + 1] = 1.0  # the gyroscope: the absolute rate of link k
-            rows[n + 1 :, n + 1 :] = np.eye(n - 1)
-            steps = [RAD_PER_TICK] * n + [robot.gyro_resolution] + [RADS_PER_SPEED_UNIT] * (n - 1)
-            margin = check_nonnegative("cell_margin", cell_margin)
-            self._kf = CellKalmanFilter(ad, bd, rows, steps, qn, self.kalman_design.P, margin)
-        else:
-            self._kf = KalmanFilter(ad, bd, np.eye(m), self.kalman_design.L)
+        self._ad, self._bd, self._qn = ad, bd, qn
+        self._kf: KalmanFilter | CellKalmanFilter = KalmanFilter(
+            ad, bd, np.eye(m), self.kalman_design.L
+        )
         self._xi = np.zeros(l_in)
         self._u_prev = np.zeros(l_in)
-        try:
-            amp = np.asarray(dither, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"dither must be amplitudes in N·m, got {dither!r}") from None
-        if amp.ndim > 1 or (amp.ndim == 1 and amp.size != l_in):
-            raise InputError(
-                f"dither must be one amplitude or {l_in} (one per actuated joint), "
-                f"got {np.asarray(dither).tolist()!r}"
-            )
-        if not np.all(np.isfinite(amp)) or np.any(amp < 0):
-            raise InputError(
-                f"dither must be finite amplitudes >= 0 N·m, got {np.asarray(dither).tolist()!r}"
-            )
-        self.dither = np.broadcast_to(amp, (l_in,)).copy()
-        self.dither_hz = _positive("dither_hz", dither_hz)
-        if self.dither_hz >= 0.5 / self.ts:
-            raise InputError(
-                f"dither_hz must lie below the Nyquist rate {0.5 / self.ts:g} Hz, got {dither_hz!r}"
-            )
-        self._dither_w = 2 * math.pi * self.dither_hz
-        self._dither_phase = 0.5 * math.pi * np.arange(l_in)
-        self._dithering = bool(np.any(self.dither))
         self._first = True
 
     @property
@@ -574,6 +563,17 @@ class RobustBalance:
         u_arr = np.asarray(u, dtype=float)
         return np.asarray(u_arr + self.tau_dz * np.clip(u_arr / self.smoothing, -1.0, 1.0))
 
+    def _filter_input(self, dx_meas: FloatArray, meas: Measurement) -> FloatArray:
+        """What the filter is given at a sample: the measured state's offset from x*.
+
+        A subclass with another filter (a study's) reads the measurement its own way."""
+        return dx_meas
+
+    def _excite(self, t: float, raw: FloatArray) -> FloatArray:
+        """The torque request before it is clipped: the law's own here; a subclass (a
+        study's) may add an excitation, which the filter then predicts with."""
+        return raw
+
     def compute(self, t: float, meas: Measurement) -> FloatArray:
         """Torque requests (N·m) of the actuated joints."""
         n = self.n
@@ -581,13 +581,7 @@ class RobustBalance:
         if self.kalman:
             if self._first:
                 self._kf.reset(dx_meas)
-            if self.cells:
-                if meas.gyro is None:
-                    raise InputError("the cell filter needs the gyroscope's reading, got none")
-                y = np.concatenate([dx_meas[:n], [meas.gyro], dx_meas[n + 1 :]])
-                dx = self._kf.update(y, self._u_prev)
-            else:
-                dx = self._kf.update(dx_meas, self._u_prev)
+            dx = self._kf.update(self._filter_input(dx_meas, meas), self._u_prev)
         else:
             dx = dx_meas
         self._first = False
@@ -598,8 +592,7 @@ class RobustBalance:
             raw = self.u_star + self._mpc(err)
         else:
             raw = self.u_star - self.K @ err
-        if self._dithering:
-            raw = raw + self.dither * np.sin(self._dither_w * t + self._dither_phase)
+        raw = self._excite(t, raw)
         u = np.clip(raw, -self.u_max, self.u_max)
         if self.integral:
             # conditional integration: a saturated joint's integrator holds (anti-windup)
@@ -616,14 +609,22 @@ def robust_controller(
     *,
     ts: float = 0.01,
     compensation: Compensation = "hands",
+    chain: PlanarChain | None = None,
+    deadzone_torque: ArrayLike | None = None,
     **options: Any,
 ) -> RobustBalance:
     """The issue-7 balance controller (registry name ``robust``).
 
-    Options as :class:`RobustBalance`.
+    ``options`` are the fields of :class:`RobustOptions`.
     """
     robot = robot if robot is not None else load_chain_robot("gymnast")
-    return RobustBalance(robot, ts=ts, compensation=compensation, **options)
+    return RobustBalance(
+        robot,
+        RobustOptions(compensation=compensation, **options),
+        ts=ts,
+        chain=chain,
+        deadzone_torque=deadzone_torque,
+    )
 
 
 #: Posture of the ``identified`` controller (rad): :data:`DEFAULT_POSTURE`, the hips held
@@ -641,6 +642,43 @@ ESTIMATORS: dict[str, dict[str, float]] = {
     "momentum": {"torque_noise": 5.0, "process_noise": 0.002},
     "rates": {"torque_noise": 0.0, "process_noise": PROCESS_NOISE},
 }
+
+
+def identified_options(
+    chain: PlanarChain,
+    *,
+    posture: Sequence[float] = IDENTIFIED_POSTURE,
+    mpc_horizon: int = 40,
+    mpc_soft: float = IDENTIFIED_MPC_SOFT,
+    estimator: str = "auto",
+    **options: Any,
+) -> tuple[RobustOptions, str]:
+    """The design of the ``identified`` controller on ``chain``, and its estimator's name.
+
+    The set point at the identified model's own equilibrium, ``posture``, the soft-limited
+    MPC, and the process-noise model ``estimator`` (``"auto"``: chosen by the side of f*,
+    see :func:`identified_controller`); ``options`` (fields of :class:`RobustOptions`) win.
+
+    Raises
+    ------
+    InputError
+        An unknown ``estimator``.
+    """
+    if estimator not in ESTIMATORS:
+        raise InputError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
+    kind = estimator
+    if kind == "auto":
+        f_star, _ = uncontrollable_friction(chain, posture)
+        f_hat = float(np.max(chain.params.friction[~chain.params.actuated]))
+        kind = "momentum" if f_hat < f_star else "rates"
+    design = RobustOptions(
+        setpoint="model",
+        posture=posture,
+        mpc_horizon=mpc_horizon,
+        mpc_soft=mpc_soft,
+        **{**ESTIMATORS[kind], **options},
+    )
+    return design, kind
 
 
 def identified_controller(
@@ -669,18 +707,13 @@ def identified_controller(
     only slowly; ``"rates"`` is the isotropic 0.5 rad/s of :class:`RobustBalance`;
     ``"auto"`` (default) takes ``"momentum"`` when the identified hand friction lies below
     the identified model's own near-uncontrollable friction f*
-    (:func:`uncontrollable_friction`) and ``"rates"`` above it: on the first 200 Monte
-    Carlo samples the momentum filter balances 14 of the 17 samples 0.012–0.06 below f*
-    (the rates filter none), while above it (tried with 3 N·m, 0.01 rad/s) it lost 8 of
-    the 15 that the rates filter holds (docs/control.md). ``process_noise`` /
-    ``torque_noise`` given in ``options`` win.
+    (:func:`uncontrollable_friction`) and ``"rates"`` above it, where each measured best
+    (docs/control.md). ``process_noise`` / ``torque_noise`` given in ``options`` win.
 
     The hips are held at 0.1 rad (``posture``, :data:`IDENTIFIED_POSTURE`) and the MPC's
-    joint limits are soft (``mpc_soft``, :data:`IDENTIFIED_MPC_SOFT`): with both, 930 of
-    the 1,000 Monte Carlo draws (30 s) balance, against 914 with the hips straight and
-    hard limits (docs/control.md, "The hips' stop falls"); 920 in one run of
-    ``bioloid robustness --samples 1000 --duration 30`` on another machine (near f* the
-    outcomes move with the arithmetic's last bits).
+    joint limits are soft (``mpc_soft``, :data:`IDENTIFIED_MPC_SOFT`): together they
+    balance more of the Monte Carlo's draws than the hips straight and hard limits
+    (docs/control.md gives the counts).
 
     Raises
     ------
@@ -696,25 +729,20 @@ def identified_controller(
             "estimate of bioloid run hangtest (bioloid run handstand --identification FILE)"
         )
     robot = robot if robot is not None else load_chain_robot("gymnast")
-    if estimator not in ESTIMATORS:
-        raise InputError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
-    kind = estimator
-    if kind == "auto":
-        f_star, _ = uncontrollable_friction(chain, posture)
-        f_hat = float(np.max(chain.params.friction[~chain.params.actuated]))
-        kind = "momentum" if f_hat < f_star else "rates"
-    options = {**ESTIMATORS[kind], **options}
-    ctrl = RobustBalance(
-        robot,
-        ts=ts,
-        chain=chain,
-        deadzone_torque=deadzone_torque,
-        setpoint="model",
+    design, kind = identified_options(
+        chain,
         posture=posture,
         mpc_horizon=mpc_horizon,
         mpc_soft=mpc_soft,
+        estimator=estimator,
         **options,
     )
-    ctrl.name = "identified"
-    ctrl.estimator = kind
-    return ctrl
+    return RobustBalance(
+        robot,
+        design,
+        ts=ts,
+        chain=chain,
+        deadzone_torque=deadzone_torque,
+        name="identified",
+        estimator=kind,
+    )
