@@ -30,7 +30,8 @@ import numpy as np
 
 from bioloid.control.base import Controller
 from bioloid.control.registry import ControllerSpec, register_controller
-from bioloid.control.robust import IDENTIFIED_POSTURE, uncontrollable_friction
+from bioloid.control.robust import IDENTIFIED_POSTURE
+from bioloid.control.uncertainty import uncontrollable_friction
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.studies import montecarlo as mc

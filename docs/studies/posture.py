@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from bioloid.control.robust import controllability_margin, uncontrollable_friction
+from bioloid.control.uncertainty import controllability_margin, uncontrollable_friction
 from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.robots import load_chain_robot
 from bioloid.studies import montecarlo as mc

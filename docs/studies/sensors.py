@@ -43,8 +43,8 @@ from bands import LABELS, band
 
 import bioloid.control.robust as robust
 from bioloid.robots import load_chain_robot
-from bioloid.studies import montecarlo as mc
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.studies import montecarlo as mc
 
 HERE = Path(__file__).parent / "data"
 

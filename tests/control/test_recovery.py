@@ -13,7 +13,7 @@ from numpy.testing import assert_allclose
 
 from bioloid.cli.main import main
 from bioloid.control.recovery import recovery_excursion, recovery_lp, unstable_left_modes
-from bioloid.control.robust import hand_friction, uncontrollable_friction
+from bioloid.control.uncertainty import hand_friction, uncontrollable_friction
 from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot

@@ -10,13 +10,8 @@ from numpy.testing import assert_allclose
 
 from bioloid.control.lqr import dlqr
 from bioloid.control.registry import make_controller
-from bioloid.control.robust import (
-    RobustBalance,
-    RobustOptions,
-    plant_family,
-    robust_controller,
-    spectral_radius,
-)
+from bioloid.control.robust import RobustBalance, RobustOptions, robust_controller
+from bioloid.control.uncertainty import plant_family, spectral_radius
 from bioloid.dynamics import PlanarChain, linearize
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
@@ -119,7 +114,7 @@ def test_uncontrollable_friction_is_the_two_link_closed_form(seed: int) -> None:
     controllability), M₁₁q̈₁ + M₁₂q̈₂ + f·q̇₁ + K₁₁q₁ + K₁₂q₂ = 0 loses a mode exactly when
     λ² = −K₁₂/M₁₂ and f = (−K₁₁ − λ²M₁₁)/λ (K the gravity stiffness at the handstand).
     """
-    from bioloid.control.robust import uncontrollable_friction
+    from bioloid.control.uncertainty import uncontrollable_friction
     from bioloid.dynamics import ChainParameters, upright_equilibrium
 
     rng = np.random.default_rng(seed)
@@ -155,7 +150,7 @@ def test_uncontrollable_friction_follows_the_chain_dynamics_not_its_template() -
     the dynamics' (here the real robot's), whatever masses the template carries."""
     import dataclasses
 
-    from bioloid.control.robust import uncontrollable_friction
+    from bioloid.control.uncertainty import uncontrollable_friction
 
     robot = load_chain_robot("gymnast")
     real = PlanarChain(robot.view("real", friction=True))
@@ -191,7 +186,8 @@ def test_the_servo_torques_leave_the_hands_momentum_to_the_model() -> None:
 def test_auto_estimator_takes_the_side_of_f_star(friction: float, kind: str) -> None:
     import dataclasses
 
-    from bioloid.control.robust import ESTIMATORS, hand_friction, identified_controller
+    from bioloid.control.robust import ESTIMATORS, identified_controller
+    from bioloid.control.uncertainty import hand_friction
 
     robot = load_chain_robot("gymnast")
     params = robot.view("controller", friction=True)
@@ -212,7 +208,7 @@ def test_an_unknown_estimator_is_refused_by_name() -> None:
     ):
         identified_controller(robot, chain=chain, estimator="ekf")
     with pytest.raises(InputError, match="need 0 < step < upper"):
-        from bioloid.control.robust import uncontrollable_friction
+        from bioloid.control.uncertainty import uncontrollable_friction
 
         uncontrollable_friction(chain, step=0.0)
     with pytest.raises(InputError, match=r"mpc_soft must be a finite price >= 0, got -1\.0"):
