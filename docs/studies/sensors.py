@@ -6,11 +6,12 @@ robustness`` (seed 0, 30 s), run through ``montecarlo.run_sample``. The only cha
 the sensors' resolution, and the controller is told the new one:
 
 * the robot data's gyroscope step (``ChainRobot.gyro_resolution``, 10 °/s in the
-  thesis, chapter 4, "Friction and Gyroscope resolution") is replaced, so that the
-  plant's gyroscope and the controller's Kalman filter both use the new step;
+  thesis, chapter 4, "Friction and Gyroscope resolution") is replaced
+  (``MonteCarloConfig.gyro_resolution``), so that the plant's gyroscope and the
+  controller's Kalman filter both use the new step;
 * the encoders' step (0.293°, the AX-12's 1,024 ticks over 300°) is replaced in the
-  sensors and in the filter's quantisation variance (``bioloid.control.robust``
-  reads it from ``bioloid.units.RAD_PER_TICK``, which this script rebinds there).
+  sensors (``MonteCarloConfig.encoder_resolution``) and in the filter's quantisation
+  variance (the controller's option ``encoder_resolution``, ``RobustOptions``).
 
 The servos' speed readings keep their 0.111 rpm step. ``NAME`` and ``OPTS`` are as in
 ``near_fstar.py run`` (it registers the ``near`` controller).
@@ -27,47 +28,32 @@ files together by d = f − f* (``data/d_fstar_seed0_1000.json``).
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import json
 import lzma
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import near_fstar  # noqa: F401  (registers the study controller ``near``)
 from bands import LABELS, band
 
-import bioloid.control.robust as robust
-from bioloid.robots import load_chain_robot
-from bioloid.simulation.sensors import SensorConfig
 from bioloid.studies import montecarlo as mc
 
 HERE = Path(__file__).parent / "data"
 
 
-def use_sensors(gyro_deg_s: float, encoder_deg: float) -> None:
-    """Give the plant and the controller a gyroscope step and an encoder step (degrees)."""
+def _one(job: tuple[str, int, dict[str, Any], float, float]) -> dict[str, Any]:
+    name, index, opts, gyro_deg_s, encoder_deg = job
     encoder = math.radians(encoder_deg)
-    robot = dataclasses.replace(
-        load_chain_robot("gymnast"), gyro_resolution=math.radians(gyro_deg_s)
+    cfg = mc.MonteCarloConfig(
+        samples=1000,
+        duration=30.0,
+        encoder_resolution=encoder,
+        gyro_resolution=math.radians(gyro_deg_s),
     )
-    patches: list[tuple[ModuleType, str, object]] = [
-        (mc, "load_chain_robot", lambda name: robot),  # build_sample's nominal robot
-        (mc, "SensorConfig", functools.partial(SensorConfig, encoder_resolution=encoder)),
-        (robust, "RAD_PER_TICK", encoder),  # RobustBalance's quantisation variance
-    ]
-    for module, name, value in patches:  # looked up at call time, so rebinding them works
-        setattr(module, name, value)
-
-
-def _one(job: tuple[str, int, dict[str, Any]]) -> dict[str, Any]:
-    name, index, opts = job
-    cfg = mc.MonteCarloConfig(samples=1000, duration=30.0)
-    r = mc.run_sample(name, cfg, index, opts)
+    r = mc.run_sample(name, cfg, index, {**opts, "encoder_resolution": encoder})
     return {"i": index, "ok": r.success, "fell": r.fell_at, "reason": r.reason}
 
 
@@ -98,9 +84,8 @@ def main(argv: list[str]) -> None:
     gyro, encoder, path = float(argv[4]), float(argv[5]), Path(argv[6])
     indices = [int(i) for i in json.loads(Path(argv[2]).read_text())]
     done = set(_read([str(path)])) if path.exists() else set()
-    jobs = [(name, i, opts) for i in indices if i not in done]
-    # each worker process takes the sensors once, before its first draw
-    pool = ProcessPoolExecutor(2, initializer=use_sensors, initargs=(gyro, encoder))
+    jobs = [(name, i, opts, gyro, encoder) for i in indices if i not in done]
+    pool = ProcessPoolExecutor(2)
     with pool, open(path, "a") as fh:
         for r in pool.map(_one, jobs, chunksize=1):
             fh.write(json.dumps(r) + "\n")

@@ -389,3 +389,24 @@ def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
 #: The horizon of the Monte Carlo test (s).
 HORIZON = 5.0
 assert math.isfinite(HORIZON)
+
+
+def test_the_sensors_resolutions_reach_plant_sensors_and_controller() -> None:
+    """A study of finer sensors sets them in the configuration (no module patched): the
+    plant's robot and the sensors take them, and the controller is told with its option."""
+    from bioloid.control.robust import RobustBalance
+    from bioloid.studies.montecarlo import build_sample
+
+    gyro, enc = math.radians(1.0), math.radians(0.088)
+    cfg = MonteCarloConfig(samples=1, duration=0.1, encoder_resolution=enc, gyro_resolution=gyro)
+    setup = build_sample("robust", cfg, 0, {"encoder_resolution": enc})
+    assert setup.real.gyro_resolution == gyro
+    assert setup.sensors.encoder_resolution == enc
+    plain = build_sample("robust", MonteCarloConfig(samples=1, duration=0.1), 0)
+    assert plain.real.gyro_resolution == math.radians(10.0)
+    # the filter's measurement noise is the quantisation variance of the finer steps
+    fine, thesis = setup.controller, plain.controller
+    assert isinstance(fine, RobustBalance) and isinstance(thesis, RobustBalance)
+    assert fine.kalman_design.L[0, 0] != thesis.kalman_design.L[0, 0]
+    with pytest.raises(InputError, match=r"gyro_resolution must be a positive step, got 0\.0"):
+        MonteCarloConfig(gyro_resolution=0.0)

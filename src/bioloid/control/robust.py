@@ -139,6 +139,9 @@ class RobustOptions:
     mpc_soft
         Price of the MPC's soft joint limits (``soft`` of
         :class:`~bioloid.control.mpc.ConstrainedLQR`); 0 (default) keeps them hard.
+    encoder_resolution
+        The encoders' step (rad) the filter's quantisation variance assumes (default the
+        AX-12's 0.293°); the gyroscope's step is the robot data's ``gyro_resolution``.
     """
 
     Q: float | ArrayLike = 100.0
@@ -160,6 +163,7 @@ class RobustOptions:
     mpc_box: Sequence[float] = (0.6, 0.8)
     mpc_margin: float = 0.05
     mpc_soft: float = 0.0
+    encoder_resolution: float = RAD_PER_TICK
 
 
 class RobustBalance:
@@ -360,7 +364,7 @@ class RobustBalance:
             )
         # Kalman filter on δx; measurement noise = quantisation variances
         rn = np.diag(
-            [quantization_variance(RAD_PER_TICK)] * n
+            [quantization_variance(_positive("encoder_resolution", o.encoder_resolution))] * n
             + [
                 quantization_variance(robot.gyro_resolution)
                 + quantization_variance(RADS_PER_SPEED_UNIT)

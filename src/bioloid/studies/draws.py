@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.units import RAD_PER_TICK
 
 FloatArray = NDArray[np.float64]
 
@@ -68,6 +69,12 @@ class MonteCarloConfig:
     robot
         The nominal robot (a package robot's name or a TOML file): the data every
         sample perturbs and every controller is designed on.
+    encoder_resolution
+        The encoders' step (rad; default the AX-12's 0.293°) of the sensors.
+    gyro_resolution
+        The gyroscope's step (rad/s) in place of the robot data's (``None``: the data's,
+        10 °/s): the nominal robot is given it, so the plant's gyroscope and the controller
+        both use it.
     encoders, gyro
         Quantise the encoders (0.293°, and the servos' speed readings) and the gyroscope
         (10 °/s), in the hanging experiment and in the balance; ``False`` gives that sensor
@@ -88,6 +95,8 @@ class MonteCarloConfig:
     encoders: bool = True
     gyro: bool = True
     robot: str = "gymnast"
+    encoder_resolution: float = RAD_PER_TICK
+    gyro_resolution: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("encoders", "gyro"):
@@ -113,6 +122,10 @@ class MonteCarloConfig:
             )
         if not (isinstance(self.robot, str) and self.robot):
             raise InputError(f"robot must be a robot's name or a TOML file, got {self.robot!r}")
+        for name in ("encoder_resolution", "gyro_resolution"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"{name} must be a positive step, got {v!r}")
         if self.plant not in ("planar", "mujoco"):
             raise InputError(f"plant must be 'planar' or 'mujoco', got {self.plant!r}")
 

@@ -293,6 +293,8 @@ def build_sample(
     ``config.robot``); ``draw`` replaces the sample's own draw (studies that change its start).
     """
     nominal = robot if robot is not None else load_chain_robot(config.robot)
+    if config.gyro_resolution is not None:
+        nominal = dataclasses.replace(nominal, gyro_resolution=config.gyro_resolution)
     d = draw if draw is not None else draw_sample(config, index, nominal.n)
     real = perturbed_robot(nominal, d)
     plant = make_plant(
@@ -302,7 +304,9 @@ def build_sample(
         friction=True,
         h=config.plant_step,
     )
-    sensors = SensorConfig(encoder=config.encoders, gyro=config.gyro)
+    sensors = SensorConfig(
+        encoder=config.encoders, gyro=config.gyro, encoder_resolution=config.encoder_resolution
+    )
     actuator = ServoActuator(real, deadzone=d.deadzone)
     ctrl = plant_controller(
         controller,
