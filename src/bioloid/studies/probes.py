@@ -20,11 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.control.base import Measurement
 from bioloid.control.estimators import CellKalmanFilter
-from bioloid.control.robust import (
-    RobustBalance,
-    RobustOptions,
-    identified_options,
-)
+from bioloid.control.robust import RobustBalance, RobustOptions, identified_options
 from bioloid.dynamics import PlanarChain
 from bioloid.errors import InputError, check_nonnegative
 from bioloid.robots import ChainRobot, load_chain_robot
@@ -64,10 +60,13 @@ class ProbedBalance(RobustBalance):
 
     Parameters
     ----------
-    robot, options, ts, chain, deadzone_torque, name, estimator
+    robot, options
         As :class:`~bioloid.control.robust.RobustBalance`.
     probes
         The study options (:class:`ProbeOptions`).
+    **design
+        The keywords of :class:`~bioloid.control.robust.RobustBalance` (``ts``, ``chain``,
+        ``deadzone_torque``, ``name``, ``estimator``).
     """
 
     def __init__(
@@ -75,22 +74,9 @@ class ProbedBalance(RobustBalance):
         robot: ChainRobot,
         options: RobustOptions | None = None,
         probes: ProbeOptions | None = None,
-        *,
-        ts: float = 0.01,
-        chain: PlanarChain | None = None,
-        deadzone_torque: ArrayLike | None = None,
-        name: str = "robust",
-        estimator: str = "custom",
+        **design: Any,
     ) -> None:
-        super().__init__(
-            robot,
-            options,
-            ts=ts,
-            chain=chain,
-            deadzone_torque=deadzone_torque,
-            name=name,
-            estimator=estimator,
-        )
+        super().__init__(robot, options, **design)
         p = probes if probes is not None else ProbeOptions()
         self.probes = p
         n, l_in = self.n, self._act.size
