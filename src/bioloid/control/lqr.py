@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -73,6 +75,20 @@ def _weights(
     return qm, rm
 
 
+def _riccati(
+    solve: Callable[..., Any], what: str, A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike
+) -> tuple[NDArray[Any], NDArray[Any], Any, Any]:
+    """A, B, the input weight matrix and the Riccati solution ``solve(A, B, Q, R)``."""
+    a = np.asarray(A, dtype=float)
+    b = np.asarray(B, dtype=float)
+    qm, rm = _weights(a, b, Q, R)
+    try:
+        s = solve(a, b, qm, rm)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise InputError(f"no stabilising {what} solution for these A, B, Q, R: {exc}") from None
+    return a, b, rm, s
+
+
 def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
     """Continuous LQR: minimise ∫ xᵀQx + uᵀRu; K = R⁻¹BᵀS (eqs. 6.2-6.4).
 
@@ -83,13 +99,7 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
     Q, R
         Weights: matrices, or scalars meaning Q·I and R·I.
     """
-    a = np.asarray(A, dtype=float)
-    b = np.asarray(B, dtype=float)
-    qm, rm = _weights(a, b, Q, R)
-    try:
-        s = scipy.linalg.solve_continuous_are(a, b, qm, rm)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise InputError(f"no stabilising LQR solution for these A, B, Q, R: {exc}") from None
+    a, b, rm, s = _riccati(scipy.linalg.solve_continuous_are, "LQR", A, B, Q, R)
     k = np.linalg.solve(rm, b.T @ s)
     poles = np.linalg.eigvals(a - b @ k)
     return LQRResult(K=k, S=s, closed_loop_poles=poles[np.argsort(poles.real)], ts=None)
@@ -109,13 +119,7 @@ def dlqr(
     ts
         The sample time, recorded in the result.
     """
-    a = np.asarray(Ad, dtype=float)
-    b = np.asarray(Bd, dtype=float)
-    qm, rm = _weights(a, b, Q, R)
-    try:
-        s = scipy.linalg.solve_discrete_are(a, b, qm, rm)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise InputError(f"no stabilising DLQR solution for these A, B, Q, R: {exc}") from None
+    a, b, rm, s = _riccati(scipy.linalg.solve_discrete_are, "DLQR", Ad, Bd, Q, R)
     k = np.linalg.solve(b.T @ s @ b + rm, b.T @ s @ a)
     poles = np.linalg.eigvals(a - b @ k)
     return LQRResult(K=k, S=s, closed_loop_poles=poles[np.argsort(np.abs(poles))], ts=ts)
