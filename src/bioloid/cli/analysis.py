@@ -105,3 +105,9 @@ def lqr_cmd(
     kind = "LQR" if ts is None else f"DLQR (Ts = {ts} s)"
     console.print(f"{kind}, Q = {q}·I, R = {r}·I, u = −K·x\nK =\n{_fmt(res.K)}")
     console.print(f"closed-loop poles = {to_jsonable(res.closed_loop_poles)}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``linearize`` and ``lqr`` to the root app."""
+    app.command("linearize")(linearize_cmd)
+    app.command("lqr")(lqr_cmd)

@@ -25,7 +25,6 @@ from bioloid.bus import (
     run_cm5_stream,
     run_loop,
 )
-from bioloid.cli import groups
 from bioloid.cli.common import console, emit_json
 from bioloid.errors import InputError
 from bioloid.protocol.table import register as lookup_register
@@ -103,10 +102,9 @@ def _bus(port: str, baud: int, retries: int = 2, latency: float = 0.05) -> Bus:
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``bus`` commands to :data:`bioloid.cli.groups.bus_app`."""
-    bus_app = groups.bus_app
+    """Add the ``bus`` commands to the ``bus`` group (``app``)."""
 
-    @bus_app.command("serve")
+    @app.command("serve")
     def serve(
         robot: str = typer.Option(
             "humanoid", "--robot", help="humanoid (ids 1-18) or gymnast (ids 1, 2, 11, 12)."
@@ -239,7 +237,7 @@ def register(app: typer.Typer) -> None:
 
             server.serve_tcp(host, port, ready_tcp)
 
-    @bus_app.command("scan")
+    @app.command("scan")
     def scan(
         port: str = typer.Option(
             ..., "--port", help="Serial port, pty path or socket://host:port."
@@ -267,7 +265,7 @@ def register(app: typer.Typer) -> None:
             )
         console.print(f"{len(found)} servo(s) found")
 
-    @bus_app.command("read")
+    @app.command("read")
     def read(
         port: str = typer.Argument(..., help="Serial port, pty path or socket://host:port."),
         ident: int = typer.Argument(..., metavar="ID", help="Servo id."),
@@ -302,7 +300,7 @@ def register(app: typer.Typer) -> None:
         unit = f" {r.converter.unit}" if r.converter.unit else ""
         console.print(f"{r.name} = {raw} (raw) = {si:.6g}{unit}")
 
-    @bus_app.command("write")
+    @app.command("write")
     def write(
         port: str = typer.Argument(..., help="Serial port, pty path or socket://host:port."),
         ident: int = typer.Argument(
@@ -333,7 +331,7 @@ def register(app: typer.Typer) -> None:
             return
         console.print(f"wrote {r.name} = {value:g}{' (raw)' if raw else ' ' + r.converter.unit}")
 
-    @bus_app.command("budget")
+    @app.command("budget")
     def budget_cmd(
         baud: float = typer.Option(57600, "--baud", help="Line speed (bit/s)."),
         servos: int = typer.Option(19, "--servos", help="Number of servos."),
@@ -382,7 +380,7 @@ def register(app: typer.Typer) -> None:
                 f"{b.bytes_per_cycle:4d} B/cycle  {b.rate:8.2f} Hz   ({b.formula})"
             )
 
-    @bus_app.command("loop")
+    @app.command("loop")
     def loop(
         port: str = typer.Option(
             ..., "--port", help="Serial port, pty path or socket://host:port."

@@ -1,4 +1,7 @@
-"""Shared helpers of the command line: JSON output and progress (atomic files: bioloid.io)."""
+"""Shared helpers of the command line: JSON output, progress, number lists, controller names.
+
+(Atomic files: :mod:`bioloid.io`.)
+"""
 
 from __future__ import annotations
 
@@ -11,6 +14,8 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
+
+from bioloid.errors import InputError
 
 console = Console()
 err_console = Console(stderr=True)
@@ -54,3 +59,39 @@ def emit_json(obj: Any) -> None:
 def progress_enabled() -> bool:
     """Progress bars only on an interactive terminal, never in a pipe or under CI."""
     return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+def floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    """Parse ``n`` comma-separated finite numbers (``what`` names the option in the error)."""
+    try:
+        vals = tuple(float(v) for v in str(text).replace(" ", "").split(","))
+    except ValueError:
+        raise InputError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{what} must be {n} comma-separated finite numbers, got {text!r}")
+    return vals
+
+
+def check_controller_name(
+    name: str, message: str = "--controller {name!r}: expected one of {names}"
+) -> str:
+    """Return ``name`` if the controller registry knows it, else raise.
+
+    Parameters
+    ----------
+    name
+        The controller name given on the command line.
+    message
+        The error, formatted with ``name`` and ``names`` (the registry's names, sorted).
+
+    Raises
+    ------
+    InputError
+        ``message`` when ``name`` is not a registered controller.
+    """
+    from bioloid.control.registry import controller_names
+
+    names = controller_names()
+    if name not in names:
+        raise InputError(message.format(name=name, names=names))
+    return name

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, Protocol, TypeVar
 
 import typer
 
-from bioloid.cli import groups
 from bioloid.cli.common import console, emit_json
 from bioloid.errors import InputError
 
@@ -43,16 +43,53 @@ def _check_id(ident: int) -> None:
         raise InputError(f"--id {ident}: expected a servo id in 0..253")
 
 
+R = TypeVar("R", bound="_Recorded")
+
+
+class _Recorded(Protocol):
+    def to_csv_text(self) -> str: ...
+
+
+def _record(
+    out: Path,
+    plot: Path | None,
+    port: str,
+    baud: int,
+    latency: float,
+    experiment: Callable[[Bus], R],
+    draw: Callable[[R, Path], object],
+) -> tuple[R, Path]:
+    """Check the outputs, run ``experiment`` on the bus, write its CSV and its figure."""
+    from bioloid.io import atomic_write_text
+
+    plot_path = _outputs(out, plot)
+    with _open(port, baud, latency) as bus:
+        res = experiment(bus)
+    atomic_write_text(out, res.to_csv_text())
+    draw(res, plot_path)
+    return res, plot_path
+
+
+# the options every experiment takes, declared once
+Port = Annotated[str, typer.Option("--port", help="Serial port, pty path or socket://host:port.")]
+ServoId = Annotated[int, typer.Option("--id", help="Servo id.")]
+Baud = Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")]
+Latency = Annotated[
+    float, typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS).")
+]
+Plot = Annotated[
+    Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
+]
+JsonOut = Annotated[bool, typer.Option("--json", help="Print JSON.")]
+
+
 def register(app: typer.Typer) -> None:
     """Add ``servo-id``, ``deadzone`` and ``torque-speed`` to the ``experiment`` group."""
-    exp = groups.experiment_app
 
-    @exp.command("servo-id")
+    @app.command("servo-id")
     def servo_id(
-        port: Annotated[
-            str, typer.Option("--port", help="Serial port, pty path or socket://host:port.")
-        ],
-        ident: Annotated[int, typer.Option("--id", help="Servo id.")],
+        port: Port,
+        ident: ServoId,
         out: Annotated[
             Path, typer.Option("-o", "--output", help="CSV to write (t, u, y, position, ...).")
         ],
@@ -64,15 +101,10 @@ def register(app: typer.Typer) -> None:
             float, typer.Option("--amplitude", help="Wheel command amplitude (fraction of 1023).")
         ] = 0.4,
         seed: Annotated[int, typer.Option("--seed", help="PRBS seed.")] = 0,
-        baud: Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")] = 1_000_000,
-        latency: Annotated[
-            float,
-            typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS)."),
-        ] = 0.02,
-        plot: Annotated[
-            Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
-        ] = None,
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        baud: Baud = 1_000_000,
+        latency: Latency = 0.02,
+        plot: Plot = None,
+        json_out: JsonOut = False,
     ) -> None:
         """Drive one servo in wheel mode at 100 Hz (Fig. 3.15) and log reference speed u
         (rad/s), eq. 3.4 velocity y (rad/s), position and the online-filtered velocity.
@@ -82,18 +114,21 @@ def register(app: typer.Typer) -> None:
         from bioloid.identification.experiments import servo_id_experiment
         from bioloid.identification.plots import plot_servo_id
         from bioloid.identification.signals import SIGNALS
-        from bioloid.io import atomic_write_text
 
         _check_id(ident)
         if signal not in SIGNALS:
             raise InputError(f"--signal {signal!r}: expected one of {', '.join(SIGNALS)}")
-        plot_path = _outputs(out, plot)
-        with _open(port, baud, latency) as bus:
-            data = servo_id_experiment(
+        data, plot_path = _record(
+            out,
+            plot,
+            port,
+            baud,
+            latency,
+            lambda bus: servo_id_experiment(
                 bus, ident, signal=signal, duration=duration, amplitude=amplitude, seed=seed
-            )
-        atomic_write_text(out, data.to_csv_text())
-        plot_servo_id(data, plot_path)
+            ),
+            plot_servo_id,
+        )
         summary: dict[str, Any] = {
             "csv": str(out),
             "plot": str(plot_path),
@@ -118,27 +153,20 @@ def register(app: typer.Typer) -> None:
             f"plot {plot_path}"
         )
 
-    @exp.command("deadzone")
+    @app.command("deadzone")
     def deadzone(
-        port: Annotated[
-            str, typer.Option("--port", help="Serial port, pty path or socket://host:port.")
-        ],
-        ident: Annotated[int, typer.Option("--id", help="Servo id.")],
+        port: Port,
+        ident: ServoId,
         out: Annotated[Path, typer.Option("-o", "--output", help="CSV to write (command, speed).")],
         amplitude: Annotated[
             float, typer.Option("--amplitude", help="Sweep from +A to -A (fraction of 1023).")
         ] = 0.3,
         steps: Annotated[int, typer.Option("--steps", help="Command levels in the sweep.")] = 61,
         hold: Annotated[float, typer.Option("--hold", help="Seconds at each level.")] = 0.3,
-        baud: Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")] = 1_000_000,
-        latency: Annotated[
-            float,
-            typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS)."),
-        ] = 0.02,
-        plot: Annotated[
-            Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
-        ] = None,
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        baud: Baud = 1_000_000,
+        latency: Latency = 0.02,
+        plot: Plot = None,
+        json_out: JsonOut = False,
     ) -> None:
         """The stiction sweep of Fig. 3.11: the wheel slowed from +A through 0 to -A; the
         band of commands with no motion is the dead zone.
@@ -147,14 +175,19 @@ def register(app: typer.Typer) -> None:
         """
         from bioloid.identification.experiments import deadzone_experiment
         from bioloid.identification.plots import plot_deadzone
-        from bioloid.io import atomic_write_text
 
         _check_id(ident)
-        plot_path = _outputs(out, plot)
-        with _open(port, baud, latency) as bus:
-            res = deadzone_experiment(bus, ident, amplitude=amplitude, steps=steps, hold=hold)
-        atomic_write_text(out, res.to_csv_text())
-        plot_deadzone(res, plot_path)
+        res, plot_path = _record(
+            out,
+            plot,
+            port,
+            baud,
+            latency,
+            lambda bus: deadzone_experiment(
+                bus, ident, amplitude=amplitude, steps=steps, hold=hold
+            ),
+            plot_deadzone,
+        )
         summary = {
             "csv": str(out),
             "plot": str(plot_path),
@@ -170,12 +203,10 @@ def register(app: typer.Typer) -> None:
             f"range (±{res.width * 100:.1f} %) -> {out}, plot {plot_path}"
         )
 
-    @exp.command("torque-speed")
+    @app.command("torque-speed")
     def torque_speed(
-        port: Annotated[
-            str, typer.Option("--port", help="Serial port, pty path or socket://host:port.")
-        ],
-        ident: Annotated[int, typer.Option("--id", help="Servo id.")],
+        port: Port,
+        ident: ServoId,
         out: Annotated[
             Path, typer.Option("-o", "--output", help="CSV to write (Table 3.1's columns).")
         ],
@@ -191,15 +222,10 @@ def register(app: typer.Typer) -> None:
         settle: Annotated[
             float, typer.Option("--settle", help="Seconds to settle at each command.")
         ] = 3.0,
-        baud: Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")] = 1_000_000,
-        latency: Annotated[
-            float,
-            typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS)."),
-        ] = 0.02,
-        plot: Annotated[
-            Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
-        ] = None,
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        baud: Baud = 1_000_000,
+        latency: Latency = 0.02,
+        plot: Plot = None,
+        json_out: JsonOut = False,
     ) -> None:
         """Table 3.1: the servo lifts a leg at each wheel command; the angle it holds gives
         the torque (eq. 3.2) and a line through them eq. 3.3.
@@ -208,7 +234,6 @@ def register(app: typer.Typer) -> None:
         """
         from bioloid.identification.experiments import leg_mgl, torque_speed_experiment
         from bioloid.identification.plots import plot_torque_speed
-        from bioloid.io import atomic_write_text
 
         _check_id(ident)
         try:
@@ -218,11 +243,15 @@ def register(app: typer.Typer) -> None:
         load = leg_mgl() if mgl is None else mgl
         if not math.isfinite(load) or load <= 0:
             raise InputError(f"--mgl {mgl!r}: expected a positive torque in N·m")
-        plot_path = _outputs(out, plot)
-        with _open(port, baud, latency) as bus:
-            res = torque_speed_experiment(bus, ident, load, commands=cmds, settle=settle)
-        atomic_write_text(out, res.to_csv_text())
-        plot_torque_speed(res, plot_path)
+        res, plot_path = _record(
+            out,
+            plot,
+            port,
+            baud,
+            latency,
+            lambda bus: torque_speed_experiment(bus, ident, load, commands=cmds, settle=settle),
+            plot_torque_speed,
+        )
         summary: dict[str, Any] = {
             "csv": str(out),
             "plot": str(plot_path),

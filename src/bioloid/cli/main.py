@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from typing import Any
 
 # MuJoCo picks its offscreen OpenGL back-end once, when first imported (by a plant, the
@@ -18,8 +19,23 @@ import click
 import typer
 
 from bioloid import __version__
-from bioloid.cli import analysis, groups, model
+from bioloid.cli import (
+    analysis,
+    bus_cmd,
+    experiment_cmd,
+    identify_cmd,
+    model,
+    report_cmd,
+    robustness_cmd,
+    run_cmd,
+    simulate_cmd,
+    swingup_cmd,
+    view_cmd,
+)
 from bioloid.errors import BioloidError, InputError
+
+#: A command module's ``register(app)``: it adds its commands to the app it is given.
+Register = Callable[[typer.Typer], None]
 
 app = typer.Typer(
     name="bioloid",
@@ -45,34 +61,47 @@ def _root(
     """bioloid: model, identify, simulate and control the Bioloid humanoid."""
 
 
-app.add_typer(model.app, name="model")
-app.add_typer(groups.bus_app, name="bus")
-app.add_typer(groups.experiment_app, name="experiment")
-app.add_typer(groups.simulate_app, name="simulate")
-app.add_typer(groups.report_app, name="report")
-app.add_typer(groups.run_app, name="run")
-app.command("linearize")(analysis.linearize_cmd)
-app.command("lqr")(analysis.lqr_cmd)
+#: The commands of ``bioloid`` itself, in the order ``bioloid --help`` lists them.
+COMMANDS: tuple[Register, ...] = (
+    analysis.register,  # linearize, lqr
+    identify_cmd.register,  # identify
+    view_cmd.register,  # view
+    robustness_cmd.register,  # robustness, recovery
+)
 
-# Each subsystem's module adds its commands (to `app` or to a group of cli.groups).
-for _name in (
-    "bus",
-    "identify",
-    "experiment",
-    "simulate",
-    "swingup",
-    "report",
-    "view",
-    "robustness",
-    "run",
-):
-    try:
-        _mod = __import__(f"bioloid.cli.{_name}_cmd", fromlist=["register"])
-    except ModuleNotFoundError as exc:  # a subsystem not installed in this build
-        if exc.name != f"bioloid.cli.{_name}_cmd":
-            raise
-        continue
-    _mod.register(app)
+#: The command groups: (name, help, the modules that add commands to the group).
+GROUPS: tuple[tuple[str, str, tuple[Register, ...]], ...] = (
+    ("model", "Robot models: show the parameters, export MJCF/URDF.", (model.register,)),
+    (
+        "bus",
+        "The Dynamixel Protocol 1.0 bus: serve virtual servos, scan, read, write.",
+        (bus_cmd.register,),
+    ),
+    (
+        "experiment",
+        "Identification experiments through the bus (real or virtual servos).",
+        (experiment_cmd.register,),
+    ),
+    (
+        "simulate",
+        "Simulate the gymnast: the chapter-6 handstand suite, swing-up.",
+        (simulate_cmd.register, swingup_cmd.register),
+    ),
+    ("report", "Reports that reproduce the thesis.", (report_cmd.register,)),
+    (
+        "run",
+        "Run a controller against a robot through the bus (virtual or real).",
+        (run_cmd.register,),
+    ),
+)
+
+for _register in COMMANDS:
+    _register(app)
+for _name, _help, _registers in GROUPS:
+    _group = typer.Typer(help=_help, no_args_is_help=True)
+    for _register in _registers:
+        _register(_group)
+    app.add_typer(_group, name=_name)
 
 
 # typer >= 0.20 raises the errors of its own copy of click (typer._click), not click's

@@ -10,10 +10,7 @@ from rich.table import Table
 from bioloid.cli.common import console, emit_json
 from bioloid.robots import load_chain_robot, load_humanoid
 
-app = typer.Typer(help="Robot models: show the parameters, export MJCF/URDF.", no_args_is_help=True)
 
-
-@app.command("show")
 def show(
     robot: str = typer.Argument(..., help="gymnast, humanoid, or the path of a chain TOML file"),
     json_out: bool = typer.Option(False, "--json", help="Print JSON (values with units)."),
@@ -92,7 +89,6 @@ def show(
     console.print(f"gravity: {r.gravity} m/s²")
 
 
-@app.command("export")
 def export(
     robot: str = typer.Argument(..., help="gymnast, humanoid, or the path of a chain TOML file"),
     fmt: str = typer.Option("mjcf", "--format", "-f", help="mjcf or urdf"),
@@ -130,3 +126,9 @@ def export(
         emit_json({"robot": robot, "format": fmt, "path": str(out), "bytes": len(text.encode())})
     else:
         console.print(f"wrote {out} ({fmt}, {len(text.encode())} bytes)")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``show`` and ``export`` to the ``model`` group (``app``)."""
+    app.command("show")(show)
+    app.command("export")(export)

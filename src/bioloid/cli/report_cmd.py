@@ -7,7 +7,6 @@ from typing import Annotated
 
 import typer
 
-from bioloid.cli import groups
 from bioloid.cli.common import console, emit_json, err_console, progress_enabled
 from bioloid.errors import InputError
 from bioloid.io import atomic_write_text
@@ -16,7 +15,7 @@ from bioloid.io import atomic_write_text
 def register(app: typer.Typer) -> None:
     """Add ``report thesis`` to the ``report`` group."""
 
-    @groups.report_app.command("thesis")
+    @app.command("thesis")
     def thesis(
         out: str = typer.Option(
             ..., "--out", "-o", help="Folder for report.md, report.html and the plots."

@@ -16,7 +16,7 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import check_controller_name, console, emit_json
 from bioloid.errors import InputError
 from bioloid.io import check_writable
 
@@ -88,7 +88,6 @@ def register(app: typer.Typer) -> None:
 
         Example: bioloid robustness --controller identified --samples 200 --workers 2 --json
         """
-        from bioloid.control.registry import CONTROLLERS
         from bioloid.simulation.montecarlo import (
             MonteCarloConfig,
             SampleResult,
@@ -101,10 +100,7 @@ def register(app: typer.Typer) -> None:
         )
 
         for name, what in ((controller, "--controller"), (baseline, "--baseline")):
-            if name not in CONTROLLERS:
-                raise InputError(
-                    f"{what} {name!r} is unknown; expected one of {sorted(CONTROLLERS)}"
-                )
+            check_controller_name(name, what + " {name!r} is unknown; expected one of {names}")
         _check_engine(engine, scheduler)
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}")

@@ -16,19 +16,8 @@ from typing import Any
 
 import typer
 
-from bioloid.cli import groups
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import check_controller_name, console, emit_json, floats
 from bioloid.errors import InputError, RunFailed
-
-
-def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
-    try:
-        vals = tuple(float(v) for v in text.replace(" ", "").split(","))
-    except ValueError:
-        raise InputError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
-    if len(vals) != n or not all(math.isfinite(v) for v in vals):
-        raise InputError(f"{what} must be {n} comma-separated finite numbers, got {text!r}")
-    return vals
 
 
 def physics_bus(
@@ -64,7 +53,7 @@ def physics_bus(
 
         start: Any = hanging_x0(make_plant("planar", load_chain_robot("gymnast"), com="real"))
     else:
-        start = _floats(x0, 6, "--x0") if x0 is not None else DEFAULT_X0
+        start = floats(x0, 6, "--x0") if x0 is not None else DEFAULT_X0
     vg = virtual_gymnast(
         physics,  # type: ignore[arg-type]
         clock,  # type: ignore[arg-type]
@@ -193,10 +182,17 @@ def load_identification(path: str, robot: Any) -> dict[str, Any]:
     return controller_options(ident, robot)
 
 
-def register(app: typer.Typer) -> None:
-    """Add ``run handstand`` to :data:`bioloid.cli.groups.run_app`."""
+def _exit_if_interrupted(rep: Any) -> None:
+    """Ctrl-C stopped the run (torque is off): say so on stderr and exit 130."""
+    if rep.stop == "sigint":
+        print(f"interrupted: {rep.reason}; torque off: {rep.torque_off}", file=sys.stderr)
+        raise typer.Exit(130)
 
-    @groups.run_app.command("handstand")
+
+def register(app: typer.Typer) -> None:
+    """Add ``run handstand`` to the ``run`` group (``app``)."""
+
+    @app.command("handstand")
     def handstand(
         port: str = PORT,
         rate: float = typer.Option(100.0, "--rate", help="Loop rate (Hz); the controller's 1/ts."),
@@ -242,8 +238,7 @@ def register(app: typer.Typer) -> None:
         from bioloid.simulation.busloop import HandstandRunner
 
         _check_loop(rate, duration, board_id, hands)
-        if controller not in CONTROLLERS:
-            raise InputError(f"--controller {controller!r}: expected one of {sorted(CONTROLLERS)}")
+        check_controller_name(controller)
         robot = load_chain_robot("gymnast")
         options: dict[str, Any] = {"ts": 1.0 / rate}
         if controller in NEEDS_IDENTIFICATION:
@@ -262,7 +257,7 @@ def register(app: typer.Typer) -> None:
         if "compensation" in inspect.signature(CONTROLLERS[controller]).parameters:
             comp: Any = compensation
             if compensation not in ("none", "hands", "table"):
-                comp = _floats(compensation, 3, "--compensation")
+                comp = floats(compensation, 3, "--compensation")
             options["compensation"] = comp
         ctrl = make_controller(controller, robot, **options)
         if log is not None:
@@ -288,13 +283,11 @@ def register(app: typer.Typer) -> None:
             emit_json({"port": port, "controller": controller, "rate": rate, **rep.to_dict()})
         else:
             _print_report(rep, rate)
-        if rep.stop == "sigint":
-            print(f"interrupted: {rep.reason}; torque off: {rep.torque_off}", file=sys.stderr)
-            raise typer.Exit(130)
+        _exit_if_interrupted(rep)
         if not rep.ok:
             raise RunFailed(f"handstand stopped: {rep.reason} (torque off: {rep.torque_off})")
 
-    @groups.run_app.command("hangtest")
+    @app.command("hangtest")
     def hangtest(
         port: str = PORT,
         save: str = typer.Option(
@@ -371,9 +364,7 @@ def register(app: typer.Typer) -> None:
                     f"hand friction {ident.friction[0]:.4f} N·m·s/rad, dead zones "
                     f"{', '.join(f'{v:.3f}' for v in ident.deadzone_torque)} N·m; saved {save}"
                 )
-        if rep.stop == "sigint":
-            print(f"interrupted: {rep.reason}; torque off: {rep.torque_off}", file=sys.stderr)
-            raise typer.Exit(130)
+        _exit_if_interrupted(rep)
         if record is None:
             raise RunFailed(
                 f"hanging experiment stopped: {rep.reason} (torque off: {rep.torque_off}); "

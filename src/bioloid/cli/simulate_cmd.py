@@ -6,53 +6,22 @@ in the JSON). Exit 2 for bad input, 1 for a simulation that could not be carried
 
 from __future__ import annotations
 
-import math
+import inspect
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
 
-from bioloid.cli import groups
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import check_controller_name, console, emit_json, floats
 from bioloid.errors import InputError
 from bioloid.io import check_writable
-
-_OPTION_NAMES = {
-    "scenario",
-    "duration",
-    "seed",
-    "controller",
-    "ts",
-    "compensation",
-    "deadzone",
-    "friction",
-    "bar_friction",
-    "encoder",
-    "gyro",
-    "plant",
-    "x0",
-    "plot",
-    "out",
-    "video",
-    "html",
-}
-
-
-def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
-    try:
-        vals = tuple(float(v) for v in str(text).replace(" ", "").split(","))
-    except ValueError:
-        raise InputError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
-    if len(vals) != n or not all(math.isfinite(v) for v in vals):
-        raise InputError(f"{what} must be {n} comma-separated finite numbers, got {text!r}")
-    return vals
 
 
 def _compensation(text: str) -> Any:
     if text in ("none", "hands", "table"):
         return text
-    return _floats(text, 3, "--compensation (none, hands, table or three angles in rad)")
+    return floats(text, 3, "--compensation (none, hands, table or three angles in rad)")
 
 
 def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
@@ -62,12 +31,9 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
     x0 = opts.get("x0")
     comp = opts.get("compensation")
     if opts.get("controller") is not None:
-        from bioloid.control.registry import CONTROLLERS
-
-        if opts["controller"] not in CONTROLLERS:
-            raise InputError(
-                f"unknown controller {opts['controller']!r}; expected one of {sorted(CONTROLLERS)}"
-            )
+        check_controller_name(
+            str(opts["controller"]), "unknown controller {name!r}; expected one of {names}"
+        )
     sc = sc.replace(
         duration=opts.get("duration"),
         controller=opts.get("controller"),
@@ -81,7 +47,7 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
         plant=opts.get("plant"),
         x0=None
         if x0 is None
-        else (_floats(x0, 6, "--x0") if isinstance(x0, str) else tuple(float(v) for v in x0)),
+        else (floats(x0, 6, "--x0") if isinstance(x0, str) else tuple(float(v) for v in x0)),
     )
     outputs = {k: opts.get(k) for k in ("plot", "out", "video", "html")}
     for path in outputs.values():
@@ -151,96 +117,100 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
     console.print(t)
 
 
+def handstand(
+    scenario: Annotated[
+        str | None,
+        typer.Option(
+            "--scenario", "-s", help="Scenario (bioloid simulate scenarios); default dlqr-10ms."
+        ),
+    ] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Simulated time (s); default 10.")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Seed of the sensor noise (default 0).")
+    ] = None,
+    controller: Annotated[
+        str | None, typer.Option("--controller", help="Controller: lqr, dlqr, …")
+    ] = None,
+    ts: Annotated[float | None, typer.Option("--ts", help="Controller sample time (s).")] = None,
+    compensation: Annotated[
+        str | None,
+        typer.Option(
+            "--compensation", help="Angle compensation: none, hands, table or 'a1,a2,a3' (rad)."
+        ),
+    ] = None,
+    deadzone: Annotated[
+        float | None,
+        typer.Option(
+            "--deadzone", help="Servo dead zone, fraction of the speed range (thesis 0.1)."
+        ),
+    ] = None,
+    friction: Annotated[
+        bool | None,
+        typer.Option("--friction/--no-friction", help="Hand-bar friction 0.3 N·m·s/rad."),
+    ] = None,
+    bar_friction: Annotated[
+        float | None,
+        typer.Option("--bar-friction", help="Hand-bar friction (N·m·s/rad); implies --friction."),
+    ] = None,
+    encoder: Annotated[
+        bool | None, typer.Option("--encoder/--no-encoder", help="Quantised encoders (0.293°).")
+    ] = None,
+    gyro: Annotated[
+        bool | None, typer.Option("--gyro/--no-gyro", help="Quantised gyro (10 °/s).")
+    ] = None,
+    plant: Annotated[str | None, typer.Option("--plant", help="Plant: planar or mujoco.")] = None,
+    x0: Annotated[
+        str | None,
+        typer.Option("--x0", help="Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."),
+    ] = None,
+    plot: Annotated[
+        str | None,
+        typer.Option("--plot", help="Write the angles/rates/torques plot (.png/.pdf/.svg)."),
+    ] = None,
+    out: Annotated[
+        str | None, typer.Option("--out", help="Write the trajectory CSV (and a .json beside it).")
+    ] = None,
+    video: Annotated[
+        str | None, typer.Option("--video", help="Render a video (.mp4/.gif).")
+    ] = None,
+    html: Annotated[
+        str | None, typer.Option("--html", help="Write an interactive HTML animation.")
+    ] = None,
+    config: Annotated[
+        str | None, typer.Option("--config", help="TOML file with these options.")
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the outcome as JSON.")] = False,
+) -> None:
+    """Run a chapter-6 handstand scenario; report whether the gymnast stays up.
+
+    Exit code 0 when the run completed, whether it balanced or not.
+
+    Example: bioloid simulate handstand --scenario dlqr-10ms --plot fig64a.png --json
+    """
+    given = dict(locals())  # the options as the command line gave them (None: not given)
+    opts: dict[str, Any] = {k: given[k] for k in CONFIG_OPTIONS}
+    if config is not None:
+        from bioloid.config import load_config
+
+        for k, v in load_config(Path(config), CONFIG_OPTIONS, section="simulate").items():
+            if opts.get(k) is None:
+                opts[k] = v
+    _run_handstand(opts, json_out)
+
+
+#: The options of ``simulate handstand`` a ``--config`` file may set: all but these two.
+CONFIG_OPTIONS = tuple(
+    n for n in inspect.signature(handstand).parameters if n not in ("config", "json_out")
+)
+
+
 def register(app: typer.Typer) -> None:
     """Add ``simulate handstand`` and ``simulate scenarios`` to the ``simulate`` group."""
+    app.command("handstand")(handstand)
 
-    @groups.simulate_app.command("handstand")
-    def handstand(
-        scenario: str | None = typer.Option(
-            None,
-            "--scenario",
-            "-s",
-            help="Scenario (bioloid simulate scenarios); default dlqr-10ms.",
-        ),
-        duration: float | None = typer.Option(
-            None, "--duration", help="Simulated time (s); default 10."
-        ),
-        seed: int | None = typer.Option(
-            None, "--seed", help="Seed of the sensor noise (default 0)."
-        ),
-        controller: str | None = typer.Option(
-            None, "--controller", help="Controller: lqr, dlqr, …"
-        ),
-        ts: float | None = typer.Option(None, "--ts", help="Controller sample time (s)."),
-        compensation: str | None = typer.Option(
-            None,
-            "--compensation",
-            help="Angle compensation: none, hands, table or 'a1,a2,a3' (rad).",
-        ),
-        deadzone: float | None = typer.Option(
-            None, "--deadzone", help="Servo dead zone, fraction of the speed range (thesis 0.1)."
-        ),
-        friction: bool | None = typer.Option(
-            None, "--friction/--no-friction", help="Hand-bar friction 0.3 N·m·s/rad."
-        ),
-        bar_friction: float | None = typer.Option(
-            None, "--bar-friction", help="Hand-bar friction (N·m·s/rad); implies --friction."
-        ),
-        encoder: bool | None = typer.Option(
-            None, "--encoder/--no-encoder", help="Quantised encoders (0.293°)."
-        ),
-        gyro: bool | None = typer.Option(None, "--gyro/--no-gyro", help="Quantised gyro (10 °/s)."),
-        plant: str | None = typer.Option(None, "--plant", help="Plant: planar or mujoco."),
-        x0: str | None = typer.Option(
-            None, "--x0", help="Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."
-        ),
-        plot: str | None = typer.Option(
-            None, "--plot", help="Write the angles/rates/torques plot (.png/.pdf/.svg)."
-        ),
-        out: str | None = typer.Option(
-            None, "--out", help="Write the trajectory CSV (and a .json beside it)."
-        ),
-        video: str | None = typer.Option(None, "--video", help="Render a video (.mp4/.gif)."),
-        html: str | None = typer.Option(
-            None, "--html", help="Write an interactive HTML animation."
-        ),
-        config: str | None = typer.Option(None, "--config", help="TOML file with these options."),
-        json_out: bool = typer.Option(False, "--json", help="Print the outcome as JSON."),
-    ) -> None:
-        """Run a chapter-6 handstand scenario; report whether the gymnast stays up.
-
-        Exit code 0 when the run completed, whether it balanced or not.
-
-        Example: bioloid simulate handstand --scenario dlqr-10ms --plot fig64a.png --json
-        """
-        opts: dict[str, Any] = {
-            "scenario": scenario,
-            "duration": duration,
-            "seed": seed,
-            "controller": controller,
-            "ts": ts,
-            "compensation": compensation,
-            "deadzone": deadzone,
-            "friction": friction,
-            "bar_friction": bar_friction,
-            "encoder": encoder,
-            "gyro": gyro,
-            "plant": plant,
-            "x0": x0,
-            "plot": plot,
-            "out": out,
-            "video": video,
-            "html": html,
-        }
-        if config is not None:
-            from bioloid.config import load_config
-
-            for k, v in load_config(Path(config), _OPTION_NAMES, section="simulate").items():
-                if opts.get(k) is None:
-                    opts[k] = v
-        _run_handstand(opts, json_out)
-
-    @groups.simulate_app.command("scenarios")
+    @app.command("scenarios")
     def scenarios(json_out: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
         """List the chapter-6 scenarios and what the thesis reports for each.
 

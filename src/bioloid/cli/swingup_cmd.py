@@ -14,7 +14,6 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from bioloid.cli import groups
 from bioloid.cli.common import console, emit_json
 from bioloid.errors import InputError
 from bioloid.io import check_writable
@@ -120,7 +119,7 @@ def run_swingup(
 def register(app: typer.Typer) -> None:
     """Add ``simulate swingup`` to the ``simulate`` group."""
 
-    @groups.simulate_app.command("swingup")
+    @app.command("swingup")
     def swingup(
         controller: str = typer.Option(
             "robust",

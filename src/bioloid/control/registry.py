@@ -31,6 +31,11 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 NEEDS_IDENTIFICATION = frozenset({"identified"})
 
 
+def controller_names() -> list[str]:
+    """The names of the registered controllers, sorted (what ``--controller`` accepts)."""
+    return sorted(CONTROLLERS)
+
+
 def check_controller(name: str, **options: Any) -> None:
     """Check a controller name and its options without building it.
 
