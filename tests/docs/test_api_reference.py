@@ -59,6 +59,7 @@ MINE = [
     "bioloid.viz.video",
     "bioloid.viz.html",
     "bioloid.viz.plots",
+    "bioloid.viz.figure",
     "bioloid.viz.progress",
     "bioloid.config",
 ]

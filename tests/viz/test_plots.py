@@ -12,7 +12,7 @@ from scipy.stats import binomtest
 
 from bioloid.errors import InputError
 from bioloid.viz.plots import (
-    basin_of_attraction,
+    basin_radius,
     plot_montecarlo,
     plot_trajectory,
     save_figure,
@@ -38,14 +38,14 @@ def test_success_rate_is_the_wilson_interval(k: int, n: int) -> None:
     assert hi == pytest.approx(ci.high, abs=1e-9)
 
 
-def test_basin_of_attraction() -> None:
+def test_basin_radius() -> None:
     lean = [0.3, -0.05, 0.1, -0.2, 0.25, 0.02]
     ok = [False, True, True, True, False, True]
-    assert basin_of_attraction(lean, ok) == pytest.approx(0.2)
-    assert basin_of_attraction([0.1, 0.2], [True, True]) == pytest.approx(0.2)
-    assert basin_of_attraction([0.01, 0.2], [False, True]) == 0.0
+    assert basin_radius(lean, ok) == pytest.approx(0.2)
+    assert basin_radius([0.1, 0.2], [True, True]) == pytest.approx(0.2)
+    assert basin_radius([0.01, 0.2], [False, True]) == 0.0
     with pytest.raises(InputError, match="same non-zero length"):
-        basin_of_attraction([0.1], [True, False])
+        basin_radius([0.1], [True, False])
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ def test_plot_montecarlo_takes_columns_records_or_dataclasses(rng, tmp_path: Pat
         path=tmp_path / "mc.png",
     )
     summ = fig.bioloid_summary
-    expected_basin = basin_of_attraction(lean, ok)
+    expected_basin = basin_radius(lean, ok)
     for label in ("columns", "records", "dataclasses"):
         assert summ[label]["n"] == 300
         assert summ[label]["success_rate"] == pytest.approx(ok.mean())

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from bioloid.errors import InputError
 from bioloid.io import atomic_write_text, check_writable
+from bioloid.viz.figure import check_format
 
 if TYPE_CHECKING:
     from bioloid.simulation.trajectory import Trajectory
@@ -236,55 +237,25 @@ def figure(traj: Trajectory, *, max_frames: int = 200) -> Any:
     n_robot = len(fig.data) - first_robot
 
     # --- 2D plots
+    def line(
+        y: FloatArray, name: str, group: str, row: int, style: dict[str, Any], legend: bool = True
+    ) -> None:
+        shown: dict[str, Any] = {} if legend else {"showlegend": False}
+        fig.add_trace(
+            go.Scatter(x=t, y=y, name=name, legendgroup=group, line=style, **shown),
+            row=row,
+            col=2,
+        )
+
     for i, nm in enumerate(names):
         c = _JOINT_COLOURS[i % len(_JOINT_COLOURS)]
-        fig.add_trace(
-            go.Scatter(
-                x=t,
-                y=traj.q[:, i],
-                name=f"q{i + 1} {nm}",
-                legendgroup="q",
-                line={"color": c, "width": 1.5},
-            ),
-            row=1,
-            col=2,
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=t,
-                y=traj.qd[:, i],
-                name=f"q̇{i + 1} {nm}",
-                legendgroup="qd",
-                showlegend=False,
-                line={"color": c, "width": 1.2},
-            ),
-            row=2,
-            col=2,
-        )
+        line(traj.q[:, i], f"q{i + 1} {nm}", "q", 1, {"color": c, "width": 1.5})
+        line(traj.qd[:, i], f"q̇{i + 1} {nm}", "qd", 2, {"color": c, "width": 1.2}, False)
     for j, nm in enumerate(act_names):
         c = _JOINT_COLOURS[names.index(nm) % len(_JOINT_COLOURS)]
-        fig.add_trace(
-            go.Scatter(
-                x=t,
-                y=traj.u[:, j],
-                name=f"u {nm} (applied)",
-                legendgroup="u",
-                line={"color": c, "width": 1.5},
-            ),
-            row=3,
-            col=2,
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=t,
-                y=traj.u_cmd[:, j],
-                name=f"u {nm} (commanded)",
-                legendgroup="u",
-                line={"color": c, "width": 1, "dash": "dot"},
-            ),
-            row=3,
-            col=2,
-        )
+        line(traj.u[:, j], f"u {nm} (applied)", "u", 3, {"color": c, "width": 1.5})
+        style = {"color": c, "width": 1, "dash": "dot"}
+        line(traj.u_cmd[:, j], f"u {nm} (commanded)", "u", 3, style)
 
     def span(a: FloatArray) -> tuple[float, float]:
         if a.size == 0 or not np.isfinite(a).any():
@@ -446,20 +417,14 @@ def check_html_path(path: str | Path) -> Path:
     Returns
     -------
     Path
-        ``path``.
+        ``path``, an ``.html`` (or ``.htm``) name in a writable folder.
 
     Raises
     ------
     InputError
-        If the suffix is not ``.html``/``.htm``, or the folder does not exist or is not
-        writable.
+        For any other suffix, or a folder that is missing or read-only.
     """
-    path = Path(path)
-    if path.suffix.lower() not in (".html", ".htm"):
-        raise InputError(
-            f"unsupported page format {path.suffix or '(none)'!r} for {path}; expected .html"
-        )
-    return check_writable(path)
+    return check_writable(check_format(path, (".html", ".htm"), "page", ".html"))
 
 
 def write_html(traj: Trajectory, path: str | Path, *, max_frames: int = 200) -> Path:
@@ -478,7 +443,7 @@ def write_html(traj: Trajectory, path: str | Path, *, max_frames: int = 200) -> 
     Returns
     -------
     Path
-        ``path``.
+        ``path``, once the page is written in full.
 
     Raises
     ------

@@ -11,7 +11,9 @@ threads) and, given ``path``, also save it atomically (``.png``, ``.pdf`` or ``.
   Fig. 3.16), ``plot_servo_id``, ``plot_deadzone``, ``plot_torque_speed``, from
   :mod:`bioloid.identification.plots` (re-exported here);
 * Monte Carlo outcomes (success rate, basin of attraction): :func:`plot_montecarlo`, with
-  the numbers behind it in :func:`success_rate` and :func:`basin_of_attraction`.
+  the numbers behind it in :func:`success_rate` and :func:`basin_radius` (from
+  :mod:`bioloid.simulation.montecarlo`, re-exported here);
+* the formats and the atomic save (:func:`save_figure`), from :mod:`bioloid.viz.figure`.
 """
 
 from __future__ import annotations
@@ -26,8 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
-from bioloid.io import atomic_path
-from bioloid.simulation.montecarlo import basin_radius as basin_of_attraction
+from bioloid.simulation.montecarlo import basin_radius
+from bioloid.viz.figure import FIGURE_FORMATS, new_figure, save_figure
 from bioloid.viz.trajectory_plot import plot_trajectory  # the simulator's plot, re-exported
 
 if TYPE_CHECKING:
@@ -42,7 +44,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FIGURE_FORMATS",
-    "basin_of_attraction",
+    "basin_radius",
     "plot_compare",
     "plot_deadzone",
     "plot_montecarlo",
@@ -54,9 +56,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-FIGURE_FORMATS = (".png", ".pdf", ".svg")
-"""The file suffixes :func:`save_figure` writes."""
 
 # axis labels (with units) of the outcome names the simulator and the Monte Carlo use
 _LABELS = {
@@ -78,46 +77,6 @@ _LABELS = {
 
 def _label(name: str, given: str | None) -> str:
     return given if given is not None else _LABELS.get(name, name)
-
-
-def save_figure(fig: Figure, path: str | Path, *, dpi: int = 150) -> Path:
-    """Save ``fig`` to ``path`` atomically; the suffix picks the format.
-
-    Parameters
-    ----------
-    fig
-        The figure.
-    path
-        The file: ``.png``, ``.pdf`` or ``.svg``.
-    dpi
-        Resolution of raster formats (dots per inch).
-
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    InputError
-        If the suffix is not one of :data:`FIGURE_FORMATS`, or the folder does not exist or
-        is not writable. No partial file is left behind.
-    """
-    path = Path(path)
-    if path.suffix.lower() not in FIGURE_FORMATS:
-        raise InputError(
-            f"unsupported figure format {path.suffix or '(none)'!r} for {path}; "
-            f"expected one of {', '.join(FIGURE_FORMATS)}"
-        )
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format=path.suffix.lower()[1:], bbox_inches="tight")
-    return path
-
-
-def _new_figure(width: float, height: float) -> Figure:
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=(width, height), layout="constrained")
 
 
 # --------------------------------------------------------------------------- identification
@@ -237,7 +196,7 @@ def plot_montecarlo(
     y
         A second perturbation field: the basin panel becomes a scatter in the (x, y) plane,
         one panel per controller. Without it the basin panel shows the success rate against
-        binned ``|x|`` with the basin radius (:func:`basin_of_attraction`) marked.
+        binned ``|x|`` with the basin radius (:func:`basin_radius`) marked.
     success
         The boolean field telling whether a sample succeeded (balanced).
     hist
@@ -284,7 +243,7 @@ def plot_montecarlo(
     with_hist = hist is not None
     n_basin = len(data) if y is not None else 1
     n_panels = 1 + n_basin + (1 if with_hist else 0)
-    fig = _new_figure(4.2 * n_panels, 3.8)
+    fig = new_figure(4.2 * n_panels, 3.8)
     axes = fig.subplots(1, n_panels, squeeze=False)[0]
     summary: dict[str, dict[str, float]] = {}
 
@@ -293,7 +252,7 @@ def plot_montecarlo(
     for i, (label, cols) in enumerate(data.items()):
         ok = cols["success"].astype(bool)
         p, lo, hi = success_rate(ok)
-        basin = basin_of_attraction(cols["x"], ok)
+        basin = basin_radius(cols["x"], ok)
         summary[label] = {
             "n": float(ok.size),
             "success_rate": p,

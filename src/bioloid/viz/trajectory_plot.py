@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from bioloid.simulation.trajectory import Trajectory
+from bioloid.viz.figure import new_figure, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -39,9 +40,7 @@ def plot_trajectory(
     torque_limit
         Draw ± this torque (N·m) on the torque panel; ``None`` for none.
     """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 7.5), layout="constrained")
+    fig = new_figure(8.0, 7.5)
     ax_q, ax_qd, ax_u = fig.subplots(3, 1, sharex=True)
     t = traj.t
     q = traj.q.copy()
@@ -78,7 +77,5 @@ def plot_trajectory(
             title += f": {reason}"
     fig.suptitle(title, fontsize=10)
     if path is not None:
-        from bioloid.viz.plots import save_figure
-
         save_figure(fig, path)
     return fig

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from bioloid.errors import InputError, SimulationError
 from bioloid.io import atomic_path, check_writable
+from bioloid.viz.figure import check_format
 
 if TYPE_CHECKING:
     from bioloid.simulation.trajectory import Trajectory
@@ -276,21 +277,14 @@ def check_video_path(path: str | Path) -> Path:
     Returns
     -------
     Path
-        ``path``.
+        ``path``, named with one of :data:`VIDEO_FORMATS`, in a writable folder.
 
     Raises
     ------
     InputError
-        If the suffix is not one of :data:`VIDEO_FORMATS`, or the folder does not exist or
-        is not writable.
+        For another suffix, or a folder that is missing or read-only.
     """
-    path = Path(path)
-    if path.suffix.lower() not in VIDEO_FORMATS:
-        raise InputError(
-            f"unsupported video format {path.suffix or '(none)'!r} for {path}; "
-            f"expected one of {', '.join(VIDEO_FORMATS)}"
-        )
-    return check_writable(path)
+    return check_writable(check_format(path, VIDEO_FORMATS, "video"))
 
 
 def render_video(
@@ -325,7 +319,7 @@ def render_video(
     Returns
     -------
     Path
-        ``path``.
+        ``path``, once the last frame is written.
 
     Raises
     ------
