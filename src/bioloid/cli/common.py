@@ -9,11 +9,13 @@ import json
 import math
 import os
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.table import Table
 
 from bioloid.errors import InputError
 
@@ -54,6 +56,14 @@ def emit_json(obj: Any) -> None:
     """Print ``obj`` as JSON on standard output."""
     sys.stdout.write(json.dumps(to_jsonable(obj), indent=2) + "\n")
     sys.stdout.flush()
+
+
+def new_table(title: str, columns: Iterable[str], **options: Any) -> Table:
+    """A rich table titled ``title`` with ``columns`` (``options`` for each, e.g. ``justify``)."""
+    t = Table(title=title)
+    for col in columns:
+        t.add_column(col, **options)
+    return t
 
 
 def progress_enabled() -> bool:

@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import console, emit_json, new_table
 from bioloid.robots import load_chain_robot, load_humanoid
 
 
@@ -40,9 +39,9 @@ def show(
         if json_out:
             emit_json(data)
             return
-        t = Table(title=f"{h.name}: {h.description}")
-        for col in ("block", "parent", "servo", "position (mm)", "mass (g)"):
-            t.add_column(col)
+        t = new_table(
+            f"{h.name}: {h.description}", ("block", "parent", "servo", "position (mm)", "mass (g)")
+        )
         for b in h.blocks:
             t.add_row(
                 b.name,
@@ -57,9 +56,11 @@ def show(
     if json_out:
         emit_json(r.to_dict())
         return
-    t = Table(title=f"{r.name}: {r.description}")
-    for col in ("link", "joint", "l (mm)", "lc (mm)", "γ (°)", "ε (°)", "m (g)", "Izz (g·cm²)"):
-        t.add_column(col, justify="right")
+    t = new_table(
+        f"{r.name}: {r.description}",
+        ("link", "joint", "l (mm)", "lc (mm)", "γ (°)", "ε (°)", "m (g)", "Izz (g·cm²)"),
+        justify="right",
+    )
     import math
 
     for lk in r.links:
@@ -74,9 +75,7 @@ def show(
             f"{1e7 * lk.inertia[2, 2]:.1f}",
         )
     console.print(t)
-    j = Table(title="joints")
-    for col in ("joint", "actuated", "limits (°)", "friction (N·m·s/rad)", "servos"):
-        j.add_column(col)
+    j = new_table("joints", ("joint", "actuated", "limits (°)", "friction (N·m·s/rad)", "servos"))
     for jt in r.joints:
         j.add_row(
             jt.name,

@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import typer
-from rich.table import Table
 
-from bioloid.cli.common import check_controller_name, console, emit_json
+from bioloid.cli.common import check_controller_name, console, emit_json, new_table
 from bioloid.errors import InputError
 from bioloid.io import check_writable
 
@@ -206,9 +205,10 @@ def register(app: typer.Typer) -> None:
         if json_out:
             emit_json(result)
             return
-        t = Table(title=f"Monte Carlo: {samples} samples, {duration:g} s each ({engine})")
-        for col in ("controller", "success rate", "peak torque (N·m)", "basin (rad)"):
-            t.add_column(col)
+        t = new_table(
+            f"Monte Carlo: {samples} samples, {duration:g} s each ({engine})",
+            ("controller", "success rate", "peak torque (N·m)", "basin (rad)"),
+        )
         for nm in names:
             s = mc.summary[nm]
             t.add_row(
@@ -308,11 +308,10 @@ def register(app: typer.Typer) -> None:
         if json_out:
             emit_json(result)
             return
-        t = Table(title=f"Recovery excursion of {samples} draws (seed {seed}, {horizon:g} s)")
-        t.add_column("excursion above (rad)")
-        t.add_column("draws")
-        if ok is not None:
-            t.add_column(f"{controller} balanced")
+        t = new_table(
+            f"Recovery excursion of {samples} draws (seed {seed}, {horizon:g} s)",
+            ["excursion above (rad)", "draws"] + ([] if ok is None else [f"{controller} balanced"]),
+        )
         for row in table:
             cells = [f"{row['threshold']:g}", str(row["draws_above"])]
             if ok is not None:

@@ -11,9 +11,8 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.table import Table
 
-from bioloid.cli.common import check_controller_name, console, emit_json, floats
+from bioloid.cli.common import check_controller_name, console, emit_json, floats, new_table
 from bioloid.errors import InputError
 from bioloid.io import check_writable
 
@@ -105,9 +104,7 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
     if json_out:
         emit_json(data)
         return
-    t = Table(title=f"{sc.name} (thesis Fig. {sc.figure}): {sc.title}")
-    t.add_column("quantity")
-    t.add_column("value")
+    t = new_table(f"{sc.name} (thesis Fig. {sc.figure}): {sc.title}", ("quantity", "value"))
     t.add_row("outcome", out.reason)
     t.add_row("balanced", "yes" if out.balanced else "no")
     t.add_row("peak torque (N·m)", ", ".join(f"{v:.3f}" for v in out.peak_torque))
@@ -221,9 +218,7 @@ def register(app: typer.Typer) -> None:
         if json_out:
             emit_json([s.to_dict() for s in SCENARIOS.values()])
             return
-        t = Table(title="chapter-6 scenarios")
-        for col in ("name", "figure", "setup", "thesis"):
-            t.add_column(col)
+        t = new_table("chapter-6 scenarios", ("name", "figure", "setup", "thesis"))
         for s in SCENARIOS.values():
             t.add_row(
                 s.name,

@@ -12,9 +12,8 @@ from typing import Any
 
 import numpy as np
 import typer
-from rich.table import Table
 
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import console, emit_json, new_table
 from bioloid.errors import InputError
 from bioloid.io import check_writable
 
@@ -167,9 +166,7 @@ def register(app: typer.Typer) -> None:
                 }
             )
             return
-        t = Table(title=f"swing-up on the {plant} plant")
-        t.add_column("quantity")
-        t.add_column("value")
+        t = new_table(f"swing-up on the {plant} plant", ("quantity", "value"))
         t.add_row("outcome", out.reason)
         t.add_row("reached at (s)", "-" if out.reached_at is None else f"{out.reached_at:.2f}")
         t.add_row("held", str(out.held))
