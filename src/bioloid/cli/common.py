@@ -1,4 +1,7 @@
-"""Shared helpers of the command line: JSON output and progress (atomic files: bioloid.io)."""
+"""Shared helpers of the command line: JSON output, progress, number lists, controller names.
+
+(Atomic files: :mod:`bioloid.io`.)
+"""
 
 from __future__ import annotations
 
@@ -6,11 +9,15 @@ import json
 import math
 import os
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.table import Table
+
+from bioloid.errors import InputError
 
 console = Console()
 err_console = Console(stderr=True)
@@ -51,6 +58,50 @@ def emit_json(obj: Any) -> None:
     sys.stdout.flush()
 
 
+def new_table(title: str, columns: Iterable[str], **options: Any) -> Table:
+    """A rich table titled ``title`` with ``columns`` (``options`` for each, e.g. ``justify``)."""
+    t = Table(title=title)
+    for col in columns:
+        t.add_column(col, **options)
+    return t
+
+
 def progress_enabled() -> bool:
     """Progress bars only on an interactive terminal, never in a pipe or under CI."""
     return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+def floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    """Parse ``n`` comma-separated finite numbers (``what`` names the option in the error)."""
+    try:
+        vals = tuple(float(v) for v in str(text).replace(" ", "").split(","))
+    except ValueError:
+        raise InputError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{what} must be {n} comma-separated finite numbers, got {text!r}")
+    return vals
+
+
+def check_controller_name(
+    name: str, message: str = "--controller {name!r}: expected one of {names}"
+) -> str:
+    """Return ``name`` if the controller registry knows it, else raise.
+
+    Parameters
+    ----------
+    name
+        The controller name given on the command line.
+    message
+        The error, formatted with ``name`` and ``names`` (the registry's names, sorted).
+
+    Raises
+    ------
+    InputError
+        ``message`` when ``name`` is not a registered controller.
+    """
+    from bioloid.control.registry import controller_names
+
+    names = controller_names()
+    if name not in names:
+        raise InputError(message.format(name=name, names=names))
+    return name

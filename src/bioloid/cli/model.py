@@ -5,15 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import console, emit_json, new_table
 from bioloid.robots import load_chain_robot, load_humanoid
 
-app = typer.Typer(help="Robot models: show the parameters, export MJCF/URDF.", no_args_is_help=True)
 
-
-@app.command("show")
 def show(
     robot: str = typer.Argument(..., help="gymnast, humanoid, or the path of a chain TOML file"),
     json_out: bool = typer.Option(False, "--json", help="Print JSON (values with units)."),
@@ -43,9 +39,9 @@ def show(
         if json_out:
             emit_json(data)
             return
-        t = Table(title=f"{h.name}: {h.description}")
-        for col in ("block", "parent", "servo", "position (mm)", "mass (g)"):
-            t.add_column(col)
+        t = new_table(
+            f"{h.name}: {h.description}", ("block", "parent", "servo", "position (mm)", "mass (g)")
+        )
         for b in h.blocks:
             t.add_row(
                 b.name,
@@ -60,9 +56,11 @@ def show(
     if json_out:
         emit_json(r.to_dict())
         return
-    t = Table(title=f"{r.name}: {r.description}")
-    for col in ("link", "joint", "l (mm)", "lc (mm)", "γ (°)", "ε (°)", "m (g)", "Izz (g·cm²)"):
-        t.add_column(col, justify="right")
+    t = new_table(
+        f"{r.name}: {r.description}",
+        ("link", "joint", "l (mm)", "lc (mm)", "γ (°)", "ε (°)", "m (g)", "Izz (g·cm²)"),
+        justify="right",
+    )
     import math
 
     for lk in r.links:
@@ -77,9 +75,7 @@ def show(
             f"{1e7 * lk.inertia[2, 2]:.1f}",
         )
     console.print(t)
-    j = Table(title="joints")
-    for col in ("joint", "actuated", "limits (°)", "friction (N·m·s/rad)", "servos"):
-        j.add_column(col)
+    j = new_table("joints", ("joint", "actuated", "limits (°)", "friction (N·m·s/rad)", "servos"))
     for jt in r.joints:
         j.add_row(
             jt.name,
@@ -92,7 +88,6 @@ def show(
     console.print(f"gravity: {r.gravity} m/s²")
 
 
-@app.command("export")
 def export(
     robot: str = typer.Argument(..., help="gymnast, humanoid, or the path of a chain TOML file"),
     fmt: str = typer.Option("mjcf", "--format", "-f", help="mjcf or urdf"),
@@ -130,3 +125,9 @@ def export(
         emit_json({"robot": robot, "format": fmt, "path": str(out), "bytes": len(text.encode())})
     else:
         console.print(f"wrote {out} ({fmt}, {len(text.encode())} bytes)")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``show`` and ``export`` to the ``model`` group (``app``)."""
+    app.command("show")(show)
+    app.command("export")(export)

@@ -113,6 +113,11 @@ CONTROLLERS: Mapping[str, ControllerFactory] = _Factories()
 NEEDS_IDENTIFICATION: Set[str] = _NeedsIdentification()
 
 
+def controller_names() -> list[str]:
+    """The names of the registered controllers, sorted (what ``--controller`` accepts)."""
+    return sorted(CONTROLLERS)
+
+
 def check_controller(name: str, **options: Any) -> None:
     """Check a controller name and its options without building it.
 
