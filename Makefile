@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast lint venv browser clean
+.PHONY: demo test test-fast bench lint venv browser clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -39,6 +39,12 @@ test: $(STAMP) browser
 test-fast: $(STAMP)
 	$(PYTEST) tests -m "not slow and not browser and not serial" -n 2 --dist loadfile
 	$(PYTEST) tests -m "not slow and not browser and serial"
+
+# every benchmark (each against its baseline in the same process), then one table of them
+bench: $(STAMP)
+	mkdir -p .benchmarks
+	$(PYTEST) benchmarks --benchmark-json=.benchmarks/bench.json
+	$(BIN)/python -m benchmarks.table .benchmarks/bench.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -1,0 +1,158 @@
+"""The compiled, batched closed loop (simulation/batch.py) against today's loop, in one process.
+
+* ``test_planar_dlqr_real_time_factor``: the 10 s ``dlqr-10ms`` handstand (DLQR 10 ms,
+  servos, planar plant at h = 1 ms) as real-time factor (simulated s per wall s), compiled
+  (``simulate_compiled``) against ``simulate`` (issue 31's target: ≥ 300; today 9).
+* ``test_montecarlo_plant_steps_per_second``: the Monte Carlo's draws (every non-ideality,
+  h = 2 ms, 10 s each) with the DLQR, plant RK4 steps per wall second of the batched engine
+  (``simulate_batch`` on 2 threads) against today's per-sample rollouts
+  (``SampleSetup.simulate``, one process, a subset of the same draws); target ≥ 1,000,000.
+  The draws' set-up (robot, plant, servos, start) is timed apart: it is not plant work.
+
+Each figure is in ``extra_info``: the figure, its ``baseline_*`` and ``ratio_*`` (figure /
+baseline). ``make bench`` prints them as one table (benchmarks/table.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+from benchmarks.conftest import best_time
+from bioloid.control.controllers import dlqr_controller
+from bioloid.robots import load_chain_robot
+from bioloid.simulation.actuators import ServoActuator
+from bioloid.simulation.batch import simulate_batch, simulate_compiled
+from bioloid.simulation.loop import simulate
+from bioloid.simulation.montecarlo import (
+    MonteCarloConfig,
+    build_sample,
+    draw_sample,
+    perturbed_robot,
+    start_state,
+)
+from bioloid.simulation.plants import PlanarPlant
+from bioloid.simulation.scenarios import get_scenario
+from bioloid.simulation.sensors import SensorConfig
+
+DURATION = 10.0
+
+
+def _dlqr_10ms() -> dict[str, Any]:
+    """The loop of ``run_scenario("dlqr-10ms")``, as simulate's arguments."""
+    sc = get_scenario("dlqr-10ms")
+    robot = load_chain_robot("gymnast")
+    x0 = np.asarray(sc.x0)
+    q0 = x0[:3].copy()
+    q0[0] += math.pi / 2
+    return dict(
+        plant=PlanarPlant(robot, com="real", friction=sc.friction, h=1e-3),
+        controller=dlqr_controller(robot, ts=sc.ts, compensation=sc.compensation),
+        duration=DURATION,
+        q0=q0,
+        qd0=x0[3:],
+        sensors=SensorConfig(encoder=sc.encoder, gyro=sc.gyro),
+        actuator=ServoActuator(robot, deadzone=sc.deadzone),
+    )
+
+
+def test_planar_dlqr_real_time_factor(benchmark) -> None:  # type: ignore[no-untyped-def]
+    args = _dlqr_10ms()
+    ref = simulate(**args)
+    base = best_time(lambda: simulate(**args), repeat=2)
+    simulate_compiled(**args)  # load (or compile) the kernels before timing
+    got = benchmark.pedantic(simulate_compiled, kwargs=args, rounds=20, iterations=1)
+    assert ref.outcome.balanced and got.outcome.balanced
+    assert np.abs(got.trajectory.q - ref.trajectory.q).max() < 1e-9
+    wall = benchmark.stats.stats.min
+    benchmark.extra_info.update(
+        figure="planar 10 s dlqr-10ms, real-time factor",
+        value=DURATION / wall,
+        baseline=DURATION / base,
+        baseline_what="simulate (PlanarPlant, Python)",
+        ratio=base / wall,
+    )
+
+
+def _setups(config: MonteCarloConfig) -> list[dict[str, Any]]:
+    """The draws of ``config`` with the DLQR, as build_sample makes them, the controller
+    designed once (the DLQR comes from the nominal data: the same gain for every draw)."""
+    nominal = load_chain_robot("gymnast")
+    ctrl = dlqr_controller(nominal, ts=config.ts)
+    out = []
+    for i in range(config.samples):
+        d = draw_sample(config, i, nominal.n)
+        real = perturbed_robot(nominal, d)
+        out.append(
+            dict(
+                plant=PlanarPlant(real, com="real", friction=True, h=config.plant_step),
+                controller=ctrl,
+                q0=start_state(real, d),
+                actuator=ServoActuator(real, deadzone=d.deadzone),
+                seed=config.seed + i,
+            )
+        )
+    return out
+
+
+CONFIGS = {
+    # the Monte Carlo of docs/control.md: the DLQR falls on every draw, most within 1 s
+    "all-nonidealities": MonteCarloConfig(samples=200, seed=0, duration=DURATION),
+    # little friction and dead zone: most draws balance for the 10 s
+    "gentle": MonteCarloConfig(
+        samples=200, seed=1, duration=DURATION, friction=(0.0, 0.05), deadzone=(0.0, 0.02)
+    ),
+}
+
+
+@pytest.mark.parametrize("draws", list(CONFIGS))
+def test_montecarlo_plant_steps_per_second(benchmark, draws: str) -> None:  # type: ignore[no-untyped-def]
+    config = CONFIGS[draws]
+    sensors = SensorConfig(encoder=config.encoders, gyro=config.gyro)
+    t0 = time.perf_counter()
+    setups = _setups(config)
+    setup_s = (time.perf_counter() - t0) / config.samples
+
+    def batched() -> Any:
+        return simulate_batch(
+            [s["plant"] for s in setups],
+            setups[0]["controller"],
+            duration=config.duration,
+            q0=np.stack([s["q0"] for s in setups]),
+            sensors=sensors,
+            actuators=[s["actuator"] for s in setups],
+            seeds=[s["seed"] for s in setups],
+            threads=2,
+        )
+
+    batched()  # load (or compile) the kernels
+    res = benchmark.pedantic(batched, rounds=3, iterations=1)
+    # baseline: today's per-sample rollouts of the first draws (build_sample, simulate)
+    k = 6
+    ref = [build_sample("dlqr", config, i) for i in range(k)]
+    t0 = time.perf_counter()
+    outs = [s.simulate(config.duration).outcome for s in ref]
+    base_wall = time.perf_counter() - t0
+    base_steps = sum(round(o.duration / config.plant_step) for o in outs)
+    for o, b in zip(outs, res.outcomes[:k], strict=True):
+        assert (o.balanced, o.fell_at, o.reason) == (b.balanced, b.fell_at, b.reason)
+    wall = benchmark.stats.stats.min
+    value = res.plant_steps / wall
+    baseline = base_steps / base_wall
+    benchmark.extra_info.update(
+        figure=f"Monte Carlo DLQR plant steps/s, {draws} draws, batched on 2 threads",
+        value=value,
+        baseline=baseline,
+        baseline_what="per-sample simulate, 1 process",
+        ratio=value / baseline,
+        samples=config.samples,
+        plant_steps=res.plant_steps,
+        balanced=sum(o.balanced for o in res.outcomes),
+        setup_seconds_per_draw=setup_s,
+    )
+    assert dataclasses.asdict(config)["plant"] == "planar"
