@@ -35,9 +35,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.control.controllers import StateFeedback
 from bioloid.dynamics import PlanarChain
-from bioloid.dynamics.compiled import ChainCoefficients, jit_parallel, rk4_steps
+from bioloid.dynamics.compiled import ChainCoefficients
 from bioloid.errors import InputError
 from bioloid.robots.model import ChainView
+from bioloid.simulation import _batch_kernel as _k
 from bioloid.simulation.actuators import IdealActuator, ServoActuator
 from bioloid.simulation.loop import FALL_ANGLE, Outcome, SimResult
 from bioloid.simulation.plants import PlanarPlant
@@ -45,234 +46,6 @@ from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
-
-# how a sample ended (kernel status codes)
-_BALANCED, _NONFINITE, _COG, _LIMIT, _UNBOUNDED = 0, 1, 2, 3, 4
-
-
-@jit_parallel
-def _closed_loop(
-    x0: FloatArray,
-    n_samples: int,
-    k_sub: int,
-    dt: float,
-    h: float,
-    cp: FloatArray,
-    cq: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
-    tmat: FloatArray,
-    tlim: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: BoolArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    neg_k: FloatArray,
-    x_ref: FloatArray,
-    servo: FloatArray,
-    status: IntArray,
-    last: IntArray,
-    phi_end: FloatArray,
-    saturated: IntArray,
-    x_end: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    x_log: FloatArray,
-    u_log: FloatArray,
-    uc_log: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    """Every sample's closed loop (see the module docstring); results into the out arrays.
-
-    ``cog[i]``: (4, n) length, CoG along, across, mass of the fall rule's chain;
-    ``sens[i]``: encoder on, gyro on, encoder step, speed step, gyro step, angle, rate and
-    gyro noise std; ``servo[i]``: (7, l) servo flag, servos, slope, full scale, dead-zone
-    units, max torque, quantise flag; ideal limit in row 7 and the saturation limit in row 8.
-    """
-    nb = x0.shape[0]
-    n = x0.shape[1] // 2
-    nx = 2 * n
-    nl = tmat.shape[1]
-    size = 2 * n * n + 22 * n  # scratch_size(n)
-    for i in numba.prange(nb):
-        x = x0[i].copy()
-        scratch = np.empty(size)
-        qm = np.empty(nx)
-        ucmd = np.empty(nl)
-        u = np.zeros(nl)
-        uc = np.empty(nl)
-        tau = np.empty(n)
-        st = _BALANCED
-        lst = n_samples
-        sat = 0
-        enc_on = sens[i, 0] != 0.0
-        gyro_on = sens[i, 1] != 0.0
-        enc_step, speed_step, gyro_step = sens[i, 2], sens[i, 3], sens[i, 4]
-        std_a, std_r, std_g = sens[i, 5], sens[i, 6], sens[i, 7]
-        for k in range(n_samples + 1):
-            if record:
-                for j in range(nx):
-                    x_log[i, k, j] = x[j]
-            finite = True
-            for j in range(nx):
-                if not math.isfinite(x[j]):
-                    finite = False
-            if not finite:
-                st, lst = _NONFINITE, k
-                break
-            # the fall rule's CoG: PlanarChain.com of the sample's chain
-            a = 0.0
-            px = 0.0
-            py = 0.0
-            cx = 0.0
-            cy = 0.0
-            msum = 0.0
-            for j in range(n):
-                a += x[j]
-                c = math.cos(a)
-                s = math.sin(a)
-                cx += (px + (cog[i, 1, j] * c - cog[i, 2, j] * s)) * cog[i, 3, j]
-                cy += (py + (cog[i, 1, j] * s + cog[i, 2, j] * c)) * cog[i, 3, j]
-                px += cog[i, 0, j] * c
-                py += cog[i, 0, j] * s
-                msum += cog[i, 3, j]
-            phi = math.atan2(cx / msum, cy / msum)
-            if abs(phi) > fall_angle:
-                st, lst = _COG, k
-                phi_end[i] = phi
-                break
-            if check_limits:
-                bad = -1
-                for j in range(n):
-                    if act[j] and (x[j] < lower[i, j] or x[j] > upper[i, j]):
-                        bad = j
-                        break
-                if bad >= 0:
-                    st, lst = _LIMIT, k
-                    phi_end[i] = bad
-                    break
-            # sensors (Sensors.measure): noise, encoders, gyro
-            col = 0
-            for j in range(n):
-                z = 0.0
-                if std_a != 0.0:
-                    z = std_a * noise[i, k, col + j]
-                qm[j] = x[j] + z
-            if std_a != 0.0:
-                col += n
-            for j in range(n):
-                z = 0.0
-                if std_r != 0.0:
-                    z = std_r * noise[i, k, col + j]
-                qm[n + j] = x[n + j] + z
-            if std_r != 0.0:
-                col += n
-            if enc_on:
-                for j in range(n):
-                    if enc_step > 0.0:
-                        qm[j] = np.rint(qm[j] / enc_step) * enc_step
-                    if act[j] and speed_step > 0.0:
-                        qm[n + j] = np.rint(qm[n + j] / speed_step) * speed_step
-            if gyro_on:
-                g = 0.0
-                for j in range(gyro_link + 1):
-                    g += x[n + j]
-                z = 0.0
-                if std_g != 0.0:
-                    z = std_g * noise[i, k, col]
-                g = g + z
-                if gyro_step > 0.0:
-                    g = np.rint(g / gyro_step) * gyro_step
-                rest = 0.0
-                for j in range(1, gyro_link + 1):
-                    rest += qm[n + j]
-                qm[n] = g - rest
-            # the controller: u = (−K)·(x̂ − x_ref)
-            ok = True
-            for r in range(nl):
-                acc = 0.0
-                for j in range(nx):
-                    acc += neg_k[i, r, j] * (qm[j] - x_ref[i, j])
-                ucmd[r] = acc
-                if not math.isfinite(acc):
-                    ok = False
-            if not ok:
-                st, lst = _UNBOUNDED, k
-                break
-            # the actuators
-            for r in range(nl):
-                if servo[i, 0, r] != 0.0:
-                    nserv, slope, full = servo[i, 1, r], servo[i, 2, r], servo[i, 3, r]
-                    units = (ucmd[r] / nserv) / slope
-                    if servo[i, 6, r] != 0.0:
-                        units = np.rint(units)
-                    units = min(max(units, -full), full)
-                    units = min(max(units, -full), full)
-                    per = np.sign(units) * slope * max(0.0, abs(units) - servo[i, 4, r])
-                    per = min(max(per, -servo[i, 5, r]), servo[i, 5, r])
-                    tot = 0.0
-                    for _ in range(int(nserv)):
-                        tot += per
-                    u[r] = tot
-                else:
-                    u[r] = min(max(ucmd[r], -servo[i, 7, r]), servo[i, 7, r])
-            over = False
-            for r in range(nl):
-                if record:
-                    uc_log[i, k, r] = ucmd[r]
-                    u_log[i, k, r] = u[r]
-                peak[i, r] = max(peak[i, r], abs(u[r]))
-                sumsq[i, r] += u[r] * u[r]
-                if abs(ucmd[r]) > servo[i, 8, r] + 1e-12:
-                    over = True
-            if over:
-                sat += 1
-            if k == n_samples:
-                break
-            # the plant: clamp, T·u, k_sub RK4 steps of h
-            for r in range(nl):
-                uc[r] = min(max(u[r], -tlim[i, r]), tlim[i, r])
-            for j in range(n):
-                acc = 0.0
-                for r in range(nl):
-                    acc += tmat[j, r] * uc[r]
-                tau[j] = acc
-            rk4_steps(
-                x,
-                tau,
-                h,
-                k_sub,
-                cp[i],
-                cq[i],
-                inertia[i],
-                hh[i],
-                vv[i],
-                damping[i],
-                s_inv_t,
-                scratch,
-            )
-        if st != _BALANCED and lst > 0:
-            # the sample that ended the run has no control action of its own (simulate)
-            for r in range(nl):
-                sumsq[i, r] += u[r] * u[r]
-                if record:
-                    u_log[i, lst, r] = u_log[i, lst - 1, r]
-                    uc_log[i, lst, r] = uc_log[i, lst - 1, r]
-        status[i] = st
-        last[i] = lst
-        saturated[i] = sat
-        for j in range(nx):
-            x_end[i, j] = x[j]
 
 
 @dataclass(frozen=True)
@@ -518,9 +291,11 @@ def simulate_batch(
         if not (isinstance(threads, int) and 1 <= threads <= top):
             raise InputError(f"threads must be an integer in 1…{top}, got {threads!r}")
         numba.set_num_threads(threads)
+    # samples end at different times (falls): hand them out a few at a time, not in halves
+    old_chunk = numba.set_parallel_chunksize(4)
     t0 = time.perf_counter()
     try:
-        _closed_loop(
+        _k.closed_loop(
             x0, n_samples, k_sub, dt, h,
             coef.P, coef.Q, coef.inertia, coef.h, coef.v, coef.friction, coef.s_inv_t,
             tmat, tlim, cog, float(fall_angle), bool(check_limits), act, lower, upper,
@@ -531,6 +306,7 @@ def simulate_batch(
     finally:
         wall = time.perf_counter() - t0
         numba.set_num_threads(old)
+        numba.set_parallel_chunksize(old_chunk)
     steps = int(np.minimum(last, n_samples).sum()) * k_sub
     outcomes = []
     results = []
@@ -616,14 +392,14 @@ def _outcome(
     n = robot.n
     t = last * dt
     q_end = x_end[:n]
-    if status == _NONFINITE:
+    if status == _k.NONFINITE:
         reason = f"diverged at {t:.3f} s: non-finite state"
-    elif status == _COG:
+    elif status == _k.COG:
         reason = (
             f"fell at {t:.2f} s: CoG {math.degrees(phi):+.0f}° from the vertical "
             f"(limit {math.degrees(fall_angle):.0f}°)"
         )
-    elif status == _LIMIT:
+    elif status == _k.LIMIT:
         j = int(phi)
         lo, hi = robot.lower[j], robot.upper[j]
         reason = (
@@ -631,7 +407,7 @@ def _outcome(
             f"({math.degrees(q_end[j]):.1f}° outside {math.degrees(lo):.1f}°"
             f"…{math.degrees(hi):.1f}°)"
         )
-    elif status == _UNBOUNDED:
+    elif status == _k.UNBOUNDED:
         reason = f"diverged at {t:.3f} s: controller output not finite"
     else:
         reason = f"balanced for {n_samples * dt:g} s"
@@ -639,8 +415,8 @@ def _outcome(
     err = float(np.linalg.norm(q_end - controller.q_ref)) if finite else math.inf
     cog_end = cog_chain.com(q_end) if finite else np.array([np.nan, np.nan])
     return Outcome(
-        balanced=status == _BALANCED,
-        fell_at=None if status == _BALANCED else t,
+        balanced=status == _k.BALANCED,
+        fell_at=None if status == _k.BALANCED else t,
         peak_torque=tuple(float(v) for v in peak),
         rms_torque=tuple(float(v) for v in np.sqrt(sumsq / (last + 1))),
         final_error=err,
