@@ -22,7 +22,12 @@ from bioloid.simulation.actuators import IdealActuator, ServoActuator
 from bioloid.simulation.batch import simulate_batch, simulate_compiled
 from bioloid.simulation.hangtest import plant_controller
 from bioloid.simulation.loop import SimResult, simulate
-from bioloid.simulation.montecarlo import MonteCarloConfig, SampleSetup, build_sample
+from bioloid.simulation.montecarlo import (
+    MonteCarloConfig,
+    SampleSetup,
+    build_sample,
+    run_montecarlo,
+)
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant, make_plant
 from bioloid.simulation.scenarios import get_scenario
 from bioloid.simulation.sensors import SensorConfig
@@ -136,7 +141,7 @@ def _scenario(name: str, duration: float, h: float = 1e-3) -> dict[str, Any]:
     [
         ("dlqr-10ms", 2.0, True),
         ("gyro-quantized", 2.0, True),
-        ("deadzone", 6.0, False),  # the hips pass their limit at 4.9 s (docs/simulation.md)
+        ("deadzone", 6.0, False),  # falls at 3.3 s (the CoG criterion)
         ("lqr-uncompensated", 1.0, False),  # continuous LQR at 1 ms; falls at 0.33 s
         ("bar-friction", 1.0, False),
     ],
@@ -175,3 +180,18 @@ def test_what_the_batch_cannot_run_is_refused() -> None:
         simulate_batch([PlanarPlant(h=3e-3)], ctrl, duration=1.0, q0=q0)
     with pytest.raises(InputError, match="duration must be a positive"):
         simulate_batch([PlanarPlant()], ctrl, duration=-1.0, q0=q0)
+
+
+def test_montecarlo_batched_hook_gives_the_same_draws() -> None:
+    """``run_montecarlo(batched=True)``: the DLQR's draws through the batch, every
+    SampleResult as the per-sample run gives it."""
+    cfg = dataclasses.replace(GENTLE, samples=12)
+    a = run_montecarlo(("dlqr",), cfg, chunk_size=5)
+    b = run_montecarlo(("dlqr",), cfg, chunk_size=5, batched=True)
+    assert b.meta == {"batched": ["dlqr"]} and a.meta == {}
+    ra, rb = a.results["dlqr"], b.results["dlqr"]
+    assert [r.index for r in rb] == list(range(cfg.samples))
+    for x, y in zip(ra, rb, strict=True):
+        assert dataclasses.replace(y, peak_torque=x.peak_torque) == x
+        assert_allclose(y.peak_torque, x.peak_torque, rtol=1e-12, atol=1e-12)
+    assert 0 < a.summary["dlqr"].successes < cfg.samples

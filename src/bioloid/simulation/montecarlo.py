@@ -503,14 +503,71 @@ def _run_chunk(
     config: MonteCarloConfig,
     indices: tuple[int, ...],
     options: dict[str, dict[str, Any]],
+    batched: bool = False,
 ) -> list[SampleResult]:
     robot = load_chain_robot("gymnast")
     out: list[SampleResult] = []
+    fast = tuple(c for c in controllers if batched and c in BATCHED and config.plant == "planar")
+    for c in fast:
+        out += _run_batched(c, config, indices, options.get(c), robot)
     for i in indices:
         d = draw_sample(config, i, robot.n)
         for c in controllers:
-            out.append(run_sample(c, config, i, options.get(c), robot, d))
+            if c not in fast:
+                out.append(run_sample(c, config, i, options.get(c), robot, d))
     return out
+
+
+#: Controllers ``run_montecarlo(batched=True)`` runs on the compiled, batched loop
+#: (:mod:`bioloid.simulation.batch`: linear state feedback on the planar plant).
+BATCHED = frozenset({"lqr", "dlqr"})
+
+
+def _run_batched(
+    controller: str,
+    config: MonteCarloConfig,
+    indices: tuple[int, ...],
+    options: dict[str, Any] | None,
+    robot: ChainRobot,
+) -> list[SampleResult]:
+    """The samples ``indices`` of ``controller`` in one compiled batch, on this thread: the
+    plants, servos and starts of :func:`build_sample`, the controller (designed from the
+    nominal data, the same for every draw) built once; the outcomes :func:`run_sample`'s."""
+    from bioloid.control.controllers import StateFeedback
+    from bioloid.control.registry import make_controller
+    from bioloid.simulation.batch import simulate_batch
+    from bioloid.simulation.plants import PlanarPlant
+
+    draws = [draw_sample(config, i, robot.n) for i in indices]
+    reals = [perturbed_robot(robot, d) for d in draws]
+    ctrl = make_controller(controller, robot, ts=config.ts, **(options or {}))
+    if not isinstance(ctrl, StateFeedback):  # pragma: no cover - BATCHED is state feedback
+        raise InputError(f"controller {controller!r} is not linear state feedback")
+    pairs = list(zip(reals, draws, strict=True))
+    res = simulate_batch(
+        [PlanarPlant(r, com="real", friction=True, h=config.plant_step) for r in reals],
+        ctrl,
+        duration=config.duration,
+        q0=np.stack([start_state(r, d) for r, d in pairs]),
+        sensors=SensorConfig(encoder=config.encoders, gyro=config.gyro),
+        actuators=[ServoActuator(r, deadzone=d.deadzone) for r, d in pairs],
+        seeds=[config.seed + i for i in indices],
+        threads=1,
+    )
+    return [
+        SampleResult(
+            index=i,
+            controller=controller,
+            success=bool(o.balanced),
+            fell_at=o.fell_at,
+            peak_torque=tuple(o.peak_torque),
+            reason=o.reason,
+            lean=d.lean,
+            friction=d.friction,
+            deadzone=d.deadzone,
+        )
+        for i, d, o in zip(indices, draws, res.outcomes, strict=True)
+    ]
 
 
 def _chunks(indices: Sequence[int], parts: int, size: int | None = None) -> list[tuple[int, ...]]:
@@ -623,6 +680,7 @@ def run_montecarlo(
     progress: Callable[[int, int], None] | None = None,
     done: Iterable[SampleResult] = (),
     on_chunk: Callable[[list[SampleResult]], None] | None = None,
+    batched: bool = False,
 ) -> MonteCarloResult:
     """Run every controller on the same ``config.samples`` samples.
 
@@ -657,6 +715,11 @@ def run_montecarlo(
     on_chunk
         Called in this process with each finished work unit's results, as they finish
         (in any order): the hook for writing a checkpoint.
+    batched
+        Run the controllers of :data:`BATCHED` (linear state feedback) on the planar plant
+        through the compiled, batched loop (:mod:`bioloid.simulation.batch`), a work unit per
+        batch: the same outcome for every draw, much faster. The other controllers run per
+        sample as always; ``meta["batched"]`` lists the controllers that were batched.
 
     Raises
     ------
@@ -680,7 +743,7 @@ def run_montecarlo(
         if need:
             todo.setdefault(need, []).append(i)
     jobs = [
-        (need, config, idx, opts)
+        (need, config, idx, opts, batched)
         for need, indices in todo.items()
         for idx in _chunks(indices, workers * max(1, chunks_per_worker), chunk_size)
     ]
@@ -710,6 +773,9 @@ def run_montecarlo(
         wall_time=wall,
         results=results,
         summary={nm: _summary(nm, rs) for nm, rs in results.items()},
+        meta={"batched": [c for c in names if c in BATCHED and config.plant == "planar"]}
+        if batched
+        else {},
         resumed=len(have),
     )
 
