@@ -156,3 +156,33 @@ def test_montecarlo_plant_steps_per_second(benchmark, draws: str) -> None:  # ty
         setup_seconds_per_draw=setup_s,
     )
     assert dataclasses.asdict(config)["plant"] == "planar"
+
+
+def test_montecarlo_batched_hook_rollouts_per_second(benchmark) -> None:  # type: ignore[no-untyped-def]
+    """``run_montecarlo(("dlqr",), batched=True, workers=2)`` (the whole run: processes,
+    set-up, the batch per work unit) against today's ``run_montecarlo`` in this process on
+    the first draws: DLQR rollouts per second, 10 s each, the gentle draws (most balance)."""
+    from bioloid.simulation.montecarlo import run_montecarlo
+
+    config = dataclasses.replace(CONFIGS["gentle"], samples=400)
+    few = dataclasses.replace(config, samples=4)
+    t0 = time.perf_counter()
+    ref = run_montecarlo(("dlqr",), few, workers=1)
+    base = few.samples / (time.perf_counter() - t0)
+    res = benchmark.pedantic(
+        run_montecarlo,
+        args=(("dlqr",), config),
+        kwargs={"workers": 2, "batched": True},
+        rounds=2,
+        iterations=1,
+    )
+    assert res.results["dlqr"][: few.samples] == ref.results["dlqr"]
+    value = config.samples / benchmark.stats.stats.min
+    benchmark.extra_info.update(
+        figure="Monte Carlo DLQR rollouts/s (10 s), run_montecarlo(batched=True), 2 processes",
+        value=value,
+        baseline=base,
+        baseline_what="run_montecarlo, 1 process",
+        ratio=value / base,
+        balanced=res.summary["dlqr"].successes,
+    )

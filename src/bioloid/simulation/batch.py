@@ -169,7 +169,8 @@ def simulate_batch(
     record
         Keep every sample's trajectory (memory N × samples × (2n + 2l) floats).
     threads
-        Numba threads for the samples (default: Numba's, the machine's cores).
+        Numba threads for the samples (default: Numba's, the machine's cores); 1 runs them
+        on this thread without starting Numba's thread pool (safe in a forked process).
 
     Returns
     -------
@@ -285,28 +286,37 @@ def simulate_batch(
     u_log = np.zeros((rec_n, rec_k, nl))
     uc_log = np.zeros((rec_n, rec_k, nl))
     dt = k_sub * h
-    old = numba.get_num_threads()
     if threads is not None:
         top = max_threads()
         if not (isinstance(threads, int) and 1 <= threads <= top):
             raise InputError(f"threads must be an integer in 1…{top}, got {threads!r}")
-        numba.set_num_threads(threads)
-    # samples end at different times (falls): hand them out a few at a time, not in halves
-    old_chunk = numba.set_parallel_chunksize(4)
-    t0 = time.perf_counter()
-    try:
-        _k.closed_loop(
-            x0, n_samples, k_sub, dt, h,
-            coef.P, coef.Q, coef.inertia, coef.h, coef.v, coef.friction, coef.s_inv_t,
-            tmat, tlim, cog, float(fall_angle), bool(check_limits), act, lower, upper,
-            sens, int(gyro_link), noise, neg_k, x_ref, servo,
-            status, last, phi_end, saturated, x_end, peak, sumsq,
-            bool(record), x_log, u_log, uc_log,
-        )  # fmt: skip
-    finally:
+    args = (
+        x0, n_samples, k_sub, dt, h,
+        coef.P, coef.Q, coef.inertia, coef.h, coef.v, coef.friction, coef.s_inv_t,
+        tmat, tlim, cog, float(fall_angle), bool(check_limits), act, lower, upper,
+        sens, int(gyro_link), noise, neg_k, x_ref, servo,
+        status, last, phi_end, saturated, x_end, peak, sumsq,
+        bool(record), x_log, u_log, uc_log,
+    )  # fmt: skip
+    if threads == 1:
+        # on this thread, without starting Numba's thread pool: GNU OpenMP's does not
+        # survive a fork, and the Monte Carlo's worker processes are forked
+        t0 = time.perf_counter()
+        _k.closed_loop_serial(*args)
         wall = time.perf_counter() - t0
-        numba.set_num_threads(old)
-        numba.set_parallel_chunksize(old_chunk)
+    else:
+        old = numba.get_num_threads()
+        if threads is not None:
+            numba.set_num_threads(threads)
+        # samples end at different times (falls): hand them out a few at a time
+        old_chunk = numba.set_parallel_chunksize(4)
+        t0 = time.perf_counter()
+        try:
+            _k.closed_loop(*args)
+        finally:
+            wall = time.perf_counter() - t0
+            numba.set_num_threads(old)
+            numba.set_parallel_chunksize(old_chunk)
     steps = int(np.minimum(last, n_samples).sum()) * k_sub
     outcomes = []
     results = []
@@ -335,7 +345,7 @@ def simulate_batch(
         results=tuple(results) if record else None,
         plant_steps=steps,
         wall_time=wall,
-        meta={"samples": nb, "threads": threads or old, "ts": ts, "plant_h": h},
+        meta={"samples": nb, "threads": threads, "ts": ts, "plant_h": h},
     )
 
 
