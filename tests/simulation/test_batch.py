@@ -154,6 +154,18 @@ def test_chapter_six_scenarios_match(name: str, duration: float, balanced: bool)
     assert got.outcome.balanced is balanced
 
 
+@pytest.mark.parametrize(("name", "balanced"), [("gyro-quantized", True), ("bar-friction", False)])
+def test_mujoco_plant_loop_matches(name: str, balanced: bool) -> None:
+    """The MuJoCo plant stepped by MuJoCo, the control instants compiled: simulate's run."""
+    args = _scenario(name, 1.5)
+    p = args["plant"]
+    args["plant"] = MujocoPlant(p.robot, com="real", friction=p.friction, h=p.h)
+    ref = simulate(**args)
+    got = simulate_compiled(**args)
+    assert _same(ref, got) < 1e-9
+    assert got.outcome.balanced is balanced and got.meta["plant"] == "MujocoPlant"
+
+
 def test_ideal_actuator_and_lqr_match() -> None:
     """The default actuator (saturation) and an IdealActuator, the continuous LQR."""
     args = _scenario("lqr-compensated", 1.0)
@@ -166,8 +178,8 @@ def test_what_the_batch_cannot_run_is_refused() -> None:
     robot = load_chain_robot("gymnast")
     ctrl = dlqr_controller(robot)
     q0 = [math.pi / 2, 0.0, 0.0]
-    with pytest.raises(InputError, match="PlanarPlant only, got MujocoPlant"):
-        simulate_batch([MujocoPlant()], ctrl, duration=1.0, q0=q0)  # type: ignore[list-item]
+    with pytest.raises(InputError, match="all of one kind\\), got MujocoPlant"):
+        simulate_batch([PlanarPlant(), MujocoPlant()], ctrl, duration=1.0, q0=q0)
 
     class Other:
         ts = 0.01

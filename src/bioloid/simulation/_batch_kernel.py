@@ -26,6 +26,148 @@ BALANCED, NONFINITE, COG, LIMIT, UNBOUNDED = 0, 1, 2, 3, 4
 
 
 @jit
+def instant(
+    k: int,
+    x: FloatArray,
+    cog: FloatArray,
+    fall_angle: float,
+    check_limits: bool,
+    act: BoolArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    sens: FloatArray,
+    gyro_link: int,
+    noise: FloatArray,
+    neg_k: FloatArray,
+    x_ref: FloatArray,
+    servo: FloatArray,
+    qm: FloatArray,
+    ucmd: FloatArray,
+    u: FloatArray,
+    peak: FloatArray,
+    sumsq: FloatArray,
+    record: bool,
+    u_log: FloatArray,
+    uc_log: FloatArray,
+) -> tuple[int, float, bool]:  # pragma: no cover - compiled
+    """One control instant k of one sample, in ``simulate``'s order: the fall rule on the
+    true state ``x`` (2n), then the sensors, the controller and the actuators.
+
+    Returns (status, detail, saturated): ``BALANCED`` and the delivered torques in ``u``
+    (and ``ucmd``, the request; peak and Σu² updated, logged if ``record``), or how the run
+    ended, with the CoG angle (``COG``) or the joint (``LIMIT``) as detail; ``u`` is then
+    left as it was. ``cog``: (4, n) length, CoG along, across, mass of the fall rule's
+    chain; ``sens``: encoder on, gyro on, encoder step, speed step, gyro step, angle, rate
+    and gyro noise std; ``noise``: (samples, k) standard normals; ``servo``: (9, l) servo
+    flag, servos, slope, full scale, dead-zone units, max torque, quantise flag, the ideal
+    limit and the saturation limit.
+    """
+    n = x.shape[0] // 2
+    nx = 2 * n
+    nl = ucmd.shape[0]
+    for j in range(nx):
+        if not math.isfinite(x[j]):
+            return NONFINITE, 0.0, False
+    # the fall rule's CoG: PlanarChain.com of the sample's chain
+    a = 0.0
+    px = 0.0
+    py = 0.0
+    cx = 0.0
+    cy = 0.0
+    msum = 0.0
+    for j in range(n):
+        a += x[j]
+        c = math.cos(a)
+        s = math.sin(a)
+        cx += (px + (cog[1, j] * c - cog[2, j] * s)) * cog[3, j]
+        cy += (py + (cog[1, j] * s + cog[2, j] * c)) * cog[3, j]
+        px += cog[0, j] * c
+        py += cog[0, j] * s
+        msum += cog[3, j]
+    phi = math.atan2(cx / msum, cy / msum)
+    if abs(phi) > fall_angle:
+        return COG, phi, False
+    if check_limits:
+        for j in range(n):
+            if act[j] and (x[j] < lower[j] or x[j] > upper[j]):
+                return LIMIT, float(j), False
+    # sensors (Sensors.measure): noise, encoders, gyro
+    enc_step, speed_step, gyro_step = sens[2], sens[3], sens[4]
+    std_a, std_r, std_g = sens[5], sens[6], sens[7]
+    col = 0
+    for j in range(n):
+        z = 0.0
+        if std_a != 0.0:
+            z = std_a * noise[k, col + j]
+        qm[j] = x[j] + z
+    if std_a != 0.0:
+        col += n
+    for j in range(n):
+        z = 0.0
+        if std_r != 0.0:
+            z = std_r * noise[k, col + j]
+        qm[n + j] = x[n + j] + z
+    if std_r != 0.0:
+        col += n
+    if sens[0] != 0.0:
+        for j in range(n):
+            if enc_step > 0.0:
+                qm[j] = np.rint(qm[j] / enc_step) * enc_step
+            if act[j] and speed_step > 0.0:
+                qm[n + j] = np.rint(qm[n + j] / speed_step) * speed_step
+    if sens[1] != 0.0:
+        g = 0.0
+        for j in range(gyro_link + 1):
+            g += x[n + j]
+        z = 0.0
+        if std_g != 0.0:
+            z = std_g * noise[k, col]
+        g = g + z
+        if gyro_step > 0.0:
+            g = np.rint(g / gyro_step) * gyro_step
+        rest = 0.0
+        for j in range(1, gyro_link + 1):
+            rest += qm[n + j]
+        qm[n] = g - rest
+    # the controller: u = (−K)·(x̂ − x_ref)
+    for r in range(nl):
+        acc = 0.0
+        for j in range(nx):
+            acc += neg_k[r, j] * (qm[j] - x_ref[j])
+        ucmd[r] = acc
+    for r in range(nl):
+        if not math.isfinite(ucmd[r]):
+            return UNBOUNDED, 0.0, False
+    # the actuators
+    for r in range(nl):
+        if servo[0, r] != 0.0:
+            nserv, slope, full = servo[1, r], servo[2, r], servo[3, r]
+            units = (ucmd[r] / nserv) / slope
+            if servo[6, r] != 0.0:
+                units = np.rint(units)
+            units = min(max(units, -full), full)
+            units = min(max(units, -full), full)
+            per = np.sign(units) * slope * max(0.0, abs(units) - servo[4, r])
+            per = min(max(per, -servo[5, r]), servo[5, r])
+            tot = 0.0
+            for _ in range(int(nserv)):
+                tot += per
+            u[r] = tot
+        else:
+            u[r] = min(max(ucmd[r], -servo[7, r]), servo[7, r])
+    over = False
+    for r in range(nl):
+        if record:
+            uc_log[k, r] = ucmd[r]
+            u_log[k, r] = u[r]
+        peak[r] = max(peak[r], abs(u[r]))
+        sumsq[r] += u[r] * u[r]
+        if abs(ucmd[r]) > servo[8, r] + 1e-12:
+            over = True
+    return BALANCED, 0.0, over
+
+
+@jit
 def run_sample(
     i: int,
     x0: FloatArray,
@@ -66,19 +208,13 @@ def run_sample(
     u_log: FloatArray,
     uc_log: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """Sample i's closed loop (see the module docstring); its results into the out arrays.
-
-    ``cog[i]``: (4, n) length, CoG along, across, mass of the fall rule's chain;
-    ``sens[i]``: encoder on, gyro on, encoder step, speed step, gyro step, angle, rate and
-    gyro noise std; ``servo[i]``: (7, l) servo flag, servos, slope, full scale, dead-zone
-    units, max torque, quantise flag; ideal limit in row 7 and the saturation limit in row 8.
-    """
+    """Sample i's closed loop: :func:`instant` at each control instant, then the plant's
+    torque clamp, T·u and ``k_sub`` RK4 steps of ``h``; its results into the out arrays."""
     n = x0.shape[1] // 2
     nx = 2 * n
     nl = tmat.shape[1]
-    size = 2 * n * n + 22 * n  # scratch_size(n)
     x = x0[i].copy()
-    scratch = np.empty(size)
+    scratch = np.empty(2 * n * n + 22 * n)  # rk4_steps's scratch_size(n)
     qm = np.empty(nx)
     ucmd = np.empty(nl)
     u = np.zeros(nl)
@@ -87,126 +223,19 @@ def run_sample(
     st = BALANCED
     lst = n_samples
     sat = 0
-    enc_on = sens[i, 0] != 0.0
-    gyro_on = sens[i, 1] != 0.0
-    enc_step, speed_step, gyro_step = sens[i, 2], sens[i, 3], sens[i, 4]
-    std_a, std_r, std_g = sens[i, 5], sens[i, 6], sens[i, 7]
     for k in range(n_samples + 1):
         if record:
             for j in range(nx):
                 x_log[i, k, j] = x[j]
-        finite = True
-        for j in range(nx):
-            if not math.isfinite(x[j]):
-                finite = False
-        if not finite:
-            st, lst = NONFINITE, k
+        st, detail, over = instant(
+            k, x, cog[i], fall_angle, check_limits, act, lower[i], upper[i], sens[i], gyro_link,
+            noise[i], neg_k[i], x_ref[i], servo[i], qm, ucmd, u, peak[i], sumsq[i], record,
+            u_log[i], uc_log[i],
+        )  # fmt: skip
+        if st != BALANCED:
+            lst = k
+            phi_end[i] = detail
             break
-        # the fall rule's CoG: PlanarChain.com of the sample's chain
-        a = 0.0
-        px = 0.0
-        py = 0.0
-        cx = 0.0
-        cy = 0.0
-        msum = 0.0
-        for j in range(n):
-            a += x[j]
-            c = math.cos(a)
-            s = math.sin(a)
-            cx += (px + (cog[i, 1, j] * c - cog[i, 2, j] * s)) * cog[i, 3, j]
-            cy += (py + (cog[i, 1, j] * s + cog[i, 2, j] * c)) * cog[i, 3, j]
-            px += cog[i, 0, j] * c
-            py += cog[i, 0, j] * s
-            msum += cog[i, 3, j]
-        phi = math.atan2(cx / msum, cy / msum)
-        if abs(phi) > fall_angle:
-            st, lst = COG, k
-            phi_end[i] = phi
-            break
-        if check_limits:
-            bad = -1
-            for j in range(n):
-                if act[j] and (x[j] < lower[i, j] or x[j] > upper[i, j]):
-                    bad = j
-                    break
-            if bad >= 0:
-                st, lst = LIMIT, k
-                phi_end[i] = bad
-                break
-        # sensors (Sensors.measure): noise, encoders, gyro
-        col = 0
-        for j in range(n):
-            z = 0.0
-            if std_a != 0.0:
-                z = std_a * noise[i, k, col + j]
-            qm[j] = x[j] + z
-        if std_a != 0.0:
-            col += n
-        for j in range(n):
-            z = 0.0
-            if std_r != 0.0:
-                z = std_r * noise[i, k, col + j]
-            qm[n + j] = x[n + j] + z
-        if std_r != 0.0:
-            col += n
-        if enc_on:
-            for j in range(n):
-                if enc_step > 0.0:
-                    qm[j] = np.rint(qm[j] / enc_step) * enc_step
-                if act[j] and speed_step > 0.0:
-                    qm[n + j] = np.rint(qm[n + j] / speed_step) * speed_step
-        if gyro_on:
-            g = 0.0
-            for j in range(gyro_link + 1):
-                g += x[n + j]
-            z = 0.0
-            if std_g != 0.0:
-                z = std_g * noise[i, k, col]
-            g = g + z
-            if gyro_step > 0.0:
-                g = np.rint(g / gyro_step) * gyro_step
-            rest = 0.0
-            for j in range(1, gyro_link + 1):
-                rest += qm[n + j]
-            qm[n] = g - rest
-        # the controller: u = (−K)·(x̂ − x_ref)
-        ok = True
-        for r in range(nl):
-            acc = 0.0
-            for j in range(nx):
-                acc += neg_k[i, r, j] * (qm[j] - x_ref[i, j])
-            ucmd[r] = acc
-            if not math.isfinite(acc):
-                ok = False
-        if not ok:
-            st, lst = UNBOUNDED, k
-            break
-        # the actuators
-        for r in range(nl):
-            if servo[i, 0, r] != 0.0:
-                nserv, slope, full = servo[i, 1, r], servo[i, 2, r], servo[i, 3, r]
-                units = (ucmd[r] / nserv) / slope
-                if servo[i, 6, r] != 0.0:
-                    units = np.rint(units)
-                units = min(max(units, -full), full)
-                units = min(max(units, -full), full)
-                per = np.sign(units) * slope * max(0.0, abs(units) - servo[i, 4, r])
-                per = min(max(per, -servo[i, 5, r]), servo[i, 5, r])
-                tot = 0.0
-                for _ in range(int(nserv)):
-                    tot += per
-                u[r] = tot
-            else:
-                u[r] = min(max(ucmd[r], -servo[i, 7, r]), servo[i, 7, r])
-        over = False
-        for r in range(nl):
-            if record:
-                uc_log[i, k, r] = ucmd[r]
-                u_log[i, k, r] = u[r]
-            peak[i, r] = max(peak[i, r], abs(u[r]))
-            sumsq[i, r] += u[r] * u[r]
-            if abs(ucmd[r]) > servo[i, 8, r] + 1e-12:
-                over = True
         if over:
             sat += 1
         if k == n_samples:
@@ -220,19 +249,9 @@ def run_sample(
                 acc += tmat[j, r] * uc[r]
             tau[j] = acc
         rk4_steps(
-            x,
-            tau,
-            h,
-            k_sub,
-            cp[i],
-            cq[i],
-            inertia[i],
-            hh[i],
-            vv[i],
-            damping[i],
-            s_inv_t,
+            x, tau, h, k_sub, cp[i], cq[i], inertia[i], hh[i], vv[i], damping[i], s_inv_t,
             scratch,
-        )
+        )  # fmt: skip
     if st != BALANCED and lst > 0:
         # the sample that ended the run has no control action of its own (simulate)
         for r in range(nl):

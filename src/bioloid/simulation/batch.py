@@ -41,7 +41,7 @@ from bioloid.robots.model import ChainView
 from bioloid.simulation import _batch_kernel as _k
 from bioloid.simulation.actuators import IdealActuator, ServoActuator
 from bioloid.simulation.loop import FALL_ANGLE, Outcome, SimResult
-from bioloid.simulation.plants import PlanarPlant
+from bioloid.simulation.plants import MujocoPlant, PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.trajectory import Trajectory
 
@@ -129,7 +129,7 @@ def _servo_rows(actuator: Any, nl: int, robot_limit: FloatArray) -> FloatArray:
 
 
 def simulate_batch(
-    plants: Sequence[PlanarPlant],
+    plants: Sequence[PlanarPlant | MujocoPlant],
     controllers: StateFeedback | Sequence[StateFeedback],
     *,
     duration: float,
@@ -179,11 +179,12 @@ def simulate_batch(
     if not plants:
         raise InputError("simulate_batch: give at least one plant")
     nb = len(plants)
+    mujoco = isinstance(plants[0], MujocoPlant)
     for p in plants:
-        if not isinstance(p, PlanarPlant):
+        if not isinstance(p, MujocoPlant if mujoco else PlanarPlant):
             raise InputError(
-                f"the batched loop runs PlanarPlant only, got {type(p).__name__} "
-                "(use simulate for the MuJoCo plant)"
+                "the batched loop runs PlanarPlants or MujocoPlants (all of one kind), got "
+                f"{type(p).__name__}"
             )
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
@@ -216,9 +217,15 @@ def simulate_batch(
     qd0a = np.zeros((nb, n)) if qd0 is None else np.broadcast_to(np.asarray(qd0), (nb, n))
     x0 = np.ascontiguousarray(np.concatenate([q0a, qd0a], axis=1), dtype=float)
 
-    coef = ChainCoefficients.from_chains([p.chain for p in plants])
-    tmat = np.ascontiguousarray(plants[0]._T, dtype=float)
-    tlim = np.stack([np.broadcast_to(p.torque_limit, (nl,)) for p in plants]).astype(float)
+    if mujoco:  # MuJoCo steps the plant (and clamps at its ctrlrange)
+        coef = ChainCoefficients.from_chains([PlanarChain(r.view("real")) for r in robots[:1]])
+        tmat = np.zeros((n, nl))
+        tlim = np.zeros((nb, nl))
+    else:
+        planar = [p for p in plants if isinstance(p, PlanarPlant)]
+        coef = ChainCoefficients.from_chains([p.chain for p in planar])
+        tmat = np.ascontiguousarray(planar[0]._T, dtype=float)
+        tlim = np.stack([np.broadcast_to(p.torque_limit, (nl,)) for p in planar]).astype(float)
     cog_chains = []
     for p, r in zip(plants, robots, strict=True):
         view: ChainView = "real" if p.com == "real" else "controller"
@@ -298,7 +305,9 @@ def simulate_batch(
         status, last, phi_end, saturated, x_end, peak, sumsq,
         bool(record), x_log, u_log, uc_log,
     )  # fmt: skip
-    if threads == 1:
+    if mujoco:
+        wall = _run_mujoco(plants, args)  # type: ignore[arg-type]
+    elif threads == 1:
         # on this thread, without starting Numba's thread pool: GNU OpenMP's does not
         # survive a fork, and the Monte Carlo's worker processes are forked
         t0 = time.perf_counter()
@@ -349,8 +358,59 @@ def simulate_batch(
     )
 
 
+def _run_mujoco(plants: Sequence[MujocoPlant], args: tuple[Any, ...]) -> float:
+    """Each sample's loop with MuJoCo stepping the plant and the control instants compiled
+    (:func:`_batch_kernel.instant`): no per-step allocation, the model, data and arrays
+    looked up once, the state copied into a preallocated array; returns the wall time."""
+    import mujoco
+
+    (x0, n_samples, k_sub, _dt, _h, *_, cog, fall_angle, check, act, lower, upper, sens,
+     gyro_link, noise, neg_k, x_ref, servo, status, last, phi_end, saturated, x_end, peak,
+     sumsq, record, x_log, u_log, uc_log) = args  # fmt: skip
+    instant, balanced, step = _k.instant, _k.BALANCED, mujoco.mj_step
+    n = x0.shape[1] // 2
+    nl = neg_k.shape[1]
+    t0 = time.perf_counter()
+    for i, plant in enumerate(plants):
+        plant.reset(x0[i, :n], x0[i, n:])
+        model, data = plant.model, plant.data
+        qpos, qvel, ctrl = data.qpos[:n], data.qvel[:n], data.ctrl
+        x = np.empty(2 * n)
+        xq, xv = x[:n], x[n:]
+        qm, ucmd, u = np.empty(2 * n), np.empty(nl), np.zeros(nl)
+        cog_i, lo_i, up_i, sens_i, noise_i = cog[i], lower[i], upper[i], sens[i], noise[i]
+        k_i, ref_i, servo_i, peak_i, sq_i = neg_k[i], x_ref[i], servo[i], peak[i], sumsq[i]
+        ul_i, ucl_i, xl_i = u_log[i], uc_log[i], x_log[i]
+        st, lst, sat = balanced, n_samples, 0
+        for k in range(n_samples + 1):
+            xq[:] = qpos
+            xv[:] = qvel
+            if record:
+                xl_i[k] = x
+            st, detail, over = instant(
+                k, x, cog_i, fall_angle, check, act, lo_i, up_i, sens_i, gyro_link, noise_i,
+                k_i, ref_i, servo_i, qm, ucmd, u, peak_i, sq_i, record, ul_i, ucl_i,
+            )  # fmt: skip
+            if st != balanced:
+                lst = k
+                phi_end[i] = detail
+                break
+            sat += over
+            if k == n_samples:
+                break
+            ctrl[:] = u
+            step(model, data, k_sub)
+        if st != balanced and lst > 0:  # as run_sample: the last instant has no action
+            sq_i += u * u
+            if record:
+                ul_i[lst], ucl_i[lst] = ul_i[lst - 1], ucl_i[lst - 1]
+        status[i], last[i], saturated[i] = st, lst, sat
+        x_end[i] = x
+    return time.perf_counter() - t0
+
+
 def simulate_compiled(
-    plant: PlanarPlant,
+    plant: PlanarPlant | MujocoPlant,
     controller: StateFeedback,
     *,
     duration: float,
@@ -444,7 +504,7 @@ def _result(
     x_log: FloatArray,
     u_log: FloatArray,
     uc_log: FloatArray,
-    plant: PlanarPlant,
+    plant: PlanarPlant | MujocoPlant,
     controller: StateFeedback,
     seed: int,
 ) -> SimResult:
