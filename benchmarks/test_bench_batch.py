@@ -186,3 +186,42 @@ def test_montecarlo_batched_hook_rollouts_per_second(benchmark) -> None:  # type
         ratio=value / base,
         balanced=res.summary["dlqr"].successes,
     )
+
+
+def test_mujoco_dlqr_loop_against_bare_mj_step(benchmark) -> None:  # type: ignore[no-untyped-def]
+    """The 10 s ``dlqr-10ms`` run on the MuJoCo plant through ``simulate_compiled`` against a
+    bare ``mj_step`` loop of the same model, 10 steps per 10 ms, 10 s (the physics' own
+    limit); issue 31's target: ≥ 0.8 × the bare loop. ``simulate``'s own figure beside it."""
+    import mujoco
+
+    from bioloid.simulation.plants import MujocoPlant
+
+    args = _dlqr_10ms()
+    p = args["plant"]
+    args["plant"] = plant = MujocoPlant(p.robot, com="real", friction=p.friction, h=p.h)
+    model, data = plant.model, plant.data
+    q0 = args["q0"]
+
+    def bare() -> None:
+        mujoco.mj_resetData(model, data)
+        data.qpos[:3] = q0
+        mujoco.mj_forward(model, data)
+        for _ in range(int(DURATION / 0.01)):
+            mujoco.mj_step(model, data, 10)
+
+    base = best_time(bare, repeat=3)
+    python = best_time(lambda: simulate(**args), repeat=1)
+    simulate_compiled(**args)  # load (or compile) the kernels
+    got = benchmark.pedantic(simulate_compiled, kwargs=args, rounds=3, iterations=1)
+    ref = simulate(**args)
+    assert got.outcome.balanced and ref.outcome.balanced
+    assert np.abs(got.trajectory.q - ref.trajectory.q).max() < 1e-9
+    wall = benchmark.stats.stats.min
+    benchmark.extra_info.update(
+        figure="MuJoCo 10 s dlqr-10ms, real-time factor (simulate_compiled)",
+        value=DURATION / wall,
+        baseline=DURATION / base,
+        baseline_what="bare mj_step loop, same model",
+        ratio=base / wall,
+        simulate_real_time_factor=DURATION / python,
+    )
