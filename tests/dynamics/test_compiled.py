@@ -13,7 +13,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from bioloid.dynamics import PlanarChain
-from bioloid.dynamics.compiled import ChainCoefficients, derivative, rk4
+from bioloid.dynamics.compiled import PARALLEL_BATCH, ChainCoefficients, derivative, rk4
 from bioloid.errors import InputError
 from bioloid.robots import ChainParameters
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant
@@ -124,6 +124,21 @@ def test_batch_samples_are_independent(rng: np.random.Generator) -> None:
             ChainCoefficients.from_chains([chains[i]]), x[i : i + 1], tau[i : i + 1], 1e-3, 50
         )
         assert_allclose(both[i], alone[0], rtol=0, atol=0)
+
+
+@pytest.mark.slow  # compiles the threaded kernel (about 8 s of CPU, once: Numba caches it)
+def test_threaded_batch_equals_serial(rng: np.random.Generator) -> None:
+    """A batch of PARALLEL_BATCH samples or more runs on threads: the same states."""
+    chains = [_random_chain(3, rng) for _ in range(PARALLEL_BATCH)]
+    coef = ChainCoefficients.from_chains(chains)
+    x = rng.uniform(-1, 1, (PARALLEL_BATCH, 6))
+    tau = rng.uniform(-1, 1, (PARALLEL_BATCH, 3))
+    threaded = rk4(coef, x, tau, 1e-3, 20)
+    for i in range(0, PARALLEL_BATCH, 7):
+        alone = rk4(
+            ChainCoefficients.from_chains([chains[i]]), x[i : i + 1], tau[i : i + 1], 1e-3, 20
+        )
+        assert_allclose(threaded[i], alone[0], rtol=0, atol=0)
 
 
 def test_bad_shapes_are_refused() -> None:

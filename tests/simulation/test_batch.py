@@ -60,6 +60,8 @@ def _same(ref: SimResult, got: SimResult) -> float:
 
 
 def _batch(setups: list[SampleSetup], duration: float, **kw: Any) -> list[SimResult]:
+    """The batch of ``setups``, recorded, on one thread unless ``threads`` says otherwise
+    (the threaded kernel costs its own compilation: only the slow test below uses it)."""
     res = simulate_batch(
         [s.plant for s in setups],  # type: ignore[misc]
         [s.controller for s in setups],  # type: ignore[misc]
@@ -69,6 +71,7 @@ def _batch(setups: list[SampleSetup], duration: float, **kw: Any) -> list[SimRes
         actuators=[s.actuator for s in setups],
         seeds=[s.seed for s in setups],
         record=True,
+        threads=kw.pop("threads", 1),
         **kw,
     )
     assert res.results is not None
@@ -91,6 +94,18 @@ def test_monte_carlo_draws_end_as_simulate_ends_them() -> None:
     # a sample that fell early stopped counting: its trajectory ends at its fall
     first = min(got, key=lambda g: g.trajectory.t.size)
     assert first.trajectory.t[-1] == first.outcome.fell_at < 0.5
+
+
+@pytest.mark.slow  # compiles the threaded kernel (about 10 s of CPU, once: Numba caches it)
+def test_threads_give_the_same_outcomes() -> None:
+    """The samples on 2 threads (prange, handed out 4 at a time) end as on one thread."""
+    setups = [build_sample("dlqr", DEFAULT, i) for i in range(10)]
+    setups += [build_sample("dlqr", GENTLE, i) for i in range(10)]
+    one = _batch(setups, 1.0)
+    two = _batch(setups, 1.0, threads=2)
+    for a, b in zip(one, two, strict=True):
+        assert b.outcome == a.outcome
+        assert_allclose(b.trajectory.q, a.trajectory.q, rtol=0, atol=0)
 
 
 def test_noise_streams_are_the_per_sample_generators() -> None:
