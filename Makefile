@@ -41,10 +41,11 @@ test-fast: $(STAMP)
 	$(PYTEST) tests -m "not slow and not browser and serial"
 
 # every benchmark (each against its baseline in the same process), then one table of them
+# (printed even when a benchmark failed; the exit status is pytest's)
 bench: $(STAMP)
 	mkdir -p .benchmarks
-	$(PYTEST) benchmarks --benchmark-json=.benchmarks/bench.json
-	$(BIN)/python -m benchmarks.table .benchmarks/bench.json
+	$(PYTEST) benchmarks --benchmark-json=.benchmarks/bench.json; s=$$?; \
+	  $(BIN)/python -m benchmarks.table .benchmarks/bench.json; exit $$s
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
