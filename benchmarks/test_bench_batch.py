@@ -118,7 +118,7 @@ def test_montecarlo_plant_steps_per_second(benchmark, draws: str) -> None:  # ty
     setups = _setups(config)
     setup_s = (time.perf_counter() - t0) / config.samples
 
-    def batched() -> Any:
+    def batched(threads: int = 2) -> Any:
         return simulate_batch(
             [s["plant"] for s in setups],
             setups[0]["controller"],
@@ -127,11 +127,12 @@ def test_montecarlo_plant_steps_per_second(benchmark, draws: str) -> None:  # ty
             sensors=sensors,
             actuators=[s["actuator"] for s in setups],
             seeds=[s["seed"] for s in setups],
-            threads=2,
+            threads=threads,
         )
 
     batched()  # load (or compile) the kernels
     res = benchmark.pedantic(batched, rounds=3, iterations=1)
+    one_thread = min(batched(1).wall_time for _ in range(2))
     # baseline: today's per-sample rollouts of the first draws (build_sample, simulate)
     k = 6
     ref = [build_sample("dlqr", config, i) for i in range(k)]
@@ -154,6 +155,7 @@ def test_montecarlo_plant_steps_per_second(benchmark, draws: str) -> None:  # ty
         plant_steps=res.plant_steps,
         balanced=sum(o.balanced for o in res.outcomes),
         setup_seconds_per_draw=setup_s,
+        one_thread_steps_per_second=res.plant_steps / one_thread,
     )
     assert dataclasses.asdict(config)["plant"] == "planar"
 
@@ -190,8 +192,9 @@ def test_montecarlo_batched_hook_rollouts_per_second(benchmark) -> None:  # type
 
 def test_mujoco_dlqr_loop_against_bare_mj_step(benchmark) -> None:  # type: ignore[no-untyped-def]
     """The 10 s ``dlqr-10ms`` run on the MuJoCo plant through ``simulate_compiled`` against a
-    bare ``mj_step`` loop of the same model, 10 steps per 10 ms, 10 s (the physics' own
-    limit); issue 31's target: ≥ 0.8 × the bare loop. ``simulate``'s own figure beside it."""
+    bare ``mj_step`` loop of the same model: the run's own torques replayed, 10 steps per
+    10 ms (the same motion, so the same constraint work), the physics' own limit; issue 31's
+    target: ≥ 0.8 × the bare loop. ``simulate``'s own figure beside it."""
     import mujoco
 
     from bioloid.simulation.plants import MujocoPlant
@@ -201,22 +204,30 @@ def test_mujoco_dlqr_loop_against_bare_mj_step(benchmark) -> None:  # type: igno
     args["plant"] = plant = MujocoPlant(p.robot, com="real", friction=p.friction, h=p.h)
     model, data = plant.model, plant.data
     q0 = args["q0"]
+    ref = simulate(**args)
+    torques = ref.trajectory.u[:-1].copy()  # the run's own torques, replayed (same motion)
 
     def bare() -> None:
         mujoco.mj_resetData(model, data)
         data.qpos[:3] = q0
         mujoco.mj_forward(model, data)
-        for _ in range(int(DURATION / 0.01)):
-            mujoco.mj_step(model, data, 10)
+        ctrl, step = data.ctrl, mujoco.mj_step
+        for u in torques:
+            ctrl[:] = u
+            step(model, data, 10)
 
-    base = best_time(bare, repeat=3)
     python = best_time(lambda: simulate(**args), repeat=1)
     simulate_compiled(**args)  # load (or compile) the kernels
-    got = benchmark.pedantic(simulate_compiled, kwargs=args, rounds=3, iterations=1)
-    ref = simulate(**args)
+    # the two loops timed in turn (best of 5 each), so that a change in the machine's load
+    # hits both alike
+    base = wall = math.inf
+    for _ in range(5):
+        base = min(base, best_time(bare, repeat=1))
+        wall = min(wall, best_time(lambda: simulate_compiled(**args), repeat=1))
+    got = benchmark.pedantic(simulate_compiled, kwargs=args, rounds=1, iterations=1)
     assert got.outcome.balanced and ref.outcome.balanced
     assert np.abs(got.trajectory.q - ref.trajectory.q).max() < 1e-9
-    wall = benchmark.stats.stats.min
+    wall = min(wall, benchmark.stats.stats.min)
     benchmark.extra_info.update(
         figure="MuJoCo 10 s dlqr-10ms, real-time factor (simulate_compiled)",
         value=DURATION / wall,

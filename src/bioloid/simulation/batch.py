@@ -367,29 +367,25 @@ def _run_mujoco(plants: Sequence[MujocoPlant], args: tuple[Any, ...]) -> float:
     (x0, n_samples, k_sub, _dt, _h, *_, cog, fall_angle, check, act, lower, upper, sens,
      gyro_link, noise, neg_k, x_ref, servo, status, last, phi_end, saturated, x_end, peak,
      sumsq, record, x_log, u_log, uc_log) = args  # fmt: skip
-    instant, balanced, step = _k.instant, _k.BALANCED, mujoco.mj_step
+    instant, balanced, step = _k.mujoco_instant, _k.BALANCED, mujoco.mj_step
     n = x0.shape[1] // 2
     nl = neg_k.shape[1]
     t0 = time.perf_counter()
     for i, plant in enumerate(plants):
         plant.reset(x0[i, :n], x0[i, n:])
         model, data = plant.model, plant.data
-        qpos, qvel, ctrl = data.qpos[:n], data.qvel[:n], data.ctrl
+        qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
         x = np.empty(2 * n)
-        xq, xv = x[:n], x[n:]
         qm, ucmd, u = np.empty(2 * n), np.empty(nl), np.zeros(nl)
         cog_i, lo_i, up_i, sens_i, noise_i = cog[i], lower[i], upper[i], sens[i], noise[i]
         k_i, ref_i, servo_i, peak_i, sq_i = neg_k[i], x_ref[i], servo[i], peak[i], sumsq[i]
         ul_i, ucl_i, xl_i = u_log[i], uc_log[i], x_log[i]
         st, lst, sat = balanced, n_samples, 0
         for k in range(n_samples + 1):
-            xq[:] = qpos
-            xv[:] = qvel
-            if record:
-                xl_i[k] = x
             st, detail, over = instant(
-                k, x, cog_i, fall_angle, check, act, lo_i, up_i, sens_i, gyro_link, noise_i,
-                k_i, ref_i, servo_i, qm, ucmd, u, peak_i, sq_i, record, ul_i, ucl_i,
+                k, qpos, qvel, ctrl, x, xl_i, cog_i, fall_angle, check, act, lo_i, up_i,
+                sens_i, gyro_link, noise_i, k_i, ref_i, servo_i, qm, ucmd, u, peak_i, sq_i,
+                record, ul_i, ucl_i,
             )  # fmt: skip
             if st != balanced:
                 lst = k
@@ -398,7 +394,6 @@ def _run_mujoco(plants: Sequence[MujocoPlant], args: tuple[Any, ...]) -> float:
             sat += over
             if k == n_samples:
                 break
-            ctrl[:] = u
             step(model, data, k_sub)
         if st != balanced and lst > 0:  # as run_sample: the last instant has no action
             sq_i += u * u
