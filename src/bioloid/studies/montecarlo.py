@@ -361,13 +361,22 @@ def _run_chunk(
     config: MonteCarloConfig,
     indices: tuple[int, ...],
     options: dict[str, dict[str, Any]],
+    batched: bool = False,
 ) -> list[SampleResult]:
     robot = load_chain_robot(config.robot)
     out: list[SampleResult] = []
+    fast: tuple[str, ...] = ()
+    if batched:
+        from bioloid.studies.batched import batchable, run_batched
+
+        fast = batchable(controllers, config)
+        for c in fast:
+            out += run_batched(c, config, indices, options.get(c), robot)
     for i in indices:
         d = draw_sample(config, i, robot.n)
         for c in controllers:
-            out.append(run_sample(c, config, i, options.get(c), robot, d))
+            if c not in fast:
+                out.append(run_sample(c, config, i, options.get(c), robot, d))
     return out
 
 
@@ -442,6 +451,7 @@ def run_montecarlo(
     progress: Callable[[int, int], None] | None = None,
     done: Iterable[SampleResult] = (),
     on_chunk: Callable[[list[SampleResult]], None] | None = None,
+    batched: bool = False,
 ) -> MonteCarloResult:
     """Run every controller on the same ``config.samples`` samples.
 
@@ -476,6 +486,12 @@ def run_montecarlo(
     on_chunk
         Called in this process with each finished work unit's results, as they finish
         (in any order): the hook for writing a checkpoint.
+    batched
+        Run the linear state-feedback controllers (``lqr``, ``dlqr``) on the planar plant
+        through the compiled, batched loop (:mod:`bioloid.studies.batched`), a work unit per
+        batch: the same outcome for every draw, much faster. The other controllers (and runs
+        with finer sensor resolutions) run per sample as always; ``meta["batched"]`` lists
+        the controllers that were batched.
 
     Raises
     ------
@@ -499,7 +515,7 @@ def run_montecarlo(
         if need:
             todo.setdefault(need, []).append(i)
     jobs = [
-        (need, config, idx, opts)
+        (need, config, idx, opts, batched)
         for need, indices in todo.items()
         for idx in chunks(indices, workers * max(1, chunks_per_worker), chunk_size)
     ]
@@ -529,8 +545,15 @@ def run_montecarlo(
         wall_time=wall,
         results=results,
         summary={nm: _summary(nm, rs) for nm, rs in results.items()},
+        meta={"batched": list(_batchable(tuple(names), config))} if batched else {},
         resumed=len(have),
     )
+
+
+def _batchable(controllers: tuple[str, ...], config: MonteCarloConfig) -> tuple[str, ...]:
+    from bioloid.studies.batched import batchable
+
+    return batchable(controllers, config)
 
 
 __all__ = [
