@@ -1,0 +1,37 @@
+"""Registration of the environments with Gymnasium.
+
+:func:`register_envs` registers ``bioloid/Handstand-v0`` and ``bioloid/Swingup-v0`` (and
+their vector entry points); importing :mod:`bioloid.envs` calls it. Gymnasium 1.x makes a
+third-party environment after importing its module, which ``gymnasium.make`` does itself
+for an id written ``"bioloid.envs:bioloid/Handstand-v0"``. The package also declares the
+entry point ``[project.entry-points."gymnasium.envs"] bioloid =
+"bioloid.envs.registration:register_envs"``, which Gymnasium 0.26-0.29 called on
+``import gymnasium``; Gymnasium 1.0 removed that plugin loader (docs/envs.md).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+#: The environment ids and their classes (``module:Class``).
+ENVS = {
+    "bioloid/Handstand-v0": "bioloid.envs.gymnast:HandstandEnv",
+    "bioloid/Swingup-v0": "bioloid.envs.gymnast:SwingupEnv",
+}
+VECTOR_ENVS = {
+    "bioloid/Handstand-v0": "bioloid.envs.vector:HandstandVectorEnv",
+    "bioloid/Swingup-v0": "bioloid.envs.vector:SwingupVectorEnv",
+}
+
+
+def register_envs() -> None:
+    """Register the environments (again is harmless: an id already there is kept)."""
+    for env_id, entry in ENVS.items():
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point=entry,
+            vector_entry_point=VECTOR_ENVS[env_id],
+            disable_env_checker=False,
+        )

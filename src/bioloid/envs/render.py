@@ -1,0 +1,126 @@
+"""Frames of the gymnast environments: MuJoCo offscreen (``rgb_array``) or its viewer (``human``).
+
+The scene is the one ``bioloid simulate handstand --video`` draws (:mod:`bioloid.viz.video`):
+the gymnast's MJCF (:func:`bioloid.robots.mjcf.gymnast_mjcf`) of the episode's robot, posed
+with ``qpos = q`` (the MJCF's hinges are the thesis's coordinates) and seen from its ``side``
+camera. The viz layer sits above the environments, so this module drives ``mujoco.Renderer``
+itself rather than importing the video writer; it sets ``MUJOCO_GL=egl`` when unset, as the
+video writer does, so frames render headless.
+
+``human`` opens ``mujoco.viewer`` (passive) and needs a display: without ``DISPLAY`` or
+``WAYLAND_DISPLAY`` the environment refuses it when it is made, in one line.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bioloid.errors import InputError, SimulationError
+from bioloid.robots import ChainRobot
+
+FloatArray = NDArray[np.float64]
+
+
+def has_display() -> bool:
+    """Whether a window can be opened (an X or Wayland display is set)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _mujoco(offscreen: bool) -> Any:
+    if offscreen and "mujoco" not in sys.modules:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+
+    return mujoco
+
+
+class Viewer:
+    """Shows a chain robot's posture: offscreen frames or a live viewer window.
+
+    Parameters
+    ----------
+    mode
+        ``"rgb_array"`` or ``"human"``.
+    width, height
+        Frame size (pixels), for ``rgb_array``.
+
+    Raises
+    ------
+    InputError
+        ``human`` without a display, or a bad frame size.
+    """
+
+    def __init__(self, mode: str, width: int = 480, height: int = 360) -> None:
+        if mode == "human" and not has_display():
+            raise InputError(
+                "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is "
+                "set); use render_mode='rgb_array' for frames"
+            )
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not isinstance(v, int) or not 16 <= v <= 4096:
+                raise InputError(
+                    f"render {name} must be a whole number of pixels in 16…4096, got {v!r}"
+                )
+        self.mode = mode
+        self.width, self.height = width, height
+        self._robot: ChainRobot | None = None
+        self._model: Any = None
+        self._data: Any = None
+        self._renderer: Any = None
+        self._window: Any = None
+
+    def _load(self, robot: ChainRobot) -> None:
+        from bioloid.robots.mjcf import gymnast_mjcf
+
+        mujoco = _mujoco(self.mode == "rgb_array")
+        self.close()
+        model = mujoco.MjModel.from_xml_string(gymnast_mjcf(robot))
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
+        self._model, self._data = model, mujoco.MjData(model)
+        self._robot = robot
+        if self.mode == "rgb_array":
+            try:
+                self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
+            except Exception as exc:  # the GL back-ends raise assorted types
+                msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise SimulationError(
+                    f"cannot render offscreen (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): "
+                    f"{msg}; set MUJOCO_GL=egl (or osmesa) before starting"
+                ) from None
+        else:
+            from mujoco import viewer
+
+            self._window = viewer.launch_passive(model, self._data)
+
+    def show(self, robot: ChainRobot, q: FloatArray, t: float) -> NDArray[np.uint8] | None:
+        """Pose ``robot`` at ``q``: the frame (``rgb_array``) or ``None`` (``human``)."""
+        mujoco = _mujoco(self.mode == "rgb_array")
+        if robot is not self._robot:
+            self._load(robot)
+        q_arr = np.asarray(q, dtype=float)
+        self._data.qpos[: q_arr.size] = np.nan_to_num(q_arr)
+        self._data.time = t
+        mujoco.mj_forward(self._model, self._data)
+        if self._renderer is not None:
+            self._renderer.update_scene(self._data, camera="side")
+            frame: NDArray[np.uint8] = np.asarray(self._renderer.render(), dtype=np.uint8)
+            return frame.copy()
+        if self._window is not None:
+            self._window.sync()
+        return None
+
+    def close(self) -> None:
+        """Release the renderer or close the window (safe to call twice)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        self._robot = None
