@@ -1,7 +1,8 @@
 """The layering of STYLE.md: a module imports only from its own layer or the layers below.
 
 bytes (protocol) → bus → servo → robots → dynamics → control → identification → simulation
-→ viz → cli; ``errors``, ``units``, ``io`` and ``config`` are foundations usable everywhere.
+→ envs → viz → cli; ``errors``, ``units``, ``io`` and ``config`` are foundations usable
+everywhere.
 The one sanctioned upward edge is the bus's use of the servo *interface* (a Protocol): the
 virtual bus runs whatever servo model it is handed.
 """
@@ -23,6 +24,7 @@ LAYERS = [
     {"control"},
     {"identification"},
     {"simulation"},
+    {"envs"},
     {"viz"},
     {"cli"},
 ]

@@ -8,8 +8,9 @@ parameters) to the state ``dt`` later. Two come with it:
 
 * :func:`numpy_rk4` (the default on the planar plant): the equations of
   :class:`~bioloid.simulation.plants.PlanarPlant` (its coefficients), RK4 at the plant's
-  step, every gymnast at once in NumPy. It agrees with the plant to round-off (1e-12 rad
-  over 1 s, tests/envs/test_vector.py), not to the bit: the order of the sums differs.
+  step, every gymnast at once in NumPy. It agrees with the plant to round-off (under
+  1e-12 per control period from the same state, tests/envs/test_vector.py), not to the
+  bit: the order of the sums differs.
 * :func:`sequential` (the default on MuJoCo): each plant's own ``step``; bit for bit the
   single environments.
 
