@@ -38,6 +38,7 @@ LAYERS = (
     "control",
     "identification",
     "simulation",
+    "envs",
     "viz",
 )
 

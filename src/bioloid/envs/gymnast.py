@@ -158,6 +158,7 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
         self.plant: Plant | None = None
         self.draw: SampleDraw | None = None
         self._k = 0
+        self._phi: float | None = None
         self._done = True
 
     # ------------------------------------------------------------------ the episode
@@ -214,6 +215,7 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
         self.sensors.reset(sensor_seed)
         self._k = 0
         self._q, self._qd = self.plant.q, self.plant.qd
+        self._phi = None
         self._u_cmd = np.zeros(self.torque_scale.size)
         self._u = np.zeros(self.torque_scale.size)
         self._saturated = 0
@@ -256,6 +258,7 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
         """The state after one control period (from the plant)."""
         self._k += 1
         self._q, self._qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        self._phi = None
 
     def transition(self) -> tuple[FloatArray, float, bool, bool, dict[str, Any]]:
         """Fall rule, reward and reading of the state :meth:`set_state` gave."""
@@ -294,10 +297,13 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
 
     def cog_angle(self) -> float:
         """The whole CoG's angle from the vertical through the bar (rad)."""
-        if not np.all(np.isfinite(self._q)):
-            return math.nan
-        cog = self._cog.com(self._q)
-        return math.atan2(float(cog[0]), float(cog[1]))
+        if self._phi is None:
+            if not np.all(np.isfinite(self._q)):
+                self._phi = math.nan
+            else:
+                cog = self._cog.com(self._q)
+                self._phi = math.atan2(float(cog[0]), float(cog[1]))
+        return self._phi
 
     def _fall(self, t: float, phi: float) -> str | None:
         o = self.options

@@ -1,0 +1,91 @@
+"""Environment steps per second, single and vectorised, against the bare simulation loop.
+
+All three run the same closed loop: scenario ``gyro-quantized`` (quantised encoders and
+gyroscope, servos, planar plant at h = 1 ms, 10 ms control period), the DLQR of eq. 6.8
+with Table 6.1's compensation, from the scenario's lean, 2 s (200 control periods), and it
+balances. Baseline in the same process: :func:`~bioloid.simulation.loop.simulate` (the
+loop behind ``bioloid simulate handstand``) on the same plant, servos, sensors and
+controller, built once, as control periods per wall second.
+
+* single: ``HandstandEnv`` stepped by the DLQR through ``ControllerPolicy``;
+* vector: ``HandstandVectorEnv`` of ``N`` gymnasts on the NumPy kernel, the DLQR applied to
+  the whole batch in one matrix product (``a = −K(obs − x_ref)/2``), env-steps = N × steps.
+
+``extra_info``: the three rates (steps/s) and ``ratio_single_vs_loop``,
+``ratio_vector_vs_loop``, ``ratio_vector_vs_single``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.conftest import best_time
+from bioloid.control.registry import make_controller
+from bioloid.envs import ControllerPolicy, HandstandEnv, HandstandVectorEnv
+from bioloid.robots import load_chain_robot
+from bioloid.simulation.actuators import ServoActuator
+from bioloid.simulation.loop import simulate
+from bioloid.simulation.plants import make_plant
+from bioloid.simulation.scenarios import get_scenario
+from bioloid.simulation.sensors import SensorConfig
+
+DURATION = 2.0
+STEPS = 200
+
+
+@pytest.mark.parametrize("num_envs", [64])
+def test_env_steps_per_second(benchmark, num_envs: int) -> None:  # type: ignore[no-untyped-def]
+    sc = get_scenario("gyro-quantized").replace(duration=DURATION)
+    ctrl = make_controller("dlqr", ts=0.01, compensation="table")
+
+    robot = load_chain_robot("gymnast")
+    plant = make_plant("planar", robot, com="real", friction=False)
+    sensors = SensorConfig(encoder=True, gyro=True)
+    servos = ServoActuator(robot)
+    q0 = [math.pi / 2 + sc.x0[0], 0.0, 0.0]
+
+    def loop() -> None:
+        res = simulate(plant, ctrl, duration=DURATION, q0=q0, sensors=sensors, actuator=servos)
+        assert res.outcome.balanced
+
+    env = HandstandEnv(sc)
+    policy = ControllerPolicy(ctrl)
+
+    def single() -> None:
+        obs, _ = env.reset(seed=0)
+        policy.reset()
+        for _ in range(STEPS):
+            obs, _, term, trunc, _ = env.step(policy(obs))
+        assert trunc and not term
+
+    vec = HandstandVectorEnv(num_envs, scenario=sc)
+    gain = ctrl.K / 2.0  # type: ignore[attr-defined]
+    ref = np.r_[ctrl.x_ref, ctrl.x_ref[1]]  # type: ignore[attr-defined]  # obs: q, q̇, gyro
+
+    def vector() -> None:
+        obs, _ = vec.reset(seed=0)
+        for _ in range(STEPS):
+            obs, _, term, trunc, _ = vec.step(-(obs - ref)[:, :6] @ gain.T)
+        assert trunc.all() and not term.any()
+
+    t_loop = best_time(loop, repeat=3)
+    t_single = best_time(single, repeat=3)
+    benchmark.pedantic(vector, rounds=3, iterations=1)
+    t_vec = benchmark.stats.stats.min
+    loop_rate = (STEPS + 1) / t_loop
+    single_rate = STEPS / t_single
+    vec_rate = num_envs * STEPS / t_vec
+    benchmark.extra_info.update(
+        {
+            "num_envs": num_envs,
+            "loop_steps_per_s": loop_rate,
+            "single_env_steps_per_s": single_rate,
+            "vector_env_steps_per_s": vec_rate,
+            "ratio_single_vs_loop": single_rate / loop_rate,
+            "ratio_vector_vs_loop": vec_rate / loop_rate,
+            "ratio_vector_vs_single": vec_rate / single_rate,
+        }
+    )
