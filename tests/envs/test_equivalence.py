@@ -72,3 +72,28 @@ def test_the_same_on_the_mujoco_plant() -> None:
     assert (info["fell_at"], info["reason"]) == (res.outcome.fell_at, res.outcome.reason)
     q = np.array([r[:3] for r in rows], dtype=float)
     np.testing.assert_array_equal(q, res.trajectory.q)
+
+
+def test_a_replayed_monte_carlo_sample_is_the_monte_carlos_run() -> None:
+    # the environment's draw is the Monte Carlo's: sample i replayed through the env with the
+    # DLQR ends as run_sample's (perturbed body, friction, dead zone, start)
+    from bioloid.simulation.montecarlo import MonteCarloConfig, draw_sample, run_sample
+
+    cfg = MonteCarloConfig(samples=3, duration=1.0, seed=2)
+    env = HandstandEnv(randomize=True, plant_step=cfg.plant_step, duration=cfg.duration)
+    outcomes = set()
+    for i in range(3):
+        mc = run_sample("dlqr", cfg, i)
+        obs, _ = env.reset(seed=0, options={"draw": draw_sample(cfg, i)})
+        policy = ControllerPolicy(make_controller("dlqr", ts=0.01))
+        while True:
+            obs, _, term, trunc, info = env.step(policy(obs))
+            if term or trunc:
+                break
+        assert (info["is_success"], info["fell_at"], info["reason"]) == (
+            mc.success,
+            mc.fell_at,
+            mc.reason,
+        )
+        outcomes.add(mc.reason)
+    assert len(outcomes) == 3  # three different runs, not one outcome thrice

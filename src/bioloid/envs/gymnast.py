@@ -66,11 +66,15 @@ def _wrap(x: float) -> float:
 
 def observation(meas: Measurement) -> FloatArray:
     """The observation vector of a :class:`~bioloid.control.base.Measurement` (see the module)."""
-    gyro = meas.gyro if meas.gyro is not None else float(meas.qd[:2].sum())
-    q = [_wrap(float(v)) for v in meas.q]
-    rates = np.clip(np.r_[meas.qd, gyro], -RATE_BOUND, RATE_BOUND)
-    obs = np.nan_to_num(np.r_[q, rates], nan=0.0, posinf=RATE_BOUND, neginf=-RATE_BOUND)
-    return np.asarray(obs, dtype=np.float64)
+    # Python floats: for seven numbers NumPy's per-call overhead would be most of the cost
+    qd = meas.qd.tolist()
+    gyro = meas.gyro if meas.gyro is not None else qd[0] + qd[1]
+    out = [_wrap(v) for v in meas.q.tolist()]
+    out += [min(max(v, -RATE_BOUND), RATE_BOUND) for v in (*qd, gyro)]
+    obs = np.array(out, dtype=np.float64)
+    if not all(math.isfinite(v) for v in out):
+        obs = np.nan_to_num(obs, nan=0.0, posinf=math.pi, neginf=-math.pi)
+    return obs
 
 
 def measurement(obs: FloatArray, t: float) -> Measurement:
@@ -174,6 +178,11 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
             self.real = perturbed_robot(self.nominal, draw)
             self.plant = make_plant(o.plant, self.real, com="real", friction=True, h=o.plant_step)
             self._cog = PlanarChain(self.real.view("real", friction=False))
+            self._limits = [
+                (j, float(jd.lower), float(jd.upper))
+                for j, jd in enumerate(self.real.joints)
+                if jd.actuated
+            ]
             self._key = key
         self.actuator = ServoActuator(self.real, deadzone=draw.deadzone, max_torque=o.max_torque)
         self.limit = self.actuator.limit
@@ -316,22 +325,20 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
 
     def _status(self, t: float) -> str | None:
         """Why the episode ends at ``t``, or ``None``: the fall rule of ``simulate``."""
-        q, qd = self._q, self._qd
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        q = self._q.tolist()
+        if not all(math.isfinite(v) for v in (*q, *self._qd.tolist())):
             return f"diverged at {t:.3f} s: non-finite state"
         fell = self._fall(t, self.cog_angle())
         if fell is not None:
             return fell
         if self.options.check_limits:
-            lower, upper = self.real.lower, self.real.upper
-            bad = np.flatnonzero(self._act & ((q < lower) | (q > upper)))
-            if bad.size:
-                j = int(bad[0])
-                return (
-                    f"{self.real.joints[j].name} past its limit at {t:.2f} s "
-                    f"({math.degrees(q[j]):.1f}° outside {math.degrees(lower[j]):.1f}°"
-                    f"…{math.degrees(upper[j]):.1f}°)"
-                )
+            for j, lo, hi in self._limits:
+                if q[j] < lo or q[j] > hi:
+                    return (
+                        f"{self.real.joints[j].name} past its limit at {t:.2f} s "
+                        f"({math.degrees(q[j]):.1f}° outside {math.degrees(lo):.1f}°"
+                        f"…{math.degrees(hi):.1f}°)"
+                    )
         return None
 
     def _torque_term(self) -> float:
