@@ -34,8 +34,14 @@ def test_the_numpy_kernel_integrates_each_plants_equations() -> None:
     assert np.abs(x - np.c_[np.pi / 2 * np.ones((5, 1)), np.zeros((5, 5))]).max() > 0.5
 
 
-def test_sub_environments_are_the_single_environments() -> None:
-    opts = {"randomize": True, "duration": 0.3, "gyro_noise": 0.01}
+@pytest.mark.parametrize(
+    "opts",
+    [
+        {"randomize": True, "duration": 0.3, "gyro_noise": 0.01},  # each its own servos
+        {"scenario": "deadzone", "lean": 0.02, "duration": 0.3},  # alike servos: one call
+    ],
+)
+def test_sub_environments_are_the_single_environments(opts: dict) -> None:
     vec = HandstandVectorEnv(3, kernel="sequential", **opts)
     singles = [HandstandEnv(**opts) for _ in range(3)]
     obs, _ = vec.reset(seed=10)

@@ -250,6 +250,13 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
 
     def actuate(self, action: Any) -> FloatArray:
         """The delivered torques (N·m) for ``action`` through the servo model."""
+        u_cmd = self.command(action)
+        u = np.asarray(self.actuator(u_cmd), dtype=float)
+        self.deliver(u_cmd, u)
+        return u
+
+    def command(self, action: Any) -> FloatArray:
+        """The torque request (N·m) of ``action``, checked."""
         if self._done:
             raise InputError("the episode has ended: call reset() before step()")
         a = np.asarray(action, dtype=np.float64).reshape(-1)
@@ -257,17 +264,21 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
             raise InputError(f"action must have {self.torque_scale.size} entries, got {a.size}")
         if not np.all(np.isfinite(a)):
             raise InputError(f"action must be finite, got {a.tolist()}")
-        self._u_cmd = a * self.torque_scale
-        self._u = np.asarray(self.actuator(self._u_cmd), dtype=float)
-        if np.any(np.abs(self._u_cmd) > self.limit + 1e-12):
-            self._saturated += 1
-        return self._u
+        u_cmd: FloatArray = a * self.torque_scale
+        return u_cmd
 
-    def set_state(self, q: FloatArray, qd: FloatArray) -> None:
-        """The state after one control period (from the plant)."""
+    def deliver(self, u_cmd: FloatArray, u: FloatArray) -> None:
+        """Record the request and what the servos delivered for it (the saturation count)."""
+        self._u_cmd, self._u = u_cmd, u
+        if np.any(np.abs(u_cmd) > self.limit + 1e-12):
+            self._saturated += 1
+
+    def set_state(self, q: FloatArray, qd: FloatArray, cog: FloatArray | None = None) -> None:
+        """The state after one control period (from the plant); ``cog``, when given, is the
+        whole CoG's position at ``q`` (``PlanarChain.com``, computed for a batch)."""
         self._k += 1
         self._q, self._qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-        self._phi = None
+        self._phi = None if cog is None else math.atan2(float(cog[0]), float(cog[1]))
 
     def transition(self) -> tuple[FloatArray, float, bool, bool, dict[str, Any]]:
         """Fall rule, reward and reading of the state :meth:`set_state` gave."""

@@ -216,9 +216,7 @@ class GymnastVectorEnv(VectorEnv[FloatArray, FloatArray, NDArray[Any]]):
         if a.shape != self.action_space.shape:
             raise InputError(f"actions must have shape {self.action_space.shape}, got {a.shape}")
         live = np.flatnonzero(~self._autoreset)
-        u = np.zeros((self.num_envs, a.shape[1]))
-        for i in live.tolist():
-            u[i] = self.envs[i].actuate(a[i])
+        u = self._actuate(live.tolist(), a)
         obs = np.empty((self.num_envs, self._x.shape[1] + 1))  # q, q̇, gyro
         rew = np.zeros(self.num_envs)
         term = np.zeros(self.num_envs, dtype=bool)
@@ -229,17 +227,50 @@ class GymnastVectorEnv(VectorEnv[FloatArray, FloatArray, NDArray[Any]]):
             x_next = self.kernel(self._x[live], u[live], plants, self._dt)  # type: ignore[arg-type]
             self._x[live] = x_next
         n = self._x.shape[1] // 2
+        cogs = self._cogs(live.tolist(), n)
         for i in range(self.num_envs):
             env = self.envs[i]
             if self._autoreset[i]:
                 obs[i] = self._reset_one(i, None, None)
                 continue
-            env.set_state(self._x[i, :n], self._x[i, n:])
+            env.set_state(self._x[i, :n], self._x[i, n:], cogs.get(i))
             obs[i], rew[i], term[i], trunc[i], info = env.transition()
             if term[i] or trunc[i]:
                 infos = self._add_info(infos, info, i)
         self._autoreset = term | trunc
         return obs, rew, term, trunc, infos
+
+    def _actuate(self, live: list[int], a: FloatArray) -> FloatArray:
+        """Every live gymnast's servos: one call per joint for the gymnasts whose servos are
+        alike (the same dead zone and saturation), elementwise the same as one by one."""
+        cmd = np.zeros_like(a)
+        groups: dict[tuple[Any, ...], list[int]] = {}
+        for i in live:
+            env = self.envs[i]
+            cmd[i] = env.command(a[i])
+            key = tuple((j.deadzone, j.max_torque, j.servos, j.slope) for j in env.actuator.joints)
+            groups.setdefault(key, []).append(i)
+        u = np.zeros_like(a)
+        for idx in groups.values():
+            joints = self.envs[idx[0]].actuator.joints
+            for j, servo in enumerate(joints):
+                u[idx, j] = servo(cmd[idx, j])
+        for i in live:
+            self.envs[i].deliver(cmd[i], u[i])
+        return u
+
+    def _cogs(self, live: list[int], n: int) -> dict[int, FloatArray]:
+        """The CoG of every live gymnast with a finite state, one ``PlanarChain.com`` call
+        for the gymnasts of the same body (each row as the gymnast's own call gives it)."""
+        groups: dict[tuple[Any, ...], list[int]] = {}
+        for i in live:
+            if np.all(np.isfinite(self._x[i, :n])):
+                groups.setdefault(self.envs[i]._key or (), []).append(i)
+        out: dict[int, FloatArray] = {}
+        for idx in groups.values():
+            cog = self.envs[idx[0]]._cog.com(self._x[idx, :n])
+            out.update(zip(idx, cog, strict=True))
+        return out
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the gymnasts."""
