@@ -224,3 +224,9 @@ def test_registration_and_the_entry_point() -> None:
     env = gym.make("bioloid.envs:bioloid/Handstand-v0", duration=0.1)
     assert isinstance(env.unwrapped, HandstandEnv)
     env.close()
+
+
+def test_a_start_past_the_fall_rule_is_refused() -> None:
+    env = HandstandEnv(x0=(0.7, 0, 0, 0, 0, 0))  # 40° of lean: already fallen
+    with pytest.raises(InputError, match="would end at its start: fell at 0.00 s"):
+        env.reset(seed=0)

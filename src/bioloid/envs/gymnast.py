@@ -232,7 +232,7 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
         self._start_task()
         reason = self._status(0.0)
         if reason is not None:
-            raise InputError(f"the start is already over: {reason}")
+            raise InputError(f"the episode would end at its start: {reason}; choose another x0")
         obs = observation(self.sensors.measure(0.0, self._q, self._qd))
         if self.render_mode == "human":
             self.render()
