@@ -228,5 +228,5 @@ def test_registration_and_the_entry_point() -> None:
 
 def test_a_start_past_the_fall_rule_is_refused() -> None:
     env = HandstandEnv(x0=(0.7, 0, 0, 0, 0, 0))  # 40° of lean: already fallen
-    with pytest.raises(InputError, match="would end at its start: fell at 0.00 s"):
+    with pytest.raises(InputError, match=r"would end at its start: fell at 0\.00 s"):
         env.reset(seed=0)
