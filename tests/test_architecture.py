@@ -1,6 +1,7 @@
 """The layering of STYLE.md: a module imports only from its own layer or the layers below.
 
-bytes (protocol) → bus → servo → robots → dynamics → control → identification → simulation
+bytes (protocol) → bus → servo → robots → dynamics → control (and motions, RoboPlus pages
+played as a controller) → identification → simulation
 → viz → cli; ``errors``, ``units``, ``io`` and ``config`` are foundations usable everywhere.
 The one sanctioned upward edge is the bus's use of the servo *interface* (a Protocol): the
 virtual bus runs whatever servo model it is handed.
@@ -20,7 +21,7 @@ LAYERS = [
     {"servo"},
     {"robots"},
     {"dynamics"},
-    {"control"},
+    {"control", "motions"},
     {"identification"},
     {"simulation"},
     {"viz"},

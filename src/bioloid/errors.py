@@ -6,7 +6,8 @@ so a caller (and the command line) can catch them all in one place::
     BioloidError
     ├── InputError            bad input from a user: a value out of range, a malformed file
     │   ├── ModelError        robot data that is not physical (negative mass, bad inertia, n = 0)
-    │   └── ConfigError       a malformed TOML configuration or an unknown option in it
+    │   ├── ConfigError       a malformed TOML configuration or an unknown option in it
+    │   └── MotionFileError   a malformed RoboPlus Motion (.mtn) file or page (names the line)
     ├── ProtocolError         bytes that are not a valid Dynamixel Protocol 1.0 packet
     │   └── ChecksumError     a packet whose checksum does not match
     ├── BusError              the bus failed to deliver a transaction
@@ -68,6 +69,27 @@ class ModelError(InputError):
 
 class ConfigError(InputError):
     """A configuration file that cannot be read or that holds an unknown option."""
+
+
+class MotionFileError(InputError):
+    """A RoboPlus Motion (``.mtn``) file or page that the tool and the board would not accept.
+
+    Parameters
+    ----------
+    message
+        What is wrong and what was expected.
+    line
+        The 1-based line of the file, when the error comes from parsing one.
+    source
+        The file's name, for the message.
+    """
+
+    def __init__(self, message: str, *, line: int | None = None, source: str = "") -> None:
+        self.message = message
+        self.line = line
+        self.source = source
+        where = ", ".join([source] * bool(source) + [f"line {line}"] * (line is not None))
+        super().__init__(f"{where}: {message}" if where else message)
 
 
 class ProtocolError(BioloidError):
