@@ -2,6 +2,8 @@
 
 * :mod:`bioloid.motions.mtn`: parse, validate and write ``.mtn`` files (:class:`MotionFile`,
   :class:`Page`, :class:`Step`).
+* :mod:`bioloid.motions.playback`: the board's interpolation, tick by tick (:class:`Board`,
+  :func:`board_ticks`) and :class:`MotionPlayer`, a controller that gives goal angles.
 """
 
 from __future__ import annotations
@@ -15,12 +17,28 @@ from bioloid.motions.mtn import (
     read_mtn,
     write_mtn,
 )
+from bioloid.motions.playback import (
+    BOARD_TICK,
+    Board,
+    BoardTick,
+    MotionPlayer,
+    board_ticks,
+    chain,
+    page_duration,
+)
 
 __all__ = [
+    "BOARD_TICK",
+    "Board",
+    "BoardTick",
     "MotionFile",
+    "MotionPlayer",
     "Page",
     "Step",
+    "board_ticks",
+    "chain",
     "format_mtn",
+    "page_duration",
     "parse_mtn",
     "read_mtn",
     "write_mtn",
