@@ -65,6 +65,7 @@ for _name in (
     "view",
     "robustness",
     "run",
+    "motion",
 ):
     try:
         _mod = __import__(f"bioloid.cli.{_name}_cmd", fromlist=["register"])

@@ -1,0 +1,95 @@
+"""``bioloid motion``: RoboPlus Motion (``.mtn``) files: show, play, record.
+
+A self-contained command module: :func:`register` adds the ``motion`` group to the app.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from bioloid.cli.common import console, emit_json
+
+motion_app = typer.Typer(
+    help="RoboPlus Motion (.mtn) pages: show a file, play a page, record one.",
+    no_args_is_help=True,
+)
+
+
+def describe(path: Path) -> dict[str, Any]:
+    """The ``--json`` of ``motion show``: the file's used pages, links and durations."""
+    from bioloid.motions.mtn import read_mtn
+    from bioloid.motions.playback import chain, page_duration
+
+    motion = read_mtn(path)
+    pages = []
+    for number in motion.used():
+        page = motion.page(number)
+        links = chain(motion, number)
+        pages.append(
+            {
+                "number": number,
+                "name": page.name,
+                "steps": len(page.steps),
+                "next": page.next,
+                "exit": page.exit,
+                "repeat": page.repeat,
+                "speed_rate": page.speed_rate,
+                "inertial_force": page.inertial_force,
+                "compliance": list(page.compliance),
+                "duration": page_duration(page),
+                "chain": list(links.pages),
+                "loops_to": links.loops_to,
+                "chain_duration": links.duration,
+            }
+        )
+    return {
+        "file": str(path),
+        "version": motion.version,
+        "ids": [i + 1 for i, on in enumerate(motion.enable) if on],
+        "pages": pages,
+    }
+
+
+def show(
+    file: str = typer.Argument(..., help="The .mtn file."),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+) -> None:
+    """Show a .mtn file's pages: names, steps, links (next, exit), repeats, speed, durations.
+
+    A page's duration is one play with its repeats at its speed rate; the chain's follows
+    its next links to the end (none when they loop).
+
+    Example: bioloid motion show src/bioloid/motions/data/bioloid.mtn --json
+    """
+    data = describe(Path(file))
+    if json_out:
+        emit_json(data)
+        return
+    ids = data["ids"]
+    table = Table(title=f"{file}: ids {ids[0]}-{ids[-1]}" if ids else file)
+    for col in ("page", "name", "steps", "next", "exit", "repeat", "speed", "s", "chain s"):
+        table.add_column(col, no_wrap=True)
+    for p in data["pages"]:
+        loops = f"loops to {p['loops_to']}"
+        table.add_row(
+            str(p["number"]),
+            p["name"],
+            str(p["steps"]),
+            str(p["next"] or "-"),
+            str(p["exit"] or "-"),
+            str(p["repeat"]),
+            f"{p['speed_rate']:g}x",
+            f"{p['duration']:.3f}",
+            loops if p["chain_duration"] is None else f"{p['chain_duration']:.3f}",
+        )
+    console.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``motion`` group (show, play, record) to ``app``."""
+    motion_app.command("show")(show)
+    app.add_typer(motion_app, name="motion")
