@@ -23,7 +23,9 @@ def describe(path: Path) -> dict[str, Any]:
     """The ``--json`` of ``motion show``: the file's used pages, links and durations."""
     from bioloid.motions.mtn import read_mtn
     from bioloid.motions.playback import chain, page_duration
+    from bioloid.motions.stock import resolve
 
+    path = resolve(str(path))
     motion = read_mtn(path)
     pages = []
     for number in motion.used():
@@ -55,7 +57,7 @@ def describe(path: Path) -> dict[str, Any]:
 
 
 def show(
-    file: str = typer.Argument(..., help="The .mtn file."),
+    file: str = typer.Argument(..., help="The .mtn file, or 'bioloid' for our packaged pages."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
 ) -> None:
     """Show a .mtn file's pages: names, steps, links (next, exit), repeats, speed, durations.
@@ -63,7 +65,7 @@ def show(
     A page's duration is one play with its repeats at its speed rate; the chain's follows
     its next links to the end (none when they loop).
 
-    Example: bioloid motion show src/bioloid/motions/data/bioloid.mtn --json
+    Example: bioloid motion show bioloid --json
     """
     data = describe(Path(file))
     if json_out:
