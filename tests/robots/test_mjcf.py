@@ -79,7 +79,7 @@ def test_gymnast_rejects_bad_options() -> None:
         gymnast_mjcf(timestep=-1.0)
 
 
-def test_humanoid_loads_and_stands_on_the_floor() -> None:
+def test_humanoid_model_and_a_limp_fall() -> None:
     robot = load_humanoid()
     model = mujoco.MjModel.from_xml_string(humanoid_mjcf())
     assert model.njnt == 19  # the free joint and 18 hinges, one a servo
@@ -88,21 +88,30 @@ def test_humanoid_loads_and_stands_on_the_floor() -> None:
     for b in robot.blocks:
         if b.parent is not None:
             j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, b.name)
-            assert_allclose(model.jnt_axis[j], b.axis)
+            assert_allclose(model.jnt_axis[j], np.asarray(b.axis))
+    # motors (torque sources for the servo model), not position actuators
+    assert set(model.actuator_biastype.tolist()) == {int(mujoco.mjtBias.mjBIAS_NONE)}
+    assert_allclose(model.actuator_gainprm[:, 0], 1.0)
     data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
     torso = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "torso")
     z0 = float(data.qpos[2])
-    mujoco.mj_step(model, data, nstep=1000)  # 2 s
-    assert data.ncon >= 4  # both feet on the floor
-    up = data.xmat[torso].reshape(3, 3)[:, 1]  # the data frame's y (up) in the world
-    assert up[2] > math.cos(math.radians(10.0))
-    assert data.qpos[2] > 0.85 * z0
+    mujoco.mj_step(model, data, nstep=2000)  # 2 s with every servo limp (ctrl = 0)
+    assert data.qpos[2] < 0.6 * z0  # it collapsed
+    floor = model.geom("floor").id
+    touching = set()
+    for c in data.contact[: data.ncon]:
+        if floor in (c.geom1, c.geom2):
+            touching.add(model.geom(c.geom2 if c.geom1 == floor else c.geom1).name)
+            assert c.dist > -0.005  # resting on the floor, not sunk into it
+    assert touching - {"left_foot_sole", "right_foot_sole"}  # more than its soles touch
+    assert data.xpos[torso][2] > 0.0
     # without the floor's contacts the same robot falls through it
-    free = mujoco.MjModel.from_xml_string(
-        humanoid_mjcf().replace('conaffinity="1"', 'conaffinity="0"')
+    xml = humanoid_mjcf().replace(
+        'name="floor" type="plane"', 'name="floor" contype="0" conaffinity="0" type="plane"'
     )
+    free = mujoco.MjModel.from_xml_string(xml)
     fd = mujoco.MjData(free)
     mujoco.mj_resetDataKeyframe(free, fd, 0)
-    mujoco.mj_step(free, fd, nstep=250)
+    mujoco.mj_step(free, fd, nstep=500)
     assert fd.qpos[2] < 0.0

@@ -6,15 +6,13 @@ stands wherever ``"gymnast"`` does. ``load_humanoid()`` gives the 19-block walki
 
 from __future__ import annotations
 
+from bioloid.robots.humanoid import HumanoidBlock, HumanoidRobot, load_humanoid
 from bioloid.robots.model import (
     ChainParameters,
     ChainRobot,
-    HumanoidBlock,
-    HumanoidRobot,
     JointData,
     LinkData,
     load_chain_robot,
-    load_humanoid,
     robot_names,
 )
 

@@ -20,7 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bioloid.errors import InputError
-from bioloid.robots.model import ChainRobot, HumanoidRobot, load_chain_robot, load_humanoid
+from bioloid.robots.humanoid import HumanoidRobot
+from bioloid.robots.model import ChainRobot, load_chain_robot
 
 FloatArray = NDArray[np.float64]
 ComPlacement = Literal["real", "axis"]
@@ -312,156 +313,12 @@ def gymnast_mjcf(
     return _to_xml(root)
 
 
-def humanoid_mjcf(
-    robot: HumanoidRobot | str | None = None,
-    *,
-    timestep: float = 2e-3,
-    kp: float = 6.0,
-    height: float | None = None,
-) -> str:
+def humanoid_mjcf(robot: HumanoidRobot | str | None = None, *, timestep: float = 1e-3) -> str:
     """The 19-block walking humanoid standing on a floor, as MJCF.
 
-    Parameters
-    ----------
-    robot
-        The humanoid (default: the built-in ``"humanoid"``), or a TOML path.
-    timestep
-        MuJoCo's time step (s).
-    kp
-        Proportional gain of each servo's position actuator (N·m/rad); the force is limited
-        to one AX-12's 1 N·m. ``ctrl = 0`` holds the posture of Table 4.3.
-    height
-        Height of the torso origin above the floor (m); default: feet resting on it.
-
-    Returns
-    -------
-    str
-        The MJCF document: a free joint on ``torso``, one hinge per servo named after its
-        block (axis of Table 4.3), position actuators, a floor with contacts (the robot does
-        not collide with itself), camera ``front``, keyframe ``stand``.
+    See :func:`bioloid.robots.humanoid_mjcf.humanoid_mjcf` (motors driven by the servo
+    model, feet, contacts, keyframes ``stand``, ``zero``, ``prone``, ``supine``).
     """
-    if robot is None or isinstance(robot, str):
-        robot = load_humanoid(robot or "humanoid")
-    if not (math.isfinite(kp) and kp > 0):
-        raise InputError(f"kp must be a positive gain in N·m/rad, got {kp!r}")
-    root = _header(f"bioloid-{robot.name}", timestep, "implicitfast")
-    ET.SubElement(
-        root,
-        "option",
-        timestep=_f(timestep),
-        integrator="implicitfast",
-        gravity=_f(0.0, 0.0, -robot.gravity),
-    )
-    _visual_assets(root)
-    default = ET.SubElement(root, "default")
-    ET.SubElement(
-        default, "geom", contype="1", conaffinity="0", density="0", friction="0.9 0.01 0.001"
-    )
-    ET.SubElement(default, "joint", damping="0.05", armature="0.002")
-    world = ET.SubElement(root, "worldbody")
-    ET.SubElement(world, "light", name="key", pos="0.5 -1.5 2", dir="-0.3 1 -1", directional="true")
-    ET.SubElement(
-        world,
-        "geom",
-        name="floor",
-        type="plane",
-        size="3 3 0.05",
-        material="grid",
-        contype="0",
-        conaffinity="1",
-    )
-    ET.SubElement(
-        world, "camera", name="front", pos="0.9 -0.9 0.35", xyaxes="0.707 0.707 0 -0.2 0.2 0.96"
-    )
-    foot_half = 0.008
-    lowest = min(float(b.position[1]) for b in robot.blocks)
-    z0 = -lowest + 2 * foot_half + 0.001 if height is None else height
-    bodies: dict[str, ET.Element] = {}
-    for b in robot.blocks:
-        if b.parent is None:
-            el = ET.SubElement(world, "body", name=b.name, pos=_f(0, 0, z0), quat=_f(*FRAME_QUAT))
-            ET.SubElement(el, "freejoint", name="root")
-            ET.SubElement(el, "site", name="imu", pos="0 0 0", size="0.01")
-            ET.SubElement(
-                el,
-                "geom",
-                name="torso_box",
-                type="box",
-                pos=_f(0, -0.055, 0),
-                size=_f(0.03, 0.055, 0.05),
-                material="body",
-            )
-        else:
-            par = robot.block(b.parent)
-            el = ET.SubElement(
-                bodies[b.parent], "body", name=b.name, pos=_f(*(b.position - par.position))
-            )
-            assert b.axis is not None
-            ET.SubElement(
-                el,
-                "joint",
-                name=b.name,
-                type="hinge",
-                axis=_f(*b.axis),
-                range=_f(-math.radians(150), math.radians(150)),
-            )
-            kids = robot.children(b.name)
-            if kids:
-                tip = kids[0].position - b.position
-                if float(np.linalg.norm(tip)) > 1e-6:
-                    ET.SubElement(
-                        el,
-                        "geom",
-                        name=f"{b.name}_geom",
-                        type="capsule",
-                        fromto=_f(0, 0, 0, *tip),
-                        size="0.012",
-                        material="body",
-                    )
-                else:
-                    ET.SubElement(
-                        el,
-                        "geom",
-                        name=f"{b.name}_geom",
-                        type="sphere",
-                        size="0.014",
-                        material="servo",
-                    )
-            elif "foot" in b.name:
-                ET.SubElement(
-                    el,
-                    "geom",
-                    name=f"{b.name}_sole",
-                    type="box",
-                    pos=_f(0.01, -foot_half, 0),
-                    size=_f(0.05, foot_half, 0.03),
-                    material="servo",
-                )
-            else:
-                ET.SubElement(
-                    el, "geom", name=f"{b.name}_geom", type="sphere", size="0.015", material="servo"
-                )
-        com = robot.com_position(b.name) - b.position
-        ET.SubElement(
-            el, "inertial", pos=_f(*com), mass=_f(b.mass), fullinertia=_full_inertia(b.inertia)
-        )
-        bodies[b.name] = el
-    act = ET.SubElement(root, "actuator")
-    for b in robot.blocks:
-        if b.parent is not None:
-            ET.SubElement(
-                act,
-                "position",
-                name=b.name,
-                joint=b.name,
-                kp=_f(kp),
-                forcerange=_f(-AX12_MAX_TORQUE, AX12_MAX_TORQUE),
-                ctrlrange="-2.618 2.618",
-            )
-    sensor = ET.SubElement(root, "sensor")
-    ET.SubElement(sensor, "gyro", name="gyro", site="imu")
-    ET.SubElement(sensor, "accelerometer", name="accel", site="imu")
-    n_hinge = sum(1 for b in robot.blocks if b.parent is not None)
-    key = ET.SubElement(root, "keyframe")
-    ET.SubElement(key, "key", name="stand", qpos=_f(0, 0, z0, *FRAME_QUAT, *([0.0] * n_hinge)))
-    return _to_xml(root)
+    from bioloid.robots import humanoid_mjcf as generator
+
+    return generator.humanoid_mjcf(robot, timestep=timestep)

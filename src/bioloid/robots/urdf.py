@@ -13,6 +13,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.mjcf import (
     AX12_MAX_TORQUE,
     ComPlacement,
@@ -20,7 +21,7 @@ from bioloid.robots.mjcf import (
     _com_offsets,
     link_inertia,
 )
-from bioloid.robots.model import ChainRobot, HumanoidRobot, load_chain_robot, load_humanoid
+from bioloid.robots.model import ChainRobot, load_chain_robot
 
 #: Joint velocity limit written to URDF (rad/s): AX-12 no-load speed ≈ 114 rpm.
 AX12_MAX_SPEED = 114 * 2 * math.pi / 60

@@ -1,0 +1,187 @@
+"""N AX-12 as torque sources, vectorised: the servo model a rigid-body simulator steps.
+
+:class:`AX12Bank` is :class:`bioloid.servo.ax12.AX12Model`'s control law and motor, for a
+body that a physics engine integrates (the humanoid on MuJoCo): it holds each servo's
+registers (as a :class:`~bioloid.servo.interface.ServoCommand`, the bus's view of the control
+table) and turns the shaft angles and rates into motor torques, all 18 servos at once:
+
+* the encoder step: the position loop sees the shaft angle rounded to 0.293° ticks;
+* joint mode, the internal position loop (e-manual, as ``AX12Model.output_fraction``): no
+  output inside the compliance margin, ``punch`` at its edge, rising linearly to full output
+  over the compliance slope (CW and CCW apart), the goal clipped to the angle limits;
+  a non-zero Moving Speed caps the output at the fraction whose no-load speed it is (the
+  speed limit); Torque Limit caps the output fraction;
+* wheel mode: the signed Moving Speed fraction, with the stiction dead zone of §3.2.5;
+* the motor (eq. 3.3 as a DC motor, eq. 3.1): ``τ = slope·(u − ω/(g·r₁))`` with ``u`` the
+  output in speed units scaled by the supply voltage, ``g`` the DC gain of eq. 3.5 and ``r₁``
+  one speed unit in rad/s, held within Torque Limit × 1 N·m (the torque limit);
+* what the motor does not model, the simulator's joint does: the reflected rotor inertia
+  :func:`reflected_inertia` (the armature that gives eq. 3.5's lag) and the gear train's
+  Coulomb friction :func:`gear_friction` (eq. 3.3's intercept, 61 mN·m: with it, the stall
+  torque at the output is eq. 3.3's line ``slope·u − intercept``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bioloid.errors import InputError
+from bioloid.servo.ax12 import AX12Parameters, load_parameters, position_model_continuous
+from bioloid.servo.interface import ServoCommand
+from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["AX12Bank", "gear_friction", "motor_damping", "reflected_inertia"]
+
+
+def motor_damping(params: AX12Parameters | None = None) -> float:
+    """The motor's back-EMF damping ``slope/(g·r₁)`` (N·m·s/rad), ≈ 0.12."""
+    p = params if params is not None else load_parameters()
+    return p.torque_speed.slope / (p.tf_dc_gain * RADS_PER_SPEED_UNIT)
+
+
+def reflected_inertia(params: AX12Parameters | None = None) -> float:
+    """Rotor inertia at the output shaft (kg·m²) that gives eq. 3.5's lag.
+
+    A DC motor ``J·ω̇ = −b·ω + τ`` answers a step with the time constant ``J/b``; eq. 3.5 has
+    two poles, whose mean response time (the first moment of its impulse response) is
+    ``Σ −1/λᵢ`` ≈ 52 ms. ``J = b·Σ −1/λᵢ`` with ``b`` :func:`motor_damping` (≈ 6e-3 kg·m²).
+    """
+    p = params if params is not None else load_parameters()
+    lam = np.linalg.eigvals(position_model_continuous(p).a)
+    moving = lam[np.abs(lam) > 1e-9]
+    tau = float(np.sum(np.real(-1.0 / moving)))
+    return motor_damping(p) * tau
+
+
+def gear_friction(params: AX12Parameters | None = None) -> float:
+    """The gear train's Coulomb friction (N·m): eq. 3.3's intercept (fitted, ≈ 0.061)."""
+    p = params if params is not None else load_parameters()
+    return p.torque_speed.intercept
+
+
+GEAR_FRICTION = gear_friction()
+"""Eq. 3.3's intercept (N·m), the joint ``frictionloss`` of a simulated servo."""
+
+_FIELDS = [f.name for f in fields(ServoCommand)]
+
+
+class AX12Bank:
+    """``n`` AX-12 turned into motor torques from shaft angles and rates (see the module).
+
+    Parameters
+    ----------
+    n
+        Number of servos.
+    params
+        AX-12 parameters (default: the package data).
+    deadzone
+        Wheel-mode stiction as a fraction of the output (default: the data's 0.10).
+
+    Attributes
+    ----------
+    goal, moving_speed, torque_limit, cw_margin, ccw_margin, cw_slope, ccw_slope, punch,
+    cw_limit, ccw_limit, supply_voltage
+        The registers in SI, arrays of length ``n`` (as :class:`ServoCommand` names them).
+    torque_enabled, wheel_mode
+        Boolean arrays.
+    """
+
+    def __init__(self, n: int, params: AX12Parameters | None = None, deadzone: float | None = None):
+        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+            raise InputError(f"n must be a positive number of servos, got {n!r}")
+        self.n = n
+        self.params = params if params is not None else load_parameters()
+        dz = self.params.deadzone if deadzone is None else deadzone
+        if not (isinstance(dz, (int, float)) and math.isfinite(dz) and 0.0 <= dz < 1.0):
+            raise InputError(f"deadzone must be a number in [0, 1), got {dz!r}")
+        self.deadzone = float(dz)
+        self._slope = self.params.torque_speed.slope
+        self._gain = self.params.tf_dc_gain
+        self._full = float(self.params.speed_units)
+        d = ServoCommand()
+        for name in _FIELDS:
+            value = getattr(d, name)
+            dtype = bool if isinstance(value, bool) else float
+            setattr(self, name, np.full(n, value, dtype=dtype))
+        self.torque_enabled: NDArray[np.bool_]
+        self.wheel_mode: NDArray[np.bool_]
+        self.goal_position: FloatArray
+        self.moving_speed: FloatArray
+        self.torque_limit: FloatArray
+        self.cw_margin: FloatArray
+        self.ccw_margin: FloatArray
+        self.cw_slope: FloatArray
+        self.ccw_slope: FloatArray
+        self.punch: FloatArray
+        self.cw_limit: FloatArray
+        self.ccw_limit: FloatArray
+        self.supply_voltage: FloatArray
+        p = self.params
+        self.cw_margin[:] = self.ccw_margin[:] = p.margin_ticks * RAD_PER_TICK
+        self.cw_slope[:] = self.ccw_slope[:] = p.slope_ticks * RAD_PER_TICK
+        self.punch[:] = p.punch_units / p.speed_units
+        self.supply_voltage[:] = p.tf_nominal_voltage
+        self.torque = np.zeros(n)
+        """The motor torques of the last :meth:`torques` call (N·m)."""
+
+    def set_command(self, i: int, command: ServoCommand) -> None:
+        """Write servo ``i``'s whole register image (as the virtual bus decodes it)."""
+        if not 0 <= i < self.n:
+            raise InputError(f"servo index must be 0..{self.n - 1}, got {i!r}")
+        for name in _FIELDS:
+            getattr(self, name)[i] = getattr(command, name)
+
+    def command(self, i: int) -> ServoCommand:
+        """Servo ``i``'s registers as a :class:`ServoCommand`."""
+        if not 0 <= i < self.n:
+            raise InputError(f"servo index must be 0..{self.n - 1}, got {i!r}")
+        kw = {name: getattr(self, name)[i].item() for name in _FIELDS}
+        return ServoCommand(**kw)
+
+    def sensed_position(self, theta: ArrayLike) -> FloatArray:
+        """The shaft angles as the encoder reads them: whole ticks, within the 300°."""
+        t = np.clip(np.round(np.asarray(theta, dtype=float) / RAD_PER_TICK), -512, 511)
+        out: FloatArray = t * RAD_PER_TICK
+        return out
+
+    def output_fraction(self, theta: ArrayLike) -> FloatArray:
+        """The signed output fraction (−1..1) each servo's controller applies at ``theta``."""
+        err = np.clip(self.goal_position, self.cw_limit, self.ccw_limit)
+        err = err - self.sensed_position(theta)
+        pos = err > 0
+        margin = np.where(pos, self.ccw_margin, self.cw_margin)
+        slope = np.where(pos, self.ccw_slope, self.cw_slope)
+        over = np.abs(err) - margin
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ramp = np.where(slope > 0, over / np.where(slope > 0, slope, 1.0), 1.0)
+        mag = np.minimum(1.0, self.punch + (1.0 - self.punch) * ramp)
+        frac = np.where(over > 0, np.sign(err) * mag, 0.0)
+        cap = self.moving_speed / (self._gain * self._full * RADS_PER_SPEED_UNIT)
+        frac = np.where(self.moving_speed > 0, np.clip(frac, -cap, cap), frac)
+        wheel = np.clip(self.moving_speed, -1.0, 1.0)
+        wheel = np.where(np.abs(wheel) < self.deadzone, 0.0, wheel)
+        frac = np.where(self.wheel_mode, wheel, frac)
+        limit = np.clip(self.torque_limit, 0.0, 1.0)
+        out: FloatArray = np.where(self.torque_enabled, np.clip(frac, -limit, limit), 0.0)
+        return out
+
+    def torques(self, theta: ArrayLike, omega: ArrayLike) -> FloatArray:
+        """Motor torques (N·m) at shaft angles ``theta`` (rad) and rates ``omega`` (rad/s)."""
+        w = np.asarray(omega, dtype=float)
+        units = (
+            self.output_fraction(theta)
+            * self._full
+            * (self.supply_voltage / self.params.tf_nominal_voltage)
+        )
+        t_max = self.params.max_torque * np.clip(self.torque_limit, 0.0, 1.0)
+        t_max = np.where(self.torque_enabled, t_max, 0.0)
+        back = w / (self._gain * RADS_PER_SPEED_UNIT)
+        tau = np.clip(self._slope * (units - back), -t_max, t_max)
+        self.torque = tau
+        return tau

@@ -1,0 +1,122 @@
+"""The humanoid plant: 18 servo models on MuJoCo; standing, registers, starts, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bioloid.errors import InputError
+from bioloid.simulation.humanoid import HumanoidPlant
+from bioloid.units import RAD_PER_TICK
+
+
+def support_box(plant: HumanoidPlant) -> tuple[np.ndarray, np.ndarray]:
+    m, d = plant.model, plant.data
+    pts = []
+    for side in ("left", "right"):
+        g = m.geom(f"{side}_foot_sole").id
+        rot = d.geom_xmat[g].reshape(3, 3)
+        for sx in (-1, 1):
+            for sz in (-1, 1):
+                pts.append((d.geom_xpos[g] + rot @ (m.geom_size[g] * [sx, -1, sz]))[:2])
+    p = np.array(pts)
+    return p.min(axis=0), p.max(axis=0)
+
+
+def test_ready_pose_holds_for_10_s() -> None:
+    plant = HumanoidPlant()
+    tilt0, h0 = plant.torso_tilt(), plant.torso_height()
+    worst = 0.0
+    for _ in range(100):
+        plant.step(0.1)
+        worst = max(worst, abs(plant.torso_tilt() - tilt0))
+        lo, hi = support_box(plant)
+        com = plant.com()[:2]
+        assert np.all(com > lo) and np.all(com < hi)
+    assert plant.t == pytest.approx(10.0)
+    assert math.degrees(worst) < 3.0
+    assert plant.torso_height() > h0 - 0.005  # no more than the servos' compliance sag
+    # the servos pull the load: the knees carry the most, within the 1 N·m
+    tau = plant.torques()
+    assert max(tau, key=lambda k: abs(tau[k])) in (13, 14)
+    assert max(abs(v) for v in tau.values()) < 1.0
+    # left and right mirror each other
+    q = plant.q
+    assert abs(q[12] - q[13]) < math.radians(0.5)  # knees (ids 13, 14) about z: equal
+
+
+def knee_sag(slope_ticks: int) -> float:
+    plant = HumanoidPlant()
+    plant.set_compliance(slope=slope_ticks * RAD_PER_TICK)
+    goal = plant.servos.goal_position.copy()
+    plant.step(1.0)
+    return float(abs(plant.shaft_angles()[12] - goal[12]))
+
+
+def test_the_compliance_slope_acts_as_on_the_servo() -> None:
+    soft, stiff = knee_sag(64), knee_sag(16)
+    assert stiff < 0.6 * soft
+    assert stiff > 0.0
+
+
+def test_torque_limit_and_torque_off_let_it_sink() -> None:
+    plant = HumanoidPlant()
+    h0 = plant.torso_height()
+    plant.set_torque_limit(0.1, ids=[13, 14])
+    plant.step(1.0)
+    assert plant.torso_height() < h0 - 0.02
+    limp = HumanoidPlant()
+    limp.set_torque_enabled(False)
+    limp.step(1.5)
+    assert limp.torso_height() < 0.6 * h0
+    assert all(v == 0.0 for v in limp.torques().values())
+
+
+def test_goal_positions_move_the_servos() -> None:
+    plant = HumanoidPlant()
+    ready = plant.present_ticks()
+    plant.set_goal_ticks({1: ready[1] + 150, 2: ready[2] - 150})  # both arms forward, mirrored
+    plant.step(1.0)
+    now = plant.present_ticks()
+    assert abs(now[1] - (ready[1] + 150)) <= 3 and abs(now[2] - (ready[2] - 150)) <= 3
+    plant.set_goal_q({1: 0.0})
+    plant.set_moving_speed(0.5, ids=1)
+    before = plant.q[0]
+    plant.step(0.2)
+    # Moving Speed caps the speed: at most ~0.5 rad/s over 0.2 s
+    assert abs(plant.q[0] - before) < 0.5 * 0.2 * 1.2
+
+
+@pytest.mark.parametrize(("start", "facing"), [("prone", -1.0), ("supine", 1.0)])
+def test_lying_starts(start: str, facing: float) -> None:
+    plant = HumanoidPlant(start=start)  # type: ignore[arg-type]
+    plant.step(0.5)
+    fwd = plant.torso_rotation()[:, 0]  # the torso's front
+    assert facing * fwd[2] > math.cos(math.radians(20.0))
+    assert plant.torso_height() < 0.08
+    assert float(np.abs(plant.data.qvel).max()) < 0.5  # at rest
+
+
+def test_deterministic() -> None:
+    a, b = HumanoidPlant(), HumanoidPlant()
+    a.step(0.3)
+    b.step(0.3)
+    np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+
+
+def test_bad_input_is_named() -> None:
+    plant = HumanoidPlant()
+    with pytest.raises(InputError, match="servo id 19 is not one of"):
+        plant.set_goal_ticks({19: 500})
+    with pytest.raises(InputError, match=r"servo 3: ticks must lie in 0\.\.1023, got 1100"):
+        plant.set_goal_ticks({3: 1100})
+    with pytest.raises(InputError, match="expected 18 ticks"):
+        plant.set_goal_ticks([512] * 17)
+    with pytest.raises(InputError, match="whole multiple of the plant step"):
+        plant.step(0.0015)
+    with pytest.raises(InputError, match="start must be standing, prone or supine"):
+        plant.reset("sitting")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="torque limit must be a fraction"):
+        plant.set_torque_limit(1.5)
