@@ -120,3 +120,27 @@ def test_bad_input_is_named() -> None:
         plant.reset("sitting")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="torque limit must be a fraction"):
         plant.set_torque_limit(1.5)
+
+
+def test_torso_sensors_quantise_and_add_the_data_noise() -> None:
+    plant = HumanoidPlant(sensor_noise=False)
+    plant.step(0.5)
+    r = plant.read_imu()
+    g = 9.81
+    # at rest: no rate; the accelerometer reads g along the torso's up (leaning ~10° forward)
+    assert r.gyro_counts.tolist() == [0, 0]
+    res = plant.robot.accel.resolution
+    up = plant.torso_rotation().T @ np.array([0.0, 0.0, g])  # gravity's reaction, torso frame
+    assert np.all(np.abs(r.accel - up) <= res / 2 + 0.02)
+    assert r.accel_counts[1] == round(up[1] / res)
+    # a pitch rate of 47 °/s reads 5 KRG-3 steps of 10 °/s; saturation at 278 steps
+    s = plant.sensors
+    rd = s.read(np.radians([0.0, 0.0, 47.0]), up)
+    assert rd.gyro_counts.tolist() == [0, 5]
+    assert s.read(np.radians([1e4, 0.0, -1e4]), up).gyro_counts.tolist() == [278, -278]
+    noisy = HumanoidPlant(seed=3).sensors
+    counts = np.array(
+        [noisy.read(np.radians([0.0, 0.0, 5.0]), up).gyro_counts[1] for _ in range(4000)]
+    )
+    # 5 °/s plus 2 °/s noise rounds to 0 or 1 step about half the time each
+    assert 0.4 < counts.mean() < 0.6

@@ -39,6 +39,12 @@ from bioloid.units import RAD_PER_TICK
 
 FloatArray = NDArray[np.float64]
 
+BLOCK_FRICTION = 0.6
+"""Coulomb friction of the blocks' plastic (our estimate)."""
+FLOOR_FRICTION = 0.5
+"""The floor's, below both: MuJoCo takes the larger of a pair, so the sole's and the blocks'
+own frictions are the ones that act."""
+
 _FRAME = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 """Data frame → world: data x → world x, data y → world z, data z → world −y."""
 
@@ -231,14 +237,22 @@ def humanoid_mjcf(robot: HumanoidRobot | str | None = None, *, timestep: float =
     )
     _visual_assets(root)
     default = ET.SubElement(root, "default")
-    ET.SubElement(default, "geom", contype="1", conaffinity="1", density="0", condim="3")
+    ET.SubElement(
+        default,
+        "geom",
+        contype="1",
+        conaffinity="1",
+        density="0",
+        condim="3",
+        friction=_f(BLOCK_FRICTION, 0.005, 0.0001),
+    )
     arm = reflected_inertia()
     ET.SubElement(default, "joint", armature=_f(arm), frictionloss=_f(GEAR_FRICTION))
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", name="key", pos="0.5 -1.5 2", dir="-0.3 1 -1", directional="true")
     ET.SubElement(
         world, "geom", name="floor", type="plane", size="3 3 0.05", material="grid",
-        friction=_f(1.0, 0.005, 0.0001),
+        friction=_f(FLOOR_FRICTION, 0.005, 0.0001),
     )  # fmt: skip
     ET.SubElement(
         world, "camera", name="front", pos="0.9 -0.9 0.35", xyaxes="0.707 0.707 0 -0.2 0.2 0.96"

@@ -48,6 +48,7 @@ from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.humanoid_mjcf import hinge_order, humanoid_mjcf, placement
 from bioloid.servo.bank import AX12Bank
 from bioloid.servo.interface import ServoCommand
+from bioloid.simulation.humanoid_sensors import IMUReading, TorsoSensors
 from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK
 
 FloatArray = NDArray[np.float64]
@@ -69,6 +70,8 @@ class HumanoidPlant:
         The start (see :meth:`reset`).
     deadzone
         Wheel-mode stiction of the servos (fraction; default the servo data's).
+    seed, sensor_noise
+        The torso sensors' noise: seed, and whether to add it (:class:`TorsoSensors`).
 
     Attributes
     ----------
@@ -78,6 +81,8 @@ class HumanoidPlant:
         The servo ids, in the order of every array.
     servos
         The :class:`AX12Bank` (its register arrays may be written directly).
+    sensors
+        The torso's gyroscopes and accelerometer (:meth:`read_imu`).
     """
 
     def __init__(
@@ -88,6 +93,8 @@ class HumanoidPlant:
         start: Start = "standing",
         pose_ticks: Sequence[int] | Mapping[int, int] | None = None,
         deadzone: float | None = None,
+        seed: int | None = None,
+        sensor_noise: bool = True,
     ) -> None:
         if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
             raise InputError(f"plant step h must be a positive number of seconds, got {h!r}")
@@ -106,6 +113,7 @@ class HumanoidPlant:
         self._dir = self.robot.directions
         self._zero = self.robot.zeros
         self.servos = AX12Bank(len(self.ids), deadzone=deadzone)
+        self.sensors = TorsoSensors(self.robot, seed=seed, noise=sensor_noise)
         self._torso = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
         self._gyro = self.model.sensor("gyro").adr[0]
         self._accel = self.model.sensor("accel").adr[0]
@@ -336,3 +344,7 @@ class HumanoidPlant:
         """True specific force at the IMU in the torso frame (m/s²; +g up at rest)."""
         a = self.data.sensordata[self._accel : self._accel + 3]
         return np.asarray(a, dtype=float).copy()
+
+    def read_imu(self) -> IMUReading:
+        """The torso's sensors now: KRG-3 counts (x, z) and accelerometer counts (x, y, z)."""
+        return self.sensors.read(self.gyro(), self.accelerometer())
