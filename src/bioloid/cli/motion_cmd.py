@@ -147,8 +147,98 @@ def record(
     )
 
 
+def _video(frames: list[Any], plant: Any, every: int, path: str, page: str) -> None:
+    import numpy as np
+
+    from bioloid.motions.playback import BOARD_TICK
+    from bioloid.robots.humanoid_mjcf import humanoid_mjcf
+    from bioloid.simulation.trajectory import Trajectory
+    from bioloid.viz.video import render_video
+
+    n = len(frames)
+    names = tuple(plant.robot.by_id(i).name for i in plant.ids)
+    zeros = np.zeros((n, len(names)))
+    traj = Trajectory(
+        t=np.arange(1, n + 1, dtype=np.float64) * (every * BOARD_TICK),
+        q=zeros,
+        qd=zeros,
+        u=zeros,
+        u_cmd=zeros,
+        joint_names=names,
+        actuated=(True,) * len(names),
+        qpos=np.array(frames),
+        robot="humanoid",
+        meta={"scenario": f"motion {page}"},
+    )
+    render_video(traj, path, mjcf=humanoid_mjcf(plant.robot, timestep=plant.h))
+
+
+def play(
+    file: str = typer.Argument(..., help="The .mtn file, or 'bioloid' for our packaged pages."),
+    page: str = typer.Option(..., "--page", help="The page to play: its number or its name."),
+    start: str = typer.Option(
+        "standing", "--from", help="standing (ready pose), prone (face down) or supine (face up)."
+    ),
+    duration: float | None = typer.Option(
+        None, "--duration", help="Simulated seconds (default: the page chain's time + 1 s)."
+    ),
+    plant: str = typer.Option("mujoco", "--plant", help="The simulated humanoid: mujoco."),
+    video: str | None = typer.Option(None, "--video", help="Write a video (.mp4 or .gif)."),
+    html: str | None = typer.Option(None, "--html", help="A 3D web page (not for the humanoid)."),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
+) -> None:
+    """Play a page (and the pages it links to) as the CM-5/CM-510 board does.
+
+    On the simulated humanoid: the board's 8 ms interpolation, the speed rate, the page's
+    compliance written to each servo first, repeats and next links; the JSON says whether
+    the robot fell and how it moved.
+
+    Example: bioloid motion play bioloid --page Bow --json
+    """
+    from bioloid.errors import InputError
+    from bioloid.motions.mtn import read_mtn
+    from bioloid.motions.stock import resolve
+
+    motion = read_mtn(resolve(file))
+    if plant != "mujoco":
+        raise InputError(f"--plant must be 'mujoco' (the humanoid's), got {plant!r}")
+    if html is not None:
+        raise InputError(
+            "--html draws planar chain robots (the gymnast) only; use --video for the humanoid"
+        )
+    if video is not None:
+        from bioloid.viz.video import check_video_path
+
+        check_video_path(video)
+    from bioloid.simulation.humanoid import HumanoidPlant
+    from bioloid.simulation.motionplay import STARTS, play_on_humanoid
+
+    if start not in STARTS:
+        raise InputError(f"--from must be one of {', '.join(STARTS)}, got {start!r}")
+    body = HumanoidPlant(start=start)  # type: ignore[arg-type]
+    frames: list[Any] | None = [] if video else None
+    outcome = play_on_humanoid(
+        motion, page, start=start, duration=duration, plant=body, qpos=frames, reset=False
+    )
+    if video is not None and frames is not None:
+        _video(frames, body, 4, video, page)
+    data = outcome.to_json()
+    if json_out:
+        emit_json(data)
+        return
+    fell = f"fell at {data['fell_at']:.2f} s" if data["fell"] else "did not fall"
+    console.print(
+        f"page {data['page']} (pages {data['pages_played']}) from {start}: {fell}; tilt max "
+        f"{data['torso_tilt_max_deg']:.1f}°, final {data['final_tilt_deg']:.1f}°, height "
+        f"{data['final_height']:.3f} m, moved {data['displacement'][0]:+.3f} "
+        f"{data['displacement'][1]:+.3f} m, turned {data['heading_change_deg']:+.1f}° in "
+        f"{data['duration']:.2f} s"
+    )
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``motion`` group (show, play, record) to ``app``."""
     motion_app.command("show")(show)
+    motion_app.command("play")(play)
     motion_app.command("record")(record)
     app.add_typer(motion_app, name="motion")

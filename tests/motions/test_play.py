@@ -1,0 +1,85 @@
+"""Our pages on the simulated humanoid: the bow and the sit-down/stand-up pair play without
+falling and do what their names say; ``motion play``'s JSON and its refusals."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from bioloid.cli.main import main
+from bioloid.motions.mtn import SLOTS, MotionFile, Page, Step
+from bioloid.motions.stock import READY, load_stock
+from bioloid.simulation.humanoid import HumanoidPlant
+from bioloid.simulation.motionplay import play_on_humanoid
+
+KEYS = {
+    "page", "pages_played", "fell", "fell_at", "torso_tilt_max_deg", "final_tilt_deg",
+    "displacement", "heading_change_deg", "final_height", "peak_torque", "duration",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def ready() -> tuple[float, float]:
+    """The ready pose's tilt (deg) and torso height (m) after standing 2 s."""
+    out = play_on_humanoid(load_stock(), "Ready", duration=2.0)
+    assert not out.fell
+    return out.final_tilt_deg, out.final_height
+
+
+def test_the_bow_bends_the_torso_and_comes_back_without_falling(ready: tuple[float, float]) -> None:
+    tilt0, height0 = ready
+    out = play_on_humanoid(load_stock(), "Bow")
+    assert not out.fell and out.fell_at is None
+    assert out.pages_played == [load_stock().find("Bow")]
+    assert out.torso_tilt_max_deg > tilt0 + 25.0  # it bowed
+    assert abs(out.final_tilt_deg - tilt0) < 3.0 and abs(out.final_height - height0) < 0.005
+    assert math.hypot(*out.displacement) < 0.03
+    assert abs(out.displacement[1]) < 0.003 and abs(out.heading_change_deg) < 1.0  # symmetric
+    assert max(out.peak_torque.values()) <= 1.0  # within the AX-12's 1 N·m
+
+
+def test_sit_down_then_stand_up_on_the_same_body(ready: tuple[float, float]) -> None:
+    tilt0, height0 = ready
+    motion = load_stock()
+    plant = HumanoidPlant()
+    sit = play_on_humanoid(motion, "Sit down", plant=plant)
+    assert not sit.fell and sit.torso_tilt_max_deg < 30.0
+    assert sit.final_height < height0 - 0.04  # it went down
+    stand = play_on_humanoid(motion, "Stand up", plant=plant, reset=False)
+    assert not stand.fell and stand.torso_tilt_max_deg < 30.0
+    assert abs(stand.final_height - height0) < 0.005 and abs(stand.final_tilt_deg - tilt0) < 3.0
+
+
+def test_play_json_has_the_documented_keys(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["motion", "play", "bioloid", "--page", "1", "--duration", "0.4", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == KEYS
+    assert data["page"] == 1 and data["pages_played"] == [1] and data["fell"] is False
+    assert data["duration"] == pytest.approx(0.4)
+    assert set(data["peak_torque"]) == {str(i) for i in range(1, 19)}
+    assert len(data["displacement"]) == 2
+
+
+def test_play_refuses_bad_input(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    base = ["motion", "play", "bioloid", "--page"]
+    for argv, message in [
+        ([*base, "Bow", "--from", "sideways"], "--from must be one of standing, prone, supine"),
+        ([*base, "Dance"], "no page named 'Dance'"),
+        ([*base, "Bow", "--plant", "planar"], "--plant must be 'mujoco'"),
+        ([*base, "Bow", "--html", str(tmp_path / "a.html")], "--html draws planar chain robots"),
+        ([*base, "Bow", "--duration", "-1"], "--duration must be a positive number"),
+    ]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+    loop = MotionFile.from_pages(
+        {1: Page("A", next=2, steps=(Step(READY + (512,) * (SLOTS - 18), 0.0, 0.2),)),
+         2: Page("B", next=1, steps=(Step(READY + (512,) * (SLOTS - 18), 0.0, 0.2),))}
+    )  # fmt: skip
+    from bioloid.motions.mtn import write_mtn
+
+    write_mtn(loop, tmp_path / "loop.mtn")
+    assert main(["motion", "play", str(tmp_path / "loop.mtn"), "--page", "A"]) == 2
+    assert "links back to page 1 and plays forever; give --duration" in capsys.readouterr().err
