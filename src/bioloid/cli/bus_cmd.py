@@ -145,7 +145,9 @@ def register(app: typer.Typer) -> None:
             10.0, "--voltage", help="Battery voltage the servos see (V)."
         ),
         physics: str = typer.Option(
-            "none", "--physics", help="none, or the gymnast on mujoco or planar physics."
+            "none",
+            "--physics",
+            help="none, or the gymnast on mujoco or planar physics, the humanoid on mujoco.",
         ),
         clock: str = typer.Option(
             "realtime", "--clock", help="--physics: realtime or lockstep (--period a SYNC WRITE)."
@@ -155,7 +157,8 @@ def register(app: typer.Typer) -> None:
             None,
             "--x0",
             help="--physics: initial 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (0.05,0,0,0,0,0), or 'hanging' "
-            "(at rest below the bar, joints at the hanging experiment's centre).",
+            "(at rest below the bar, joints at the hanging experiment's centre); the "
+            "humanoid: standing (ready pose), prone or supine.",
         ),
         deadzone: float = typer.Option(0.0, "--deadzone", help="--physics: servo dead zone."),
         friction: bool = typer.Option(False, "--friction", help="--physics: hand-bar friction."),
@@ -211,7 +214,19 @@ def register(app: typer.Typer) -> None:
         what = f"{len(servos)} virtual AX-12 ({mode}, {servo_model} model, ids {ids or robot})"
         if physics == "none" and clock != "realtime":
             raise InputError(f"--clock {clock!r} needs --physics mujoco or planar")
-        if physics != "none":
+        if physics != "none" and robot == "humanoid":
+            from bioloid.simulation.humanoid_bus import humanoid_bus
+
+            if physics != "mujoco" or mode != "dynamixel" or ids is not None or state is not None:
+                raise InputError("--robot humanoid serves --physics mujoco in dynamixel mode only")
+            make, on_stop, what, _ = humanoid_bus(
+                clock,
+                period=period,
+                start=x0 or "standing",
+                voltage=voltage,
+                record=record,
+            )
+        elif physics != "none":
             from bioloid.cli.run_cmd import physics_bus
 
             if mode != "dynamixel" or ids is not None or state is not None:

@@ -32,7 +32,12 @@ from numpy.typing import ArrayLike, NDArray
 from bioloid.errors import InputError
 from bioloid.servo.ax12 import AX12Parameters, load_parameters, position_model_continuous
 from bioloid.servo.interface import ServoCommand
-from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
+from bioloid.units import (
+    POSITION_CENTER_TICK,
+    POSITION_MAX_TICK,
+    RAD_PER_TICK,
+    RADS_PER_SPEED_UNIT,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -123,6 +128,9 @@ class AX12Bank:
         self.ccw_limit: FloatArray
         self.supply_voltage: FloatArray
         p = self.params
+        # the factory control table: angle limits at ticks 0 and 1023, the e-manual's loop
+        self.cw_limit[:] = -POSITION_CENTER_TICK * RAD_PER_TICK
+        self.ccw_limit[:] = (POSITION_MAX_TICK - POSITION_CENTER_TICK) * RAD_PER_TICK
         self.cw_margin[:] = self.ccw_margin[:] = p.margin_ticks * RAD_PER_TICK
         self.cw_slope[:] = self.ccw_slope[:] = p.slope_ticks * RAD_PER_TICK
         self.punch[:] = p.punch_units / p.speed_units
