@@ -144,3 +144,25 @@ def test_torso_sensors_quantise_and_add_the_data_noise() -> None:
     )
     # 5 °/s plus 2 °/s noise rounds to 0 or 1 step about half the time each
     assert 0.4 < counts.mean() < 0.6
+
+
+def test_a_push_makes_a_fall_that_looks_like_one() -> None:
+    plant = HumanoidPlant()
+    m, d = plant.model, plant.data
+    torso = m.body("torso").id
+    d.xfrc_applied[torso, 0] = 6.0  # 6 N forward for 0.15 s
+    plant.step(0.15)
+    d.xfrc_applied[torso, 0] = 0.0
+    floor = m.geom("floor").id
+    touched: set[str] = set()
+    for _ in range(250):
+        plant.step(0.01)
+        for c in d.contact[: d.ncon]:
+            assert c.dist > -0.005  # nothing sinks into the floor or into another block
+            if floor in (c.geom1, c.geom2):
+                touched.add(m.geom(c.geom2 if c.geom1 == floor else c.geom1).name)
+    assert math.degrees(plant.torso_tilt()) > 60.0  # it lies on its front
+    assert plant.torso_rotation()[:, 0][2] < -0.5
+    # it lands on its knees and its upper body (shoulders, arms or torso), not on its soles only
+    assert any("leg" in g for g in touched)
+    assert any(k in g for g in touched for k in ("torso", "shoulder", "arm"))

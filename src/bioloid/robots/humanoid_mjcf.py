@@ -41,6 +41,9 @@ FloatArray = NDArray[np.float64]
 
 BLOCK_FRICTION = 0.6
 """Coulomb friction of the blocks' plastic (our estimate)."""
+CONTACT_TIMECONST = 0.004
+"""Contact stiffness as MuJoCo's time constant (s; at least two steps): stiffer than
+MuJoCo's 0.02 s default, so that a falling block does not sink a centimetre into the floor."""
 FLOOR_FRICTION = 0.5
 """The floor's, below both: MuJoCo takes the larger of a pair, so the sole's and the blocks'
 own frictions are the ones that act."""
@@ -245,6 +248,7 @@ def humanoid_mjcf(robot: HumanoidRobot | str | None = None, *, timestep: float =
         density="0",
         condim="3",
         friction=_f(BLOCK_FRICTION, 0.005, 0.0001),
+        solref=_f(max(CONTACT_TIMECONST, 2.0 * timestep), 1.0),
     )
     arm = reflected_inertia()
     ET.SubElement(default, "joint", armature=_f(arm), frictionloss=_f(GEAR_FRICTION))

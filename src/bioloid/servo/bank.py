@@ -109,6 +109,7 @@ class AX12Bank:
         self._slope = self.params.torque_speed.slope
         self._gain = self.params.tf_dc_gain
         self._full = float(self.params.speed_units)
+        self._back = 1.0 / (self._gain * RADS_PER_SPEED_UNIT)
         d = ServoCommand()
         for name in _FIELDS:
             value = getattr(d, name)
@@ -160,36 +161,32 @@ class AX12Bank:
 
     def output_fraction(self, theta: ArrayLike) -> FloatArray:
         """The signed output fraction (−1..1) each servo's controller applies at ``theta``."""
-        err = np.clip(self.goal_position, self.cw_limit, self.ccw_limit)
-        err = err - self.sensed_position(theta)
+        t = np.asarray(theta, dtype=float)
+        ticks = np.clip(np.rint(t * (1.0 / RAD_PER_TICK)), -512.0, 511.0)
+        err = np.clip(self.goal_position, self.cw_limit, self.ccw_limit) - ticks * RAD_PER_TICK
         pos = err > 0
-        margin = np.where(pos, self.ccw_margin, self.cw_margin)
-        slope = np.where(pos, self.ccw_slope, self.cw_slope)
-        over = np.abs(err) - margin
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ramp = np.where(slope > 0, over / np.where(slope > 0, slope, 1.0), 1.0)
-        mag = np.minimum(1.0, self.punch + (1.0 - self.punch) * ramp)
-        frac = np.where(over > 0, np.sign(err) * mag, 0.0)
-        cap = self.moving_speed / (self._gain * self._full * RADS_PER_SPEED_UNIT)
-        frac = np.where(self.moving_speed > 0, np.clip(frac, -cap, cap), frac)
-        wheel = np.clip(self.moving_speed, -1.0, 1.0)
-        wheel = np.where(np.abs(wheel) < self.deadzone, 0.0, wheel)
-        frac = np.where(self.wheel_mode, wheel, frac)
-        limit = np.clip(self.torque_limit, 0.0, 1.0)
-        out: FloatArray = np.where(self.torque_enabled, np.clip(frac, -limit, limit), 0.0)
+        over = np.abs(err) - np.where(pos, self.ccw_margin, self.cw_margin)
+        # a slope of 0 jumps to full output at once: divide by a tiny slope instead
+        slope = np.maximum(np.where(pos, self.ccw_slope, self.cw_slope), 1e-300)
+        mag = np.minimum(1.0, self.punch + (1.0 - self.punch) * (over / slope))
+        frac = np.where(over > 0, np.copysign(mag, err), 0.0)
+        speed = self.moving_speed
+        if self.wheel_mode.any() or (speed > 0).any():
+            cap = speed / (self._gain * self._full * RADS_PER_SPEED_UNIT)
+            frac = np.where(speed > 0, np.clip(frac, -cap, cap), frac)
+            wheel = np.clip(speed, -1.0, 1.0)
+            wheel = np.where(np.abs(wheel) < self.deadzone, 0.0, wheel)
+            frac = np.where(self.wheel_mode, wheel, frac)
+        limit = np.clip(self.torque_limit, 0.0, 1.0) * self.torque_enabled
+        out: FloatArray = np.clip(frac, -limit, limit)
         return out
 
     def torques(self, theta: ArrayLike, omega: ArrayLike) -> FloatArray:
         """Motor torques (N·m) at shaft angles ``theta`` (rad) and rates ``omega`` (rad/s)."""
         w = np.asarray(omega, dtype=float)
-        units = (
-            self.output_fraction(theta)
-            * self._full
-            * (self.supply_voltage / self.params.tf_nominal_voltage)
-        )
-        t_max = self.params.max_torque * np.clip(self.torque_limit, 0.0, 1.0)
-        t_max = np.where(self.torque_enabled, t_max, 0.0)
-        back = w / (self._gain * RADS_PER_SPEED_UNIT)
-        tau = np.clip(self._slope * (units - back), -t_max, t_max)
+        units = self.output_fraction(theta) * (self._full / self.params.tf_nominal_voltage)
+        units *= self.supply_voltage
+        t_max = self.params.max_torque * np.clip(self.torque_limit, 0.0, 1.0) * self.torque_enabled
+        tau = np.clip(self._slope * (units - w * self._back), -t_max, t_max)
         self.torque = tau
         return tau
