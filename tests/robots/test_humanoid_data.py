@@ -164,3 +164,18 @@ def test_bad_humanoid_data_is_named(tmp_path: pytest.TempPathFactory) -> None:
     path.write_text(text.replace("ticks = [235,", "ticks = [1235,"))
     with pytest.raises(ModelError, match=r"ready_pose\]: ticks must be 18 integers"):
         load_humanoid(str(path))
+
+
+def test_joint_ranges_are_the_servos_300_degrees_in_mjcf_and_urdf() -> None:
+    from bioloid.robots.urdf import humanoid_urdf
+
+    mj = mujoco.MjModel.from_xml_string(humanoid_mjcf(ROBOT))
+    ur = mujoco.MjModel.from_xml_string(humanoid_urdf(ROBOT))
+    q_lo = ROBOT.ticks_to_q(np.zeros(18))  # every servo at tick 0, then at tick 1023
+    q_hi = ROBOT.ticks_to_q(np.full(18, 1023.0))
+    for k, b in enumerate(ROBOT.servo_blocks):
+        rng = mj.joint(b.name).range
+        assert_allclose(ur.joint(b.name).range, rng, atol=1e-12)
+        assert_allclose(rng, sorted([q_lo[k], q_hi[k]]), atol=1e-12)
+    # the hip yaw's 45° mounting shifts its range: 105° one way, 195° the other
+    assert_allclose(np.degrees(mj.joint("right_groin").range), [-194.85, 105.15], atol=0.01)

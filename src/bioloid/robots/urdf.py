@@ -22,6 +22,7 @@ from bioloid.robots.mjcf import (
     link_inertia,
 )
 from bioloid.robots.model import ChainRobot, load_chain_robot
+from bioloid.units import RAD_PER_TICK
 
 #: Joint velocity limit written to URDF (rad/s): AX-12 no-load speed ≈ 114 rpm.
 AX12_MAX_SPEED = 114 * 2 * math.pi / 60
@@ -127,7 +128,8 @@ def humanoid_urdf(robot: HumanoidRobot | str | None = None) -> str:
     """The 19-block walking humanoid as URDF (root link ``torso``, one revolute joint a servo).
 
     Joint names are the block names; each joint's origin is the block's position relative to
-    its parent (Table 4.3), its axis the table's rotation axis, its limits ±150° and 1 N·m.
+    its parent (Table 4.3), its axis the table's rotation axis, its limits the servo's 300°
+    through its zero and direction (as the MJCF's), its effort 1 N·m.
     """
     if robot is None or isinstance(robot, str):
         robot = load_humanoid(robot or "humanoid")
@@ -157,11 +159,13 @@ def humanoid_urdf(robot: HumanoidRobot | str | None = None) -> str:
         ET.SubElement(joint, "child", link=b.name)
         ET.SubElement(joint, "origin", xyz=_f(*(b.position - par.position)), rpy="0 0 0")
         ET.SubElement(joint, "axis", xyz=_f(*b.axis))
+        # the servo's 300° (ticks 0..1023) through its zero and direction
+        ends = sorted(b.direction * (t * RAD_PER_TICK - b.zero) for t in (-512, 511))
         ET.SubElement(
             joint,
             "limit",
-            lower=_f(-math.radians(150)),
-            upper=_f(math.radians(150)),
+            lower=_f(ends[0]),
+            upper=_f(ends[1]),
             effort=_f(AX12_MAX_TORQUE),
             velocity=_f(AX12_MAX_SPEED),
         )
