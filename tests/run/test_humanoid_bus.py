@@ -8,8 +8,6 @@ trajectory of a direct simulation that writes the same registers and steps one p
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -96,16 +94,13 @@ def test_pty_lockstep_equals_direct_simulation(tmp_path: Path) -> None:
     assert seen == ref_seen
 
 
-def test_humanoid_physics_options_are_checked() -> None:
-    out = subprocess.run(
-        [
-            sys.executable, "-m", "bioloid.cli.main", "bus", "serve", "--robot", "humanoid",
-            "--physics", "planar", "--pty", "/tmp/never",
-        ],
-        capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
-    assert out.returncode == 2
-    assert "error: --robot humanoid serves --physics mujoco in dynamixel mode only" in out.stderr
+def test_humanoid_physics_options_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
+    from bioloid.cli.main import main
+
+    args = ["bus", "serve", "--robot", "humanoid", "--physics", "planar", "--pty", "/tmp/never"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "error: --robot humanoid serves --physics mujoco in dynamixel mode only" in err
 
 
 def test_page_budget_from_the_wire_format_and_the_virtual_bus() -> None:
