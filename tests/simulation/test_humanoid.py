@@ -166,3 +166,15 @@ def test_a_push_makes_a_fall_that_looks_like_one() -> None:
     # it lands on its knees and its upper body (shoulders, arms or torso), not on its soles only
     assert any("leg" in g for g in touched)
     assert any(k in g for g in touched for k in ("torso", "shoulder", "arm"))
+
+
+def test_reset_restores_the_registers_in_place() -> None:
+    plant = HumanoidPlant()
+    bank, slope = plant.servos, plant.servos.cw_slope
+    plant.set_compliance(slope=0.5)
+    plant.set_torque_limit(0.3)
+    plant.step(0.2)
+    plant.reset("supine")
+    assert plant.servos is bank and plant.servos.cw_slope is slope
+    assert slope[0] == pytest.approx(32 * RAD_PER_TICK) and bank.torque_limit[0] == 1.0
+    assert plant.t == 0.0 and bool(bank.torque_enabled.all())

@@ -110,11 +110,6 @@ class AX12Bank:
         self._gain = self.params.tf_dc_gain
         self._full = float(self.params.speed_units)
         self._back = 1.0 / (self._gain * RADS_PER_SPEED_UNIT)
-        d = ServoCommand()
-        for name in _FIELDS:
-            value = getattr(d, name)
-            dtype = bool if isinstance(value, bool) else float
-            setattr(self, name, np.full(n, value, dtype=dtype))
         self.torque_enabled: NDArray[np.bool_]
         self.wheel_mode: NDArray[np.bool_]
         self.goal_position: FloatArray
@@ -128,16 +123,32 @@ class AX12Bank:
         self.cw_limit: FloatArray
         self.ccw_limit: FloatArray
         self.supply_voltage: FloatArray
+        d = ServoCommand()
+        for name in _FIELDS:
+            value = getattr(d, name)
+            dtype = bool if isinstance(value, bool) else float
+            setattr(self, name, np.full(n, value, dtype=dtype))
+        self.torque = np.zeros(n)
+        """The motor torques of the last :meth:`torques` call (N·m)."""
+        self.factory_reset()
+
+    def factory_reset(self) -> None:
+        """Every register to the AX-12's factory value (in place: the arrays stay the same).
+
+        Torque off, goal 0, no speed limit, full Torque Limit, angle limits at ticks 0 and
+        1023, the e-manual's compliance (margin 1, slope 32) and punch (32), 10 V.
+        """
+        d = ServoCommand()
+        for name in _FIELDS:
+            getattr(self, name)[:] = getattr(d, name)
         p = self.params
-        # the factory control table: angle limits at ticks 0 and 1023, the e-manual's loop
         self.cw_limit[:] = -POSITION_CENTER_TICK * RAD_PER_TICK
         self.ccw_limit[:] = (POSITION_MAX_TICK - POSITION_CENTER_TICK) * RAD_PER_TICK
         self.cw_margin[:] = self.ccw_margin[:] = p.margin_ticks * RAD_PER_TICK
         self.cw_slope[:] = self.ccw_slope[:] = p.slope_ticks * RAD_PER_TICK
         self.punch[:] = p.punch_units / p.speed_units
         self.supply_voltage[:] = p.tf_nominal_voltage
-        self.torque = np.zeros(n)
-        """The motor torques of the last :meth:`torques` call (N·m)."""
+        self.torque[:] = 0.0
 
     def set_command(self, i: int, command: ServoCommand) -> None:
         """Write servo ``i``'s whole register image (as the virtual bus decodes it)."""

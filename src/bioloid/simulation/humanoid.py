@@ -80,7 +80,8 @@ class HumanoidPlant:
     ids
         The servo ids, in the order of every array.
     servos
-        The :class:`AX12Bank` (its register arrays may be written directly).
+        The :class:`AX12Bank` (its register arrays may be written directly; the same object
+        and arrays across :meth:`reset`).
     sensors
         The torso's gyroscopes and accelerometer (:meth:`read_imu`).
     """
@@ -148,7 +149,7 @@ class HumanoidPlant:
         lying = None if start == "standing" else start
         self.data.qpos[:] = placement(self.robot, q, lying, clearance=0.0005)
         mujoco.mj_forward(self.model, self.data)
-        self.servos = AX12Bank(len(self.ids), deadzone=self.servos.deadzone)
+        self.servos.factory_reset()
         self.servos.goal_position[:] = self.shaft_angles()
         self.servos.torque_enabled[:] = True
         self._steps = 0
