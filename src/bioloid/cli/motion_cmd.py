@@ -173,6 +173,31 @@ def _video(frames: list[Any], plant: Any, every: int, path: str, page: str) -> N
     render_video(traj, path, mjcf=humanoid_mjcf(plant.robot, timestep=plant.h))
 
 
+def _play_on_port(
+    motion: Any, page: str, port: str, baud: int, clock: str, duration: float | None, js: bool
+) -> None:
+    from dataclasses import asdict
+
+    from bioloid.bus.client import Bus
+    from bioloid.errors import InputError
+    from bioloid.motions.busplay import play_on_bus
+
+    if clock not in ("realtime", "lockstep"):
+        raise InputError(f"--clock must be 'realtime' or 'lockstep', got {clock!r}")
+    with Bus.open(port, baud) as bus:
+        out = play_on_bus(bus, motion, page, duration=duration, realtime=clock == "realtime")
+    data = asdict(out)
+    data["final_goals"] = {str(k): v for k, v in out.final_goals.items()}
+    if js:
+        emit_json(data)
+        return
+    console.print(
+        f"page {out.page} (pages {out.pages_played}) on {port}: {out.sync_writes} SYNC WRITEs "
+        f"({out.compliance_writes} with the compliance) in {out.duration:.3f} s, "
+        f"{out.late_ticks} ticks late (worst {1000 * out.max_late:.1f} ms)"
+    )
+
+
 def play(
     file: str = typer.Argument(..., help="The .mtn file, or 'bioloid' for our packaged pages."),
     page: str = typer.Option(..., "--page", help="The page to play: its number or its name."),
@@ -185,13 +210,22 @@ def play(
     plant: str = typer.Option("mujoco", "--plant", help="The simulated humanoid: mujoco."),
     video: str | None = typer.Option(None, "--video", help="Write a video (.mp4 or .gif)."),
     html: str | None = typer.Option(None, "--html", help="A 3D web page (not for the humanoid)."),
+    port: str | None = typer.Option(
+        None, "--port", help="Play through the bus: a serial port, pty or socket://HOST:PORT."
+    ),
+    baud: int = typer.Option(1_000_000, "--baud", help="With --port: the line speed."),
+    clock: str = typer.Option(
+        "realtime", "--clock", help="With --port: realtime (8 ms a tick) or lockstep (no wait)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
 ) -> None:
     """Play a page (and the pages it links to) as the CM-5/CM-510 board does.
 
     On the simulated humanoid: the board's 8 ms interpolation, the speed rate, the page's
     compliance written to each servo first, repeats and next links; the JSON says whether
-    the robot fell and how it moved.
+    the robot fell and how it moved. With --port the same goals go through the bus to
+    real or virtual servos: one SYNC WRITE of the 18 goals a board tick, the page's
+    compliance in the first (the JSON then counts the packets).
 
     Example: bioloid motion play bioloid --page Bow --json
     """
@@ -200,6 +234,9 @@ def play(
     from bioloid.motions.stock import resolve
 
     motion = read_mtn(resolve(file))
+    if port is not None:
+        _play_on_port(motion, page, port, baud, clock, duration, json_out)
+        return
     if plant != "mujoco":
         raise InputError(f"--plant must be 'mujoco' (the humanoid's), got {plant!r}")
     if html is not None:

@@ -4,6 +4,11 @@
   :class:`Page`, :class:`Step`).
 * :mod:`bioloid.motions.playback`: the board's interpolation, tick by tick (:class:`Board`,
   :func:`board_ticks`) and :class:`MotionPlayer`, a controller that gives goal angles.
+* :mod:`bioloid.motions.busplay`: a page through the bus, one SYNC WRITE a tick.
+* :mod:`bioloid.motions.record`: a trajectory written as pages.
+* :mod:`bioloid.motions.stock`: our pages (ready, bow, sit down, stand up), packaged data.
+
+docs/motions.md gives the readings of the format and of the board, with their evidence.
 """
 
 from __future__ import annotations
