@@ -96,3 +96,23 @@ def test_the_command_writes_a_file_the_parser_and_show_accept(
     capsys.readouterr()
     assert main(["motion", "record", str(csv), "--out", str(out), "--units", "deg"]) == 2
     assert "--units must be 'rad' or 'ticks'" in capsys.readouterr().err
+
+
+def test_rad_through_the_command_uses_the_humanoids_joint_data(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from bioloid.robots import load_humanoid
+
+    robot = load_humanoid()
+    q = robot.ready_q.copy()
+    poses = [q.tolist(), (q + np.where(np.arange(18) >= 10, 0.1, 0.0)).tolist()]
+    traj = tmp_path / "q.json"
+    traj.write_text(json.dumps({"t": [0.0, 0.496], "ids": list(range(1, 19)), "poses": poses}))
+    out = tmp_path / "q.mtn"
+    assert main(["motion", "record", str(traj), "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    steps = read_mtn(out).page(1).steps
+    assert steps[0].positions[:18] == READY  # the ready pose's angles give its ticks back
+    want = np.floor(robot.q_to_ticks(np.array(poses[1])) + 0.5).astype(int)
+    assert steps[1].positions[:18] == tuple(int(v) for v in want)
+    assert steps[1].time == pytest.approx(0.496)

@@ -43,3 +43,31 @@ def test_show_knows_the_packaged_file(capsys: pytest.CaptureFixture[str]) -> Non
     assert main(["motion", "show", "bioloid", "--json"]) == 0
     names = [p["name"] for p in json.loads(capsys.readouterr().out)["pages"]]
     assert {"Ready", "Bow", "Sit down", "Stand up"} <= set(names)
+
+
+@pytest.mark.parametrize(
+    ("move", "ids", "sense"),
+    [
+        ("hip_flex", (11, 12), +1),  # q about the lateral axis: the thigh forward
+        ("knee_flex", (13, 14), -1),  # the shin back
+        ("ankle_dorsiflex", (15, 16), +1),
+        ("shoulder_forward", (1, 2), +1),
+    ],
+)
+def test_the_senses_agree_with_the_bodys_zeros_and_directions(
+    move: str, ids: tuple[int, int], sense: int
+) -> None:
+    """The kit's senses read from the ready pose, against the robot data's directions (an
+    independent reading, robots/data/humanoid.toml): a sagittal move turns both sides' joint
+    angles the same way."""
+    import numpy as np
+
+    from bioloid.robots import load_humanoid
+
+    robot = load_humanoid()
+    q0 = robot.ticks_to_q(np.array(READY))
+    q1 = robot.ticks_to_q(np.array(pose(**{move: 20.0})[:18]))
+    dq = np.degrees(q1 - q0)
+    for i in ids:
+        assert dq[i - 1] == pytest.approx(sense * 20.0, abs=0.2), (move, i)
+    assert np.count_nonzero(np.abs(dq) > 1e-9) == 2
