@@ -11,6 +11,7 @@ import pytest
 from bioloid.cli.main import main
 from bioloid.motions.mtn import SLOTS, MotionFile, Page, Step
 from bioloid.motions.stock import READY, load_stock
+from bioloid.motions.stock import pose as _pose
 from bioloid.simulation.humanoid import HumanoidPlant
 from bioloid.simulation.motionplay import play_on_humanoid
 
@@ -83,3 +84,17 @@ def test_play_refuses_bad_input(tmp_path, capsys: pytest.CaptureFixture[str]) ->
     write_mtn(loop, tmp_path / "loop.mtn")
     assert main(["motion", "play", str(tmp_path / "loop.mtn"), "--page", "A"]) == 2
     assert "links back to page 1 and plays forever; give --duration" in capsys.readouterr().err
+
+
+def test_lying_the_robot_has_not_fallen_until_it_stood() -> None:
+    """From prone, the ready pose leaves the robot lying: no fall, the tilt stays near 90°;
+    a sit-up from supine sits upright on the floor, which is not standing either."""
+    motion = load_stock()
+    prone = play_on_humanoid(motion, "Ready", start="prone", duration=1.5)
+    assert not prone.fell and prone.stood_at is None and prone.final_tilt_deg > 60.0
+    sit = MotionFile.from_pages(
+        {1: Page("Situp", steps=(Step(_pose(hip_flex=40, knee_flex=-80), 0.0, 0.6),))}
+    )  # hips at 90°, legs straight: sitting on the floor
+    supine = play_on_humanoid(sit, 1, start="supine", duration=1.5)
+    assert supine.final_tilt_deg < 10.0 and supine.final_height < 0.18  # upright, but sitting
+    assert supine.stood_at is None and not supine.fell

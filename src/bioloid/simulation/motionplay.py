@@ -7,7 +7,8 @@ tick it first writes the page's compliance slopes; the
 until the next tick. The outcome is what ``bioloid motion play --json`` prints.
 
 A fall: the torso's tilt from upright goes over :data:`FALL_TILT` after the robot was upright
-(under :data:`UPRIGHT_TILT`); a robot that starts lying has not fallen until it has stood.
+(tilt under :data:`UPRIGHT_TILT` with the torso over :data:`UPRIGHT_HEIGHT`: on its feet, not
+sitting on the floor); a robot that starts lying has not fallen until it has stood.
 """
 
 from __future__ import annotations
@@ -30,6 +31,9 @@ FALL_TILT = math.radians(60.0)
 """A torso tilt over this (from upright) after being upright is a fall."""
 UPRIGHT_TILT = math.radians(30.0)
 """Under this tilt the robot counts as upright (standing or crouching)."""
+UPRIGHT_HEIGHT = 0.18
+"""...and the torso origin over this height (m): the kit stands at 0.28 m, squats (our Sit
+down page) at 0.22 m and sits on the floor at about 0.15 m."""
 SETTLE = 1.0
 """Seconds simulated after the page chain ends, by default."""
 STARTS = ("standing", "prone", "supine")
@@ -166,7 +170,7 @@ def play_on_humanoid(
     heading0 = facing(p)
     heading = heading0
     turned = 0.0
-    upright = p.torso_tilt() < UPRIGHT_TILT
+    upright = p.torso_tilt() < UPRIGHT_TILT and p.torso_height() > UPRIGHT_HEIGHT
     stood_at = 0.0 if upright else None
     fell_at: float | None = None
     tilt_max = p.torso_tilt()
@@ -184,7 +188,7 @@ def play_on_humanoid(
         t = k * BOARD_TICK
         tilt = p.torso_tilt()
         tilt_max = max(tilt_max, tilt)
-        if not upright and tilt < UPRIGHT_TILT:
+        if not upright and tilt < UPRIGHT_TILT and p.torso_height() > UPRIGHT_HEIGHT:
             upright, stood_at = True, t
         if upright and fell_at is None and tilt > FALL_TILT:
             fell_at = t
