@@ -50,6 +50,7 @@ def test_one_sync_write_a_tick_compliance_first_and_the_goals_arrive() -> None:
         assert dev is not None
         assert dev.get("goal_position") == READY[i - 1] == out.final_goals[i]
         assert dev.get("cw_compliance_slope") == dev.get("ccw_compliance_slope") == 32
+        assert dev.get("torque_enable") == 1  # the board turned the torque on first
 
 
 def test_the_wall_clock_paces_the_ticks_and_a_loop_needs_a_duration() -> None:
@@ -87,8 +88,36 @@ def test_motion_play_port_against_bus_serve(capsys: pytest.CaptureFixture[str]) 
         data = json.loads(capsys.readouterr().out)
         assert data["sync_writes"] == data["ticks"] and data["compliance_writes"] == 1
         assert data["final_goals"] == {str(i): READY[i - 1] for i in range(1, 19)}
-        with Bus.open(srv.address) as bus:  # the servos' own registers
+        # the servos' own registers, on a second connection (a loaded machine: 0.5 s latency)
+        with Bus.open(srv.address, latency=0.5) as bus:
             assert [bus.read_raw(i, "goal_position") for i in range(1, 19)] == list(READY)
             assert {bus.read_raw(i, "cw_compliance_slope") for i in range(1, 19)} == {32}
     finally:
         assert srv.stop() == 0
+
+
+def test_through_a_lockstep_bus_the_humanoid_moves_as_in_the_direct_simulation() -> None:
+    """The Bow through the virtual bus of ``bus serve --robot humanoid --physics mujoco
+    --clock lockstep --period 0.008`` (in memory) and on the plant directly: the same state,
+    bit for bit."""
+    import numpy as np
+
+    from bioloid.simulation.humanoid import HumanoidPlant
+    from bioloid.simulation.humanoid_bus import HumanoidEndpoint, HumanoidWorld
+    from bioloid.simulation.motionplay import play_on_humanoid
+
+    motion = load_stock()
+    world = HumanoidWorld(HumanoidPlant())
+    servos = VirtualBus(world.devices(), clock="lockstep")
+    out = play_on_bus(
+        Bus(MemoryTransport(HumanoidEndpoint(servos, world, BOARD_TICK))),
+        motion,
+        "Bow",
+        realtime=False,
+    )
+    direct = HumanoidPlant()
+    sim = play_on_humanoid(motion, "Bow", plant=direct, reset=False, duration=out.duration)
+    assert world.plant.t == pytest.approx(direct.t) == pytest.approx(out.duration)
+    np.testing.assert_array_equal(world.plant.data.qpos, direct.data.qpos)
+    np.testing.assert_array_equal(world.plant.data.qvel, direct.data.qvel)
+    assert not sim.fell and sim.torso_tilt_max_deg > 30.0

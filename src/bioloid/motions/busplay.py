@@ -5,7 +5,9 @@ tick the same packet starts two registers lower and carries the page's complianc
 CW and CCW Compliance Slope (addresses 28, 29, both ``2**level``) then Goal Position (30-31),
 four bytes a servo, so the compliance is written before the goals and the bus still carries
 one SYNC WRITE a tick (a lockstep server, which advances its clock on each SYNC WRITE, then
-keeps the board's 8 ms). The start pose is the servos' Present Position, read once.
+keeps the board's 8 ms). Before the first tick the board turns the servos' torque on (one
+broadcast WRITE of Torque Enable: an AX-12 powers up limp) and reads their Present Position,
+once, as the start pose.
 """
 
 from __future__ import annotations
@@ -100,6 +102,7 @@ def play_on_bus(
     ids = tuple(ids)
     if not all(isinstance(i, int) and 1 <= i <= SLOTS for i in ids):
         raise InputError(f"servo ids must be in 1..{SLOTS}, got {list(ids)}")
+    bus.broadcast_write("torque_enable", 1, raw=True)
     start = list(motion.page(number).steps[0].positions)
     for i in ids:
         start[i - 1] = bus.read_raw(i, "present_position")

@@ -6,6 +6,11 @@ tick it first writes the page's compliance slopes; the
 :class:`~bioloid.simulation.humanoid.HumanoidPlant` then runs its servo models and physics
 until the next tick. The outcome is what ``bioloid motion play --json`` prints.
 
+Tick k's goals (and, on a page's first tick, its compliance) act over the k-th 8 ms, as on a
+lockstep bus where the servos integrate one period after each SYNC WRITE: playing through
+``bioloid bus serve --robot humanoid --physics mujoco --clock lockstep --period 0.008`` gives
+the same motion (tests/motions/test_busplay.py).
+
 A fall: the torso's tilt from upright goes over :data:`FALL_TILT` after the robot was upright
 (tilt under :data:`UPRIGHT_TILT` with the torso over :data:`UPRIGHT_HEIGHT`: on its feet, not
 sitting on the floor); a robot that starts lying has not fallen until it has stood.
@@ -176,7 +181,7 @@ def play_on_humanoid(
     tilt_max = p.torso_tilt()
     peak = np.zeros(len(ids))
     for k in range(1, n_ticks + 1):
-        player.advance(k * BOARD_TICK - BOARD_TICK)  # the goals due at the tick's start
+        player.advance(k * BOARD_TICK)  # tick k's goals act over the k-th 8 ms
         if player.compliance is not None:
             for slope in sorted(set(player.compliance.values())):
                 which = [i for i, s in player.compliance.items() if s == slope]
