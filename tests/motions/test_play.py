@@ -98,3 +98,14 @@ def test_lying_the_robot_has_not_fallen_until_it_stood() -> None:
     supine = play_on_humanoid(sit, 1, start="supine", duration=1.5)
     assert supine.final_tilt_deg < 10.0 and supine.final_height < 0.18  # upright, but sitting
     assert supine.stood_at is None and not supine.fell
+
+
+def test_play_writes_a_video(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    import imageio.v3 as iio
+
+    path = tmp_path / "bow.gif"
+    argv = ["motion", "play", "bioloid", "--page", "Bow", "--duration", "0.32"]
+    assert main([*argv, "--video", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["duration"] == pytest.approx(0.32)
+    frames = iio.imread(path, index=None)
+    assert len(frames) >= 5  # 0.32 s at 30 frames a second, a frame every 32 ms of play
