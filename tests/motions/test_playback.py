@@ -153,3 +153,18 @@ def test_the_player_gives_goal_angles_every_board_tick() -> None:
     np.testing.assert_allclose(
         player.compute(200.0), (np.array(STEPS[0].positions[:18]) - 512) * RAD_PER_TICK
     )
+
+
+def test_the_humanoid_player_gives_joint_angles_through_the_robot_data() -> None:
+    from bioloid.motions.stock import READY, load_stock
+    from bioloid.robots import load_humanoid
+
+    robot = load_humanoid()
+    player = MotionPlayer.for_humanoid(load_stock(), "Bow")
+    player.start_from(list(READY))
+    np.testing.assert_allclose(player.compute(0.0), robot.ready_q, atol=1e-12)
+    bowed = player.compute(125 * BOARD_TICK)  # the bow's first step: 1.0 s
+    hips = np.degrees(bowed - robot.ready_q)[10:12]
+    np.testing.assert_allclose(hips, 45.0, atol=0.2)  # both hips flex 45°, q the same way
+    player.compute(100.0)
+    np.testing.assert_allclose(player.compute(100.0), robot.ready_q, atol=1e-12)

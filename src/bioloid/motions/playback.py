@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +35,9 @@ from numpy.typing import NDArray
 from bioloid.errors import InputError, MotionFileError
 from bioloid.motions.mtn import SLOTS, SPEED_ONE, MotionFile, Page
 from bioloid.units import POSITION_CENTER_TICK, RAD_PER_TICK
+
+if TYPE_CHECKING:
+    from bioloid.robots.humanoid import HumanoidRobot
 
 FloatArray = NDArray[np.float64]
 
@@ -280,6 +284,17 @@ class MotionPlayer:
         self.to_angles = to_angles
         self._start: tuple[int, ...] = tuple(motion.page(self.page).steps[0].positions)
         self.reset()
+
+    @classmethod
+    def for_humanoid(
+        cls, motion: MotionFile, page: int | str, robot: object = None
+    ) -> MotionPlayer:
+        """A player whose goals are the humanoid's joint angles ``q`` (rad, ids 1-18), through
+        the robot data's zeros and directions (default: the built-in humanoid)."""
+        from bioloid.robots import load_humanoid
+
+        body = load_humanoid() if robot is None else robot
+        return cls(motion, page, ids=tuple(body.servo_ids), to_angles=body.ticks_to_q)
 
     def start_from(self, present: Sequence[int]) -> None:
         """Play from the present pose: ``present`` ticks of :attr:`ids` (others stay at the
