@@ -287,7 +287,7 @@ class MotionPlayer:
 
     @classmethod
     def for_humanoid(
-        cls, motion: MotionFile, page: int | str, robot: object = None
+        cls, motion: MotionFile, page: int | str, robot: HumanoidRobot | None = None
     ) -> MotionPlayer:
         """A player whose goals are the humanoid's joint angles ``q`` (rad, ids 1-18), through
         the robot data's zeros and directions (default: the built-in humanoid)."""
