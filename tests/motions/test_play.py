@@ -69,7 +69,7 @@ def test_play_refuses_bad_input(tmp_path, capsys: pytest.CaptureFixture[str]) ->
         ([*base, "Bow", "--from", "sideways"], "--from must be one of standing, prone, supine"),
         ([*base, "Dance"], "no page named 'Dance'"),
         ([*base, "Bow", "--plant", "planar"], "--plant must be 'mujoco'"),
-        ([*base, "Bow", "--html", str(tmp_path / "a.html")], "--html draws planar chain robots"),
+        ([*base, "Bow", "--html", str(tmp_path / "a.png")], "unsupported page format '.png'"),
         ([*base, "Bow", "--duration", "-1"], "--duration must be a positive number"),
     ]:
         assert main(argv) == 2, argv
@@ -109,3 +109,12 @@ def test_play_writes_a_video(tmp_path, capsys: pytest.CaptureFixture[str]) -> No
     assert json.loads(capsys.readouterr().out)["duration"] == pytest.approx(0.32)
     frames = iio.imread(path, index=None)
     assert len(frames) >= 5  # 0.32 s at 30 frames a second, a frame every 32 ms of play
+
+
+def test_play_writes_a_3d_page(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "bow.html"
+    argv = ["motion", "play", "bioloid", "--page", "Bow", "--duration", "0.32"]
+    assert main([*argv, "--html", str(path), "--json"]) == 0
+    capsys.readouterr()
+    text = path.read_text(encoding="utf-8")
+    assert "<title>bioloid motion Bow</title>" in text and text.count('"name":"0.') >= 2

@@ -209,7 +209,7 @@ def play(
     ),
     plant: str = typer.Option("mujoco", "--plant", help="The simulated humanoid: mujoco."),
     video: str | None = typer.Option(None, "--video", help="Write a video (.mp4 or .gif)."),
-    html: str | None = typer.Option(None, "--html", help="A 3D web page (not for the humanoid)."),
+    html: str | None = typer.Option(None, "--html", help="Write a 3D web page of the run."),
     port: str | None = typer.Option(
         None, "--port", help="Play through the bus: a serial port, pty or socket://HOST:PORT."
     ),
@@ -240,9 +240,9 @@ def play(
     if plant != "mujoco":
         raise InputError(f"--plant must be 'mujoco' (the humanoid's), got {plant!r}")
     if html is not None:
-        raise InputError(
-            "--html draws planar chain robots (the gymnast) only; use --video for the humanoid"
-        )
+        from bioloid.viz.html import check_html_path
+
+        check_html_path(html)
     if video is not None:
         from bioloid.viz.video import check_video_path
 
@@ -253,12 +253,18 @@ def play(
     if start not in STARTS:
         raise InputError(f"--from must be one of {', '.join(STARTS)}, got {start!r}")
     body = HumanoidPlant(start=start)  # type: ignore[arg-type]
-    frames: list[Any] | None = [] if video else None
+    frames: list[Any] | None = [] if (video or html) else None
     outcome = play_on_humanoid(
         motion, page, start=start, duration=duration, plant=body, qpos=frames, reset=False
     )
     if video is not None and frames is not None:
         _video(frames, body, 4, video, page)
+    if html is not None and frames is not None:
+        from bioloid.motions.playback import BOARD_TICK
+        from bioloid.viz.humanoid_page import write_humanoid_html
+
+        times = [(k + 1) * 4 * BOARD_TICK for k in range(len(frames))]
+        write_humanoid_html(body.model, frames, times, html, title=f"bioloid motion {page}")
     data = outcome.to_json()
     if json_out:
         emit_json(data)
