@@ -25,6 +25,7 @@ from bioloid.cli import (
     experiment_cmd,
     identify_cmd,
     model,
+    motion_cmd,
     report_cmd,
     robustness_cmd,
     run_cmd,
@@ -88,6 +89,11 @@ GROUPS: tuple[tuple[str, str, tuple[Register, ...]], ...] = (
         (simulate_cmd.register, swingup_cmd.register),
     ),
     ("report", "Reports that reproduce the thesis.", (report_cmd.register,)),
+    (
+        "motion",
+        "RoboPlus Motion (.mtn) pages: show a file, play a page, record one.",
+        (motion_cmd.register,),
+    ),
     (
         "run",
         "Run a controller against a robot through the bus (virtual or real).",

@@ -8,14 +8,12 @@ with (:meth:`ChainRobot.view`).
 
 from __future__ import annotations
 
+from bioloid.robots.humanoid import HumanoidBlock, HumanoidRobot, load_humanoid
 from bioloid.robots.model import (
     ChainRobot,
-    HumanoidBlock,
-    HumanoidRobot,
     JointData,
     LinkData,
     load_chain_robot,
-    load_humanoid,
     robot_names,
 )
 
