@@ -45,8 +45,44 @@ def _norm(key: str) -> str:
     return key.strip().replace("-", "_")
 
 
+OptionType = str
+"""The kind of value an option takes in an experiment file: ``"float"`` (a number),
+``"int"`` (an integer), ``"bool"`` (``true``/``false``), ``"str"`` (a string) or
+``"numbers"`` (a string of comma-separated numbers, or a TOML array of numbers)."""
+
+_KINDS: dict[str, str] = {
+    "float": "a number",
+    "int": "an integer",
+    "bool": "true or false (a TOML boolean, not a string)",
+    "str": "a string",
+    "numbers": "a TOML array of numbers or a string of comma-separated numbers",
+}
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_type(where: str, key: str, value: Any, kind: str) -> Any:
+    ok = {
+        "float": _is_number(value),
+        "int": isinstance(value, int) and not isinstance(value, bool),
+        "bool": isinstance(value, bool),
+        "str": isinstance(value, str),
+        "numbers": isinstance(value, str)
+        or (isinstance(value, list) and all(_is_number(v) for v in value)),
+    }.get(kind, True)
+    if not ok:
+        raise ConfigError(f"{where}: option {key!r} must be {_KINDS[kind]}, got {value!r}")
+    return float(value) if kind == "float" else value
+
+
 def load_config(
-    path: str | Path, allowed: Iterable[str], section: str | None = None
+    path: str | Path,
+    allowed: Iterable[str],
+    section: str | None = None,
+    *,
+    types: Mapping[str, OptionType] | None = None,
 ) -> dict[str, Any]:
     """Read the options of an experiment file.
 
@@ -59,6 +95,10 @@ def load_config(
     section
         Read the options from the table ``[section]`` when the file has one (one file can
         then hold the options of several commands); otherwise from the top level.
+    types
+        The kind of value each option takes (:data:`OptionType`, by the name spelled as in
+        ``allowed``); a value of another type is refused, naming the option, the value and
+        the kind expected. Options not listed are not checked.
 
     Returns
     -------
@@ -69,8 +109,9 @@ def load_config(
     ------
     ConfigError
         (an :class:`~bioloid.errors.InputError`) if the file does not exist or cannot be
-        read, is not valid TOML (the message gives the line), or sets an option that is not
-        in ``allowed`` (the message names it and lists the allowed ones).
+        read, is not valid TOML (the message gives the line), sets an option that is not
+        in ``allowed`` (the message names it and lists the allowed ones), or one of the wrong
+        type (``types``).
 
     Examples
     --------
@@ -108,7 +149,8 @@ def load_config(
             raise ConfigError(f"{where}: unknown option {key!r}; allowed options: {choices}")
         if name in out:
             raise ConfigError(f"{where}: option {key!r} is set twice")
-        out[name] = value
+        kind = (types or {}).get(name)
+        out[name] = value if kind is None else _check_type(where, key, value, kind)
     return out
 
 

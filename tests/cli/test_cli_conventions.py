@@ -141,8 +141,9 @@ def test_config_files_take_every_option_a_flag_has(path, cmd, tmp_path, monkeypa
     class _Stop(Exception):
         pass
 
-    def spy(file, allowed, section=None):  # stands in for load_config, records `allowed`
+    def spy(file, allowed, section=None, *, types=None):  # stands in for load_config
         seen["allowed"] = {a.replace("-", "_") for a in allowed}
+        seen["typed"] = {a.replace("-", "_") for a in (types or {})}
         raise _Stop
 
     monkeypatch.setattr(bioloid.config, "load_config", spy)
@@ -159,3 +160,5 @@ def test_config_files_take_every_option_a_flag_has(path, cmd, tmp_path, monkeypa
     }
     missing = flags - seen["allowed"]
     assert not missing, f"`bioloid {' '.join(path)} --config` cannot set {sorted(missing)}"
+    untyped = flags - seen["typed"]  # a value of the wrong type must be refused, not used
+    assert not untyped, f"`bioloid {' '.join(path)} --config` does not check {sorted(untyped)}"

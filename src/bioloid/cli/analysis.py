@@ -10,11 +10,16 @@ import typer
 from bioloid.cli.common import console, emit_json, to_jsonable
 from bioloid.control.lqr import dlqr, lqr
 from bioloid.dynamics import LinearModel, PlanarChain, linearize
+from bioloid.dynamics.linear import check_analysis_size
+from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 
 
 def _model(robot: str, view: str) -> LinearModel:
+    if view not in ("controller", "real"):
+        raise InputError(f"--view {view!r}: expected 'controller' or 'real'")
     r = load_chain_robot(robot)
+    check_analysis_size(r.n, f"robot {robot}")
     return linearize(PlanarChain(r.view("real" if view == "real" else "controller")))
 
 

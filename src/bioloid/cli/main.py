@@ -104,9 +104,10 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM during a pool (simulation.workers)
+        signum = int(getattr(exc, "signum", 2))
+        print("interrupted" if signum == 2 else f"stopped (signal {signum})", file=sys.stderr)
+        return 128 + signum
     return rv if isinstance(rv, int) else 0
 
 

@@ -38,6 +38,16 @@ _OPTION_NAMES = {
     "html",
 }
 
+# the kind of value each option takes in an experiment file (bioloid.config.OptionType)
+_OPTION_TYPES = {
+    **dict.fromkeys(("duration", "ts", "deadzone", "bar_friction"), "float"),
+    "seed": "int",
+    **dict.fromkeys(("friction", "encoder", "gyro"), "bool"),
+    **dict.fromkeys(("scenario", "controller", "plant", "plot", "out", "video", "html"), "str"),
+    "compensation": "numbers",
+    "x0": "numbers",
+}
+
 
 def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
     try:
@@ -64,7 +74,7 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
     if opts.get("controller") is not None:
         from bioloid.control.registry import CONTROLLERS
 
-        if opts["controller"] not in CONTROLLERS:
+        if not isinstance(opts["controller"], str) or opts["controller"] not in CONTROLLERS:
             raise InputError(
                 f"unknown controller {opts['controller']!r}; expected one of {sorted(CONTROLLERS)}"
             )
@@ -72,16 +82,16 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
         duration=opts.get("duration"),
         controller=opts.get("controller"),
         ts=opts.get("ts"),
-        compensation=None if comp is None else _compensation(str(comp)),
+        compensation=None
+        if comp is None
+        else (_compensation(comp) if isinstance(comp, str) else tuple(comp)),
         deadzone=opts.get("deadzone"),
         friction=True if opts.get("bar_friction") is not None else opts.get("friction"),
         bar_friction=opts.get("bar_friction"),
         encoder=opts.get("encoder"),
         gyro=opts.get("gyro"),
         plant=opts.get("plant"),
-        x0=None
-        if x0 is None
-        else (_floats(x0, 6, "--x0") if isinstance(x0, str) else tuple(float(v) for v in x0)),
+        x0=None if x0 is None else (_floats(x0, 6, "--x0") if isinstance(x0, str) else tuple(x0)),
     )
     outputs = {k: opts.get(k) for k in ("plot", "out", "video", "html")}
     for path in outputs.values():
@@ -102,7 +112,7 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
         from bioloid.viz.html import check_html_path
 
         check_html_path(Path(outputs["html"]))
-    seed = int(opts.get("seed") or 0)
+    seed = opts.get("seed") or 0
     result = run_scenario(sc, seed=seed)
     traj, out = result.trajectory, result.outcome
     if outputs["out"] is not None:
@@ -235,7 +245,8 @@ def register(app: typer.Typer) -> None:
         if config is not None:
             from bioloid.config import load_config
 
-            for k, v in load_config(Path(config), _OPTION_NAMES, section="simulate").items():
+            types = _OPTION_TYPES
+            for k, v in load_config(Path(config), _OPTION_NAMES, "simulate", types=types).items():
                 if opts.get(k) is None:
                     opts[k] = v
         _run_handstand(opts, json_out)

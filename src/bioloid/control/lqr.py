@@ -40,14 +40,44 @@ class LQRResult:
         return float(x @ self.S @ x)
 
 
+MAX_WEIGHT = 1e12
+"""The largest |entry| of Q or R that :func:`lqr` and :func:`dlqr` accept.
+
+Measured on the gymnast's model with R = I: from Q = 1e12·I the slow closed-loop poles of
+``solve_continuous_are`` lose digits (-0.93 for -1.00), at 1e16·I its answer no longer
+stabilises (a pole at +7.7), and 1e300 makes it fail with overflow warnings.
+"""
+
+
+def _show(w: FloatArray) -> str:
+    return f"{w[0, 0]:g}" if w.shape == (1, 1) else str(w.tolist())
+
+
+def _qr(q: ArrayLike, r: ArrayLike) -> str:
+    qa, ra = np.atleast_2d(np.asarray(q, dtype=float)), np.atleast_2d(np.asarray(r, dtype=float))
+    return f"Q = {_show(qa)}, R = {_show(ra)}"
+
+
 def _weights(
     a: FloatArray, b: FloatArray, q: ArrayLike, r: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
     m, l_in = b.shape
     if a.shape != (m, m):
         raise InputError(f"A must be square with {m} rows like B, got shape {a.shape}")
+    if l_in == 0:
+        raise InputError(
+            "B has no columns: the model has no actuated joint; an LQR needs at least one input"
+        )
     qm = np.atleast_2d(np.asarray(q, dtype=float))
     rm = np.atleast_2d(np.asarray(r, dtype=float))
+    for name, w in (("Q", qm), ("R", rm)):
+        if not np.all(np.isfinite(w)):
+            raise InputError(f"{name} must be finite, got {_show(w)}")
+        if np.abs(w).max(initial=0.0) > MAX_WEIGHT:
+            raise InputError(
+                f"{name} = {_show(w)} is too large; expected weights of at most {MAX_WEIGHT:g} "
+                "(the Riccati equation overflows double precision beyond)"
+            )
     if qm.shape == (1, 1):
         qm = qm[0, 0] * np.eye(m)
     if rm.shape == (1, 1):
@@ -87,9 +117,14 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
     b = np.asarray(B, dtype=float)
     qm, rm = _weights(a, b, Q, R)
     try:
-        s = scipy.linalg.solve_continuous_are(a, b, qm, rm)
+        with np.errstate(all="ignore"):
+            s = scipy.linalg.solve_continuous_are(a, b, qm, rm)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise InputError(f"no stabilising LQR solution for these A, B, Q, R: {exc}") from None
+        raise InputError(
+            f"no stabilising LQR solution for these A, B and {_qr(Q, R)}: {exc}"
+        ) from None
+    if not np.all(np.isfinite(s)):
+        raise InputError(f"no finite LQR solution for these A, B and {_qr(Q, R)}")
     k = np.linalg.solve(rm, b.T @ s)
     poles = np.linalg.eigvals(a - b @ k)
     return LQRResult(K=k, S=s, closed_loop_poles=poles[np.argsort(poles.real)], ts=None)
@@ -113,9 +148,14 @@ def dlqr(
     b = np.asarray(Bd, dtype=float)
     qm, rm = _weights(a, b, Q, R)
     try:
-        s = scipy.linalg.solve_discrete_are(a, b, qm, rm)
+        with np.errstate(all="ignore"):
+            s = scipy.linalg.solve_discrete_are(a, b, qm, rm)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise InputError(f"no stabilising DLQR solution for these A, B, Q, R: {exc}") from None
+        raise InputError(
+            f"no stabilising DLQR solution for these A, B and {_qr(Q, R)}: {exc}"
+        ) from None
+    if not np.all(np.isfinite(s)):
+        raise InputError(f"no finite DLQR solution for these A, B and {_qr(Q, R)}")
     k = np.linalg.solve(b.T @ s @ b + rm, b.T @ s @ a)
     poles = np.linalg.eigvals(a - b @ k)
     return LQRResult(K=k, S=s, closed_loop_poles=poles[np.argsort(np.abs(poles))], ts=ts)

@@ -20,6 +20,32 @@ from bioloid.errors import InputError, ModelError
 FloatArray = NDArray[np.float64]
 
 
+MAX_ANALYSIS_LINKS = 200
+"""The largest chain ``bioloid linearize`` and ``bioloid lqr`` analyse (links).
+
+Measured on the 2-core development machine (docs/cli.md): ``lqr`` takes 1 s at 50 links,
+1.5-2 s at 100 and 17-21 s at 200 (the QZ step of the Riccati solver grows as n³);
+``linearize`` with its rank tests 5 s and 0.6 GB at 200, and at 500 102 s and 7.9 GB before
+the SVD of its 1,000 × 499,000 reachability matrix fails.
+"""
+
+
+def check_analysis_size(n: int, what: str = "the chain") -> None:
+    """Refuse a chain of more than :data:`MAX_ANALYSIS_LINKS` links for the analysis commands.
+
+    Raises
+    ------
+    InputError
+        Naming ``n`` and the limit.
+    """
+    if n > MAX_ANALYSIS_LINKS:
+        raise InputError(
+            f"{what} has {n} links; linearize and lqr accept at most {MAX_ANALYSIS_LINKS} "
+            "(the Riccati and rank computations grow as n³: about 20 s at 200 links, "
+            "minutes and gigabytes beyond)"
+        )
+
+
 def _check_ts(ts: float) -> float:
     if not isinstance(ts, (int, float)) or isinstance(ts, bool) or not np.isfinite(ts) or ts <= 0:
         raise InputError(f"sample time Ts must be a positive number of seconds, got {ts!r}")
@@ -122,7 +148,15 @@ def c2d(model: LinearModel, ts: float) -> LinearModel:
     aug = np.zeros((m + l_in, m + l_in))
     aug[:m, :m] = model.A
     aug[:m, m:] = model.B
-    ex = scipy.linalg.expm(aug * ts)
+    with np.errstate(all="ignore"):
+        ex = scipy.linalg.expm(aug * ts)
+    if not np.all(np.isfinite(ex)):
+        fastest = float(np.max(np.linalg.eigvals(model.A).real, initial=0.0))
+        limit = f"below {700.0 / fastest:.3g} s" if fastest > 0 else "a smaller one"
+        raise InputError(
+            f"sample time Ts = {ts:g} s: the ZOH model e^(A·Ts) overflows double precision "
+            f"(fastest unstable pole {fastest:.3g} 1/s); expected Ts {limit}"
+        )
     return LinearModel(
         A=ex[:m, :m],
         B=ex[:m, m:],

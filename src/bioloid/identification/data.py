@@ -69,6 +69,11 @@ class IOData:
     t: FloatArray | None = None
 
 
+STEP_TOLERANCE = 0.1
+"""The largest deviation of one step of a ``t`` column from its median, as a fraction of it,
+that :func:`read_io_data` takes as evenly sampled (logged wall-clock times jitter)."""
+
+
 def read_io_data(
     path: str | Path, input_name: str = "u", output_name: str = "y", ts: float | None = None
 ) -> IOData:
@@ -77,9 +82,16 @@ def read_io_data(
     Raises
     ------
     InputError
-        A missing column (the message lists those present), NaNs (first row named), no
-        sample time, or a ``t`` column that is not evenly increasing.
+        The same column as input and output, a missing column (the message lists those
+        present), NaNs (first row named), no sample time, or a ``t`` column that is not
+        evenly increasing (a step more than :data:`STEP_TOLERANCE` off the median: the
+        message names the row and the deviation).
     """
+    if input_name == output_name:
+        raise InputError(
+            f"the input and output columns are both {input_name!r}; expected two different "
+            "columns (--input and --output)"
+        )
     cols = read_csv_columns(path)
     for name in (input_name, output_name):
         if name not in cols:
@@ -107,10 +119,14 @@ def read_io_data(
         step = float(f"{float(np.median(d)):.9g}")  # the logged times carry rounding
         if not step > 0 or np.any(d <= 0):
             raise InputError(f"{path}: column 't' must increase strictly")
-        if np.max(np.abs(d - step)) > 0.5 * step:
+        dev = np.abs(d - step)
+        worst = int(np.argmax(dev))
+        if dev[worst] > STEP_TOLERANCE * step:
             raise InputError(
-                f"{path}: column 't' is not evenly sampled (steps {d.min():g}..{d.max():g} s); "
-                "give --ts"
+                f"{path}: column 't' is not evenly sampled: the step before data row {worst + 2} "
+                f"is {d[worst]:.6g} s, {dev[worst]:.3g} s off the median step {step:.6g} s "
+                f"(more than {STEP_TOLERANCE:.0%}); expected evenly spaced times: resample the "
+                "data, or give --ts to take the rows as evenly spaced"
             )
     else:
         raise InputError(f"{path}: no 't' column; give the sample time with --ts")

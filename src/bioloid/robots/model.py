@@ -48,6 +48,28 @@ def _number(where: str, name: str, value: Any) -> float:
     return float(value)
 
 
+def _nonnegative(where: str, name: str, value: Any, unit: str = "") -> float:
+    v = _number(where, name, value)
+    if v < 0:
+        raise ModelError(f"{where}: {name} must be >= 0{unit}, got {value!r}")
+    return v
+
+
+def _vector3(where: str, name: str, value: Any) -> FloatArray:
+    ok = isinstance(value, list) and len(value) == 3
+    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    if not ok or not all(math.isfinite(v) for v in value):
+        raise ModelError(f"{where}: {name} must be 3 finite numbers [x, y, z] (m), got {value!r}")
+    return np.asarray(value, dtype=float)
+
+
+def _table(where: str, data: dict[str, Any], key: str) -> dict[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ModelError(f"{where}: {key} must be a table [{key}], got {value!r}")
+    return value
+
+
 def _inertia(where: str, value: Any) -> FloatArray:
     try:
         t = np.asarray(value, dtype=float)
@@ -82,6 +104,11 @@ def _read_toml(path: Path | None, text: str | None, label: str) -> dict[str, Any
         raise ConfigError(f"robot file {label!s} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"robot file {label!s} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"robot file {label!s} is not UTF-8 text (byte {exc.object[exc.start]:#04x} "
+            f"at offset {exc.start}); expected a UTF-8 TOML file"
+        ) from None
     except OSError as exc:
         raise ConfigError(f"robot file {label!s} cannot be read: {exc.strerror}") from None
 
@@ -379,7 +406,10 @@ def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
         n_j = len(joints_raw) if isinstance(joints_raw, list) else joints_raw
         raise ModelError(f"{where}: needs one [[joints]] table per link ({len(links)}), got {n_j}")
     joints: list[JointData] = []
+    seen_ids: dict[int, str] = {}
     for i, raw in enumerate(joints_raw):
+        if not isinstance(raw, dict):
+            raise ModelError(f"{where}: joints[{i}] must be a table, got {raw!r}")
         name = str(raw.get("name", links[i].joint))
         jw = f"{where}, joint {name!r}"
         lower = math.radians(_number(jw, "lower_deg", raw.get("lower_deg", -360.0)))
@@ -390,15 +420,27 @@ def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
         if friction < 0:
             raise ModelError(f"{jw}: friction must be non-negative, got {friction!r}")
         servos = raw.get("servos", 0)
-        if not isinstance(servos, int) or servos < 0:
+        if not isinstance(servos, int) or isinstance(servos, bool) or servos < 0:
             raise ModelError(f"{jw}: servos must be a non-negative integer, got {servos!r}")
         ids = raw.get("servo_ids", [])
-        if not isinstance(ids, list) or not all(isinstance(v, int) and 0 <= v <= 253 for v in ids):
+        if not isinstance(ids, list) or not all(
+            isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 253 for v in ids
+        ):
             raise ModelError(f"{jw}: servo_ids must be a list of ids 0..253, got {ids!r}")
+        for sid in ids:
+            if sid in seen_ids:
+                raise ModelError(
+                    f"{jw}: servo id {sid} is already used by joint {seen_ids[sid]!r}; "
+                    "expected every servo id once"
+                )
+            seen_ids[sid] = name
+        actuated = raw.get("actuated", i > 0)
+        if not isinstance(actuated, bool):
+            raise ModelError(f"{jw}: actuated must be true or false, got {actuated!r}")
         joints.append(
             JointData(
                 name=name,
-                actuated=bool(raw.get("actuated", i > 0)),
+                actuated=actuated,
                 lower=lower,
                 upper=upper,
                 friction=friction,
@@ -409,18 +451,28 @@ def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
     gravity = _number(where, "gravity", data.get("gravity", 9.81))
     if gravity < 0:
         raise ModelError(f"{where}: gravity must be >= 0, got {gravity!r}")
-    bar = data.get("bar", {})
-    gyro = data.get("gyro", {})
+    bar, gyro = _table(where, data, "bar"), _table(where, data, "gyro")
+    bar_position = _vector3(f"{where}, [bar]", "position", bar.get("position", [0.0, 0.0, 0.0]))
+    if "friction" in bar:  # documentation of the hands' joint friction; must still be physical
+        _nonnegative(f"{where}, [bar]", "friction", bar["friction"], " N·m·s/rad")
+    gyro_body = gyro.get("body")
+    names = [lk.name for lk in links]
+    if gyro_body is not None and gyro_body not in names:
+        raise ModelError(
+            f"{where}, [gyro]: body {gyro_body!r} is not a link of the robot; expected one of "
+            f"{names}"
+        )
+    resolution = _positive(f"{where}, [gyro]", "resolution_deg_s", gyro.get("resolution_deg_s", 10))
     return ChainRobot(
         name=str(data.get("name", label)),
         description=str(data.get("description", "")),
         gravity=gravity,
         links=tuple(links),
         joints=tuple(joints),
-        bar_position=np.asarray(bar.get("position", [0.0, 0.0, 0.0]), dtype=float),
-        bar_radius=float(bar.get("radius", 0.005)),
-        gyro_body=gyro.get("body"),
-        gyro_resolution=math.radians(float(gyro.get("resolution_deg_s", 10.0))),
+        bar_position=bar_position,
+        bar_radius=_positive(f"{where}, [bar]", "radius", bar.get("radius", 0.005)),
+        gyro_body=gyro_body,
+        gyro_resolution=math.radians(resolution),
         source=label,
     )
 

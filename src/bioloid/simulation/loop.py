@@ -100,6 +100,39 @@ def _steps(ts: float, h: float) -> int:
     return int(k)
 
 
+MAX_LOG_BYTES = 1 << 30
+"""The most memory (bytes) the logs of one :func:`simulate` run may take: 1 GiB."""
+
+
+def check_log_memory(duration: float, ts: float, n: int, n_inputs: int) -> int:
+    """The bytes the logs of a run take; refuse a run whose logs exceed :data:`MAX_LOG_BYTES`.
+
+    Parameters
+    ----------
+    duration, ts
+        Simulated time and controller sample time (s).
+    n, n_inputs
+        Number of joints and of actuated joints.
+
+    Raises
+    ------
+    InputError
+        Naming the duration, the memory it would take, the limit and the longest duration
+        that fits.
+    """
+    per_sample = 8 * (1 + 2 * n + 2 * n_inputs)
+    samples = math.floor(duration / ts + 1e-9) + 1
+    need = samples * per_sample
+    if need > MAX_LOG_BYTES:
+        longest = (MAX_LOG_BYTES // per_sample - 1) * ts
+        raise InputError(
+            f"duration {duration:g} s at Ts = {ts:g} s is {samples:,} samples: its logs would "
+            f"take {need / 2**30:.3g} GiB, above the limit of {MAX_LOG_BYTES / 2**30:g} GiB; "
+            f"expected a duration of at most {longest:.4g} s"
+        )
+    return need
+
+
 def simulate(
     plant: Plant,
     controller: Controller,
@@ -153,10 +186,13 @@ def simulate(
     n = robot.n
     ts = float(controller.ts)
     k_sub = _steps(ts, plant.h)
+    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     n_samples = math.floor(duration / ts + 1e-9)
     if n_samples < 1:
         raise InputError(f"duration {duration!r} s is shorter than the sample time {ts!r} s")
     act_mask = np.array([j.actuated for j in robot.joints])
+    check_log_memory(duration, ts, n, int(act_mask.sum()))
     if actuator is None:
         actuator = IdealActuator([max(j.servos, 1) * 1.0 for j in robot.joints if j.actuated])
     limit = np.asarray(getattr(actuator, "limit", np.full(int(act_mask.sum()), np.inf)))

@@ -32,7 +32,6 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Literal, TypeVar
@@ -49,6 +48,7 @@ from bioloid.simulation.hangtest import plant_controller
 from bioloid.simulation.loop import FALL_ANGLE, SimResult, simulate
 from bioloid.simulation.plants import Plant, make_plant
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.simulation.workers import map_jobs, stop_on_signals
 
 FloatArray = NDArray[np.float64]
 Engine = Literal["local", "dask"]
@@ -576,23 +576,10 @@ def _map_local(
     each: Callable[[_T], None] | None = None,
 ) -> list[_T]:
     """``fn(*job)`` for every job, returned in the jobs' order: in this process for one
-    worker, else on a ``ProcessPoolExecutor``; ``each(result)`` is called in this process
-    as each job finishes (in any order)."""
-    if workers == 1:
-        out: list[_T] = []
-        for job in jobs:
-            out.append(fn(*job))
-            if each:
-                each(out[-1])
-        return out
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futs = {pool.submit(fn, *job): k for k, job in enumerate(jobs)}
-        got: dict[int, _T] = {}
-        for fut in as_completed(futs):
-            got[futs[fut]] = fut.result()
-            if each:
-                each(got[futs[fut]])
-    return [got[k] for k in range(len(jobs))]
+    worker, else on worker processes; ``each(result)`` is called in this process as each
+    job finishes (in any order). Ctrl-C and SIGTERM stop it within a second, keeping what
+    ``each`` was given (:func:`bioloid.simulation.workers.map_jobs`)."""
+    return map_jobs(fn, jobs, workers, each)
 
 
 def _summary(name: str, rs: Sequence[SampleResult]) -> ControllerSummary:
@@ -774,14 +761,20 @@ def _map_dask(
     ``each(result)`` is called in this process as each job finishes (in any order)."""
     from distributed import as_completed as dask_completed
 
-    with dask_client(workers, client) as cl:
+    with dask_client(workers, client) as cl, stop_on_signals() as guard:
         futs = [cl.submit(fn, *job, pure=False) for job in jobs]
         where = {f.key: k for k, f in enumerate(futs)}
         got: dict[int, _T] = {}
-        for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
-            got[where[fut.key]] = fut.result()
-            if each:
-                each(got[where[fut.key]])
+        try:
+            for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
+                got[where[fut.key]] = fut.result()
+                if each:
+                    with guard.protect():
+                        each(got[where[fut.key]])
+        except BaseException:
+            guard.hold()  # cancel what is queued or running; the client and cluster close
+            cl.cancel(futs)
+            raise
     return [got[k] for k in range(len(jobs))]
 
 

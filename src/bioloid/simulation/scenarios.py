@@ -40,6 +40,21 @@ from bioloid.simulation.sensors import SensorConfig
 #: The state x0 = [q1 − π/2, q2, q3, q̇1, q̇2, q̇3] every scenario starts from.
 DEFAULT_X0 = (0.05, 0.0, 0.0, 0.0, 0.0, 0.0)
 
+MAX_TS = 1.0
+"""The longest controller sample time a scenario accepts (s)."""
+
+MAX_X0_RATE = 100.0
+"""The largest initial joint rate a scenario accepts (rad/s); the AX-12 turns at most ~12."""
+
+
+def _is_real(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _real(name: str, v: object) -> None:
+    if not _is_real(v):
+        raise InputError(f"{name} must be a number, got {v!r}")
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -93,8 +108,16 @@ class Scenario:
     thesis_outcome: str = ""
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.ts) and self.ts > 0):
-            raise InputError(f"ts must be a positive sample time (s), got {self.ts!r}")
+        for name in ("ts", "duration", "deadzone"):
+            _real(name, getattr(self, name))
+        for name in ("encoder", "gyro", "friction"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.ts) and 0 < self.ts <= MAX_TS):
+            raise InputError(
+                f"ts must be a sample time in (0, {MAX_TS:g}] s, got {self.ts!r} "
+                "(a balance loop sampled slower than once a second is not a controller)"
+            )
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise InputError(
                 f"duration must be a positive number of seconds, got {self.duration!r}"
@@ -107,10 +130,18 @@ class Scenario:
             raise InputError(f"bar_friction must be >= 0 N·m·s/rad, got {self.bar_friction!r}")
         if self.plant not in ("planar", "mujoco"):
             raise InputError(f"plant must be 'planar' or 'mujoco', got {self.plant!r}")
-        x0 = tuple(float(v) for v in self.x0)
-        if len(x0) != 6 or not all(math.isfinite(v) for v in x0):
+        if self.bar_friction is not None:
+            _real("bar_friction", self.bar_friction)
+        x0 = tuple(self.x0) if isinstance(self.x0, (list, tuple)) else ()
+        if len(x0) != 6 or not all(_is_real(v) and math.isfinite(v) for v in x0):
             raise InputError(
                 f"x0 must be 6 finite numbers [q1-π/2, q2, q3, q̇1, q̇2, q̇3], got {self.x0!r}"
+            )
+        x0 = tuple(float(v) for v in x0)
+        if max(abs(v) for v in x0[:3]) > math.pi or max(abs(v) for v in x0[3:]) > MAX_X0_RATE:
+            raise InputError(
+                f"x0 must hold angles within ±π rad and rates within ±{MAX_X0_RATE:g} rad/s, "
+                f"got {list(x0)}"
             )
         object.__setattr__(self, "x0", x0)
         if not isinstance(self.compensation, str):
