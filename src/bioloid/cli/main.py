@@ -104,10 +104,16 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM during a pool (simulation.workers)
-        signum = int(getattr(exc, "signum", 2))
-        print("interrupted" if signum == 2 else f"stopped (signal {signum})", file=sys.stderr)
-        return 128 + signum
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    if rv == 130:  # typer turns a KeyboardInterrupt into exit code 130, silently
+        workers = sys.modules.get("bioloid.simulation.workers")
+        signum = workers.last_stop() if workers is not None else None
+        if signum is not None:  # a pool of samples stopped by SIGINT or SIGTERM
+            workers.ignore_until_exit()  # a second signal now changes nothing
+            print("interrupted" if signum == 2 else f"stopped (signal {signum})", file=sys.stderr)
+            return 128 + int(signum)
     return rv if isinstance(rv, int) else 0
 
 

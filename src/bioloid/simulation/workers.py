@@ -8,8 +8,9 @@ What it adds is the way it stops:
   queued jobs are cancelled, the running ones are ended (their workers get SIGTERM, then
   SIGKILL after :data:`GRACE` seconds), and :class:`Stopped` (a ``KeyboardInterrupt``) is
   raised once every worker is gone. What ``each`` was given is kept: the caller checkpoints
-  there. A second signal while it stops is recorded and otherwise ignored, and a signal that
-  arrives while ``each`` runs waits until ``each`` returns, so a checkpoint is never cut.
+  there. A second signal while it stops, or within :data:`ABSORB` seconds after, is ignored,
+  and a signal that arrives while ``each`` runs waits until ``each`` returns, so a
+  checkpoint is never cut. A signal the process was started ignoring stays ignored.
 * **The parent dies without a word** (SIGKILL, an OOM kill): every worker is started with
   Linux's ``PR_SET_PDEATHSIG`` (``prctl`` through ``ctypes``), so the kernel sends it SIGKILL
   when the parent goes. Where ``prctl`` is missing (not Linux), a thread in each worker polls
@@ -44,13 +45,26 @@ from typing import Any, TypeVar, cast
 
 from bioloid.errors import SimulationError
 
-__all__ = ["GRACE", "POLL", "StopGuard", "Stopped", "map_jobs", "stop_on_signals"]
+__all__ = [
+    "ABSORB",
+    "GRACE",
+    "POLL",
+    "StopGuard",
+    "Stopped",
+    "ignore_until_exit",
+    "last_stop",
+    "map_jobs",
+    "stop_on_signals",
+]
 
 GRACE = 0.5
 """Seconds a worker has to end after SIGTERM before it is killed (SIGKILL)."""
 
 POLL = 0.5
 """Seconds between two checks of the parent's pid, where ``prctl`` is not available."""
+
+ABSORB = 5.0
+"""Seconds after a stop during which a further SIGINT or SIGTERM is ignored (harmless)."""
 
 _PR_SET_PDEATHSIG = 1
 
@@ -61,8 +75,22 @@ class Stopped(KeyboardInterrupt):
     """The work was stopped by a signal (``signum``: ``SIGINT`` or ``SIGTERM``)."""
 
     def __init__(self, signum: int) -> None:
+        global _last_stop
         self.signum = signum
+        _last_stop = (signum, time.monotonic())
         super().__init__(f"stopped by {signal.Signals(signum).name}")
+
+
+_last_stop: tuple[int, float] | None = None
+
+
+def last_stop() -> int | None:
+    """The signal that last stopped a pool of this process (:class:`Stopped`), or ``None``.
+
+    For a caller that sees only the ``KeyboardInterrupt`` turned into an exit code (typer
+    returns 130 for both signals): the command line's exit code is then 128 + this.
+    """
+    return None if _last_stop is None else _last_stop[0]
 
 
 class StopGuard:
@@ -108,12 +136,42 @@ def stop_on_signals() -> Iterator[StopGuard]:
     if threading.current_thread() is not threading.main_thread():
         yield guard
         return
-    old = {s: signal.signal(s, guard.handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    # a signal this process was started ignoring (nohup, `cmd &` in a script) stays ignored
+    sigs = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) != signal.SIG_IGN]
+    old = {s: signal.signal(s, guard.handler) for s in sigs}
     try:
         yield guard
     finally:
         for s, h in old.items():
-            signal.signal(s, h)
+            signal.signal(s, _absorb(h) if guard.signum is not None else h)
+
+
+def ignore_until_exit() -> None:
+    """Ignore SIGINT and SIGTERM from now on: for a process that ends after a stop.
+
+    Python restores the default action of the signals it handles when it finalises (and a
+    second SIGTERM would then kill it with status -15); an ignored signal stays ignored.
+    """
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
+
+
+def _absorb(old: Any) -> Any:
+    """A handler that ignores a signal within :data:`ABSORB` s of the stop, then is ``old``."""
+    if old is None:  # set from outside Python: nothing to restore
+        return signal.SIG_DFL
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if _last_stop is not None and time.monotonic() - _last_stop[1] < ABSORB:
+            return  # the second Ctrl-C of an impatient user: the stop is under way
+        signal.signal(signum, old)
+        if callable(old):
+            old(signum, frame)
+        elif old == signal.SIG_DFL:
+            os.kill(os.getpid(), signum)
+
+    return handler
 
 
 def _die_with_parent() -> bool:
