@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     if rv == 130:  # typer turns a KeyboardInterrupt into exit code 130, silently
         workers = sys.modules.get("bioloid.simulation.workers")
         signum = workers.last_stop() if workers is not None else None
-        if signum is not None:  # a pool of samples stopped by SIGINT or SIGTERM
+        if workers is not None and signum is not None:  # a pool stopped by SIGINT/SIGTERM
             workers.ignore_until_exit()  # a second signal now changes nothing
             print("interrupted" if signum == 2 else f"stopped (signal {signum})", file=sys.stderr)
             return 128 + int(signum)
