@@ -274,6 +274,8 @@ def robot_documents(draw: st.DrawFn) -> dict[str, Any]:
     for key in ("gravity", "description"):
         if draw(st.booleans()):
             doc[key] = draw(ANY_VALUE)
+    if draw(st.integers(0, 4)) == 0:  # now and then a table that is not one
+        doc[draw(st.sampled_from(["links", "joints", "bar", "gyro"]))] = draw(ANY_VALUE)
     return doc
 
 

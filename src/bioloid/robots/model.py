@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bioloid.errors import ConfigError, ModelError
+from bioloid.robots._checks import _inertia, _nonnegative, _number, _positive, _table, _vector3
 
 FloatArray = NDArray[np.float64]
 ChainView = Literal["controller", "real"]
@@ -32,66 +33,6 @@ def robot_names() -> tuple[str, ...]:
 
 
 # --------------------------------------------------------------------------- validation
-
-
-def _positive(where: str, name: str, value: Any) -> float:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ModelError(f"{where}: {name} must be a finite number, got {value!r}")
-    if value <= 0:
-        raise ModelError(f"{where}: {name} must be positive, got {value!r}")
-    return float(value)
-
-
-def _number(where: str, name: str, value: Any) -> float:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ModelError(f"{where}: {name} must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _nonnegative(where: str, name: str, value: Any, unit: str = "") -> float:
-    v = _number(where, name, value)
-    if v < 0:
-        raise ModelError(f"{where}: {name} must be >= 0{unit}, got {value!r}")
-    return v
-
-
-def _vector3(where: str, name: str, value: Any) -> FloatArray:
-    ok = isinstance(value, list) and len(value) == 3
-    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-    if not ok or not all(math.isfinite(v) for v in value):
-        raise ModelError(f"{where}: {name} must be 3 finite numbers [x, y, z] (m), got {value!r}")
-    return np.asarray(value, dtype=float)
-
-
-def _table(where: str, data: dict[str, Any], key: str) -> dict[str, Any]:
-    value = data.get(key, {})
-    if not isinstance(value, dict):
-        raise ModelError(f"{where}: {key} must be a table [{key}], got {value!r}")
-    return value
-
-
-def _inertia(where: str, value: Any) -> FloatArray:
-    try:
-        t = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(
-            f"{where}: inertia must be a 3x3 matrix of numbers, got {value!r}"
-        ) from None
-    if t.shape != (3, 3) or not np.all(np.isfinite(t)):
-        raise ModelError(f"{where}: inertia must be a finite 3x3 matrix, got {value!r}")
-    if not np.allclose(t, t.T, rtol=0, atol=1e-12 + 1e-9 * np.abs(t).max()):
-        raise ModelError(f"{where}: inertia must be symmetric, got {t.tolist()}")
-    eig = np.linalg.eigvalsh(t)
-    if eig.min() <= 0:
-        raise ModelError(
-            f"{where}: inertia must be positive definite, got eigenvalues {eig.tolist()}"
-        )
-    a, b, c = eig
-    if a + b < c * (1 - 1e-9):
-        raise ModelError(
-            f"{where}: inertia violates the triangle inequality (principal moments {eig.tolist()})"
-        )
-    return t
 
 
 def _read_toml(path: Path | None, text: str | None, label: str) -> dict[str, Any]:
@@ -370,7 +311,9 @@ class ChainRobot:
 def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
     where = f"robot {label}"
     links_raw = data.get("links")
-    if not isinstance(links_raw, list) or not links_raw:
+    if links_raw is not None and not isinstance(links_raw, list):
+        raise ModelError(f"{where}: links must be [[links]] tables, got {links_raw!r}")
+    if not links_raw:
         raise ModelError(f"{where}: needs at least one [[links]] table (n >= 1), got n = 0")
     links: list[LinkData] = []
     for i, raw in enumerate(links_raw):
