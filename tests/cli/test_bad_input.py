@@ -93,6 +93,14 @@ ROBOTS: dict[str, tuple[Callable[[], bytes], list[str]]] = {
         _edit("actuated = true", 'actuated = "yes"'),
         ["joint 'shoulders': actuated must be true or false", "got 'yes'"],
     ),
+    "a link of 5e14 m": (  # found by tests/cli/test_fuzz.py: numpy's LinAlgError before
+        lambda: (
+            GYMNAST.replace("length = 0.1158", "length = 4.9e14")
+            .replace("gravity = 9.81", "gravity = 0.0")
+            .encode()
+        ),
+        ["mass matrix at the equilibrium is singular", "lengths 0.144 to 4.9e+14 m"],
+    ),
     "no joints": (_no_joints, ["needs one [[joints]] table per link (3), got 0"]),
     "no links": (
         lambda: GYMNAST.split("[[links]]")[0].encode(),
@@ -136,9 +144,11 @@ def test_a_bad_robot_file_is_one_line(
     make, words = ROBOTS[case]
     robot = tmp_path / "robot.toml"
     robot.write_bytes(make())
-    assert_refused(["lqr", str(robot)], [str(robot), *words], capsys)
-    xml = tmp_path / "robot.xml"
-    assert_refused(["model", "export", str(robot), "-o", str(xml)], words, capsys, (xml,))
+    loader = case != "a link of 5e14 m"  # the loader's messages name the file
+    assert_refused(["lqr", str(robot)], [str(robot), *words] if loader else words, capsys)
+    if loader:  # (the export does not invert the mass matrix)
+        xml = tmp_path / "robot.xml"
+        assert_refused(["model", "export", str(robot), "-o", str(xml)], words, capsys, (xml,))
 
 
 def test_lqr_of_a_robot_with_nothing_actuated(

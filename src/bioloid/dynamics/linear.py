@@ -8,6 +8,7 @@ equilibrium (q̇ = 0, q̈ = 0, T·u* = φ(q*)), M q̈ − Φ (q − q*) + D q̇ 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +21,10 @@ from bioloid.errors import InputError, ModelError
 FloatArray = NDArray[np.float64]
 
 
+MAX_CONDITION = 1e13
+"""The largest condition number of the mass matrix :func:`linearize` inverts (the gymnast's
+is 190, a chain of 200 equal links' 1.6e9; beyond 1e13 the inverse has no digit left)."""
+
 MAX_ANALYSIS_LINKS = 200
 """The largest chain ``bioloid linearize`` and ``bioloid lqr`` analyse (links).
 
@@ -28,6 +33,10 @@ Measured on the 2-core development machine (docs/cli.md): ``lqr`` takes 1 s at 5
 ``linearize`` with its rank tests 5 s and 0.6 GB at 200, and at 500 102 s and 7.9 GB before
 the SVD of its 1,000 × 499,000 reachability matrix fails.
 """
+
+
+def _span(v: FloatArray) -> str:
+    return f"{v.min():.3g} to {v.max():.3g}" if v.size > 1 else f"{v[0]:.3g}"
 
 
 def check_analysis_size(n: int, what: str = "the chain") -> None:
@@ -224,7 +233,17 @@ def linearize(
     # ∂g_θ_j/∂θ_j = −(h_j sin θ_j + v_j cos θ_j); g_q = Sᵀ g_θ(Sq)
     dg = -(chain._h * np.sin(th) + chain._v * np.cos(th))
     phi = -(chain.S.T @ np.diag(dg) @ chain.S)
-    m = chain.mass_matrix(q)
+    with np.errstate(all="ignore"):
+        m = chain.mass_matrix(q)
+        cond = float(np.linalg.cond(m)) if np.all(np.isfinite(m)) else math.inf
+    if not cond < MAX_CONDITION:
+        p = chain.params
+        raise ModelError(
+            f"the mass matrix at the equilibrium is singular in double precision (condition "
+            f"number {cond:.3g}, above {MAX_CONDITION:g}); expected links of physical sizes, "
+            f"got lengths {_span(p.length)} m, masses {_span(p.mass)} kg, inertias "
+            f"{_span(p.inertia)} kg·m²"
+        )
     minv = np.linalg.inv(m)
     a = np.zeros((2 * n, 2 * n))
     a[:n, n:] = np.eye(n)
