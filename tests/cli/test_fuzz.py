@@ -22,11 +22,14 @@ import contextlib
 import io
 import math
 import os
+import shutil
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 import tomli_w
 import typer
 from hypothesis import HealthCheck, given, settings
@@ -47,14 +50,23 @@ SKIP = {("bus", "serve"), ("simulate", "swingup")}
 
 WORK = Path(tempfile.mkdtemp(prefix="bioloid-fuzz-"))  # every file a command may write
 
+
+@pytest.fixture(scope="module", autouse=True)
+def _remove_work() -> Iterator[None]:
+    yield
+    shutil.rmtree(WORK, ignore_errors=True)
+
+
 # ---------------------------------------------------------------------------- values
 
 ODD_FLOATS = st.sampled_from([math.nan, math.inf, -math.inf, -1.0, 0.0, 1e300, -1e-300, 1e9])
 FLOATS = ODD_FLOATS | st.floats(-10, 10, allow_nan=False)
 INTS = st.integers(-3, 12) | st.sampled_from([-1, 0, 2**31, 10**12])
+# no "/", and never "." or "..": a text value that is taken as a path stays in WORK
 TEXT = st.text(
-    st.characters(blacklist_categories=("Cs", "Cc"), blacklist_characters="\x00"), max_size=10
-)
+    st.characters(blacklist_categories=("Cs", "Cc"), blacklist_characters="\x00/\\"),
+    max_size=10,
+).filter(lambda t: t.strip() not in (".", ".."))
 # options that decide how long a command works: small or invalid only
 SHORT_FLOATS = st.sampled_from([-1.0, 0.0, math.nan, math.inf, 0.02, 0.05, 0.1])
 SHORT_INTS = st.sampled_from([-1, 0, 1, 2, 3])
@@ -125,8 +137,8 @@ def file_values(name: str) -> st.SearchStrategy[str]:
         st.sampled_from(["a", "b"]),
         st.sampled_from(SUFFIXES),
     )
-    fixed = [str(WORK / "missing" / "x.csv"), str(_io_csv()), str(WORK)]
-    return named | st.sampled_from(fixed) | TEXT
+    fixed = [str(WORK / "missing" / "x.csv"), str(_io_csv()), str(WORK), ""]
+    return named | st.sampled_from(fixed) | TEXT  # TEXT: relative to WORK
 
 
 def robot_values() -> st.SearchStrategy[str]:
@@ -207,8 +219,13 @@ def argv_for(draw: st.DrawFn, path: tuple[str, ...], cmd: Any) -> list[str]:
 
 
 def run(argv: list[str]) -> tuple[int, str, str]:
+    """``main(argv)`` in WORK (a relative output lands there), its output captured."""
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    with (
+        contextlib.chdir(WORK),
+        contextlib.redirect_stdout(out),
+        contextlib.redirect_stderr(err),
+    ):
         rc = main(argv)
     return rc, out.getvalue(), err.getvalue()
 
@@ -360,6 +377,13 @@ def test_fuzz_experiment_files(options: dict[str, Any], section: bool) -> None:
 def test_fuzz_every_command(data: st.DataObject, which: int) -> None:
     path, cmd = COMMANDS[which]
     check(data.draw(argv_for(path, cmd), label=" ".join(path)))
+
+
+def test_the_fuzz_writes_only_in_its_folder() -> None:
+    """A relative output (``report thesis --out x``) lands in WORK, not in the checkout."""
+    check(["model", "export", "gymnast", "-o", "fuzz-export.xml"])
+    assert (WORK / "fuzz-export.xml").is_file()
+    assert not Path("fuzz-export.xml").exists()
 
 
 def test_the_fuzz_reaches_every_command_but_the_skipped() -> None:
