@@ -223,7 +223,8 @@ def _worker_main(conn: Connection, parent: int) -> None:
 
 
 def _end(procs: Sequence[BaseProcess], conns: Sequence[Connection], *, now: bool) -> None:
-    """Let the workers go: ``now`` with SIGTERM (SIGKILL after GRACE), else when idle."""
+    """Let the workers go: ``now`` with SIGTERM (SIGKILL after GRACE), else when idle
+    (SIGKILL for one that has not ended 10 s after it was told)."""
     for c in conns:
         try:
             if not now:
@@ -236,7 +237,7 @@ def _end(procs: Sequence[BaseProcess], conns: Sequence[Connection], *, now: bool
                 p.terminate()
     deadline = time.monotonic() + GRACE
     for p in procs:
-        p.join(max(0.0, deadline - time.monotonic()) if now else None)
+        p.join(max(0.0, deadline - time.monotonic()) if now else 10.0)
         if p.is_alive():
             p.kill()
             p.join(1.0)
