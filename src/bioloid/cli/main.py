@@ -142,6 +142,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    if rv == 130:  # typer turns a KeyboardInterrupt into exit code 130, silently
+        workers = sys.modules.get("bioloid.simulation.workers")
+        signum = workers.last_stop() if workers is not None else None
+        if workers is not None and signum is not None:  # a pool stopped by SIGINT/SIGTERM
+            workers.ignore_until_exit()  # a second signal now changes nothing
+            print("interrupted" if signum == 2 else f"stopped (signal {signum})", file=sys.stderr)
+            return 128 + int(signum)
     return rv if isinstance(rv, int) else 0
 
 

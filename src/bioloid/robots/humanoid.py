@@ -23,14 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError, ModelError
-from bioloid.robots.model import (
-    _BUILTIN_HUMANOIDS,
-    _builtin_text,
-    _inertia,
-    _number,
-    _positive,
-    _read_toml,
-)
+from bioloid.robots._checks import _inertia, _number, _positive
+from bioloid.robots.model import _BUILTIN_HUMANOIDS, _builtin_text, _read_toml
 from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK
 
 FloatArray = NDArray[np.float64]

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from bioloid.dynamics.parameters import ChainParameters, ChainView
 from bioloid.errors import ConfigError, ModelError
+from bioloid.robots._checks import _inertia, _nonnegative, _number, _positive, _table, _vector3
 
 FloatArray = NDArray[np.float64]
 
@@ -34,44 +35,6 @@ def robot_names() -> tuple[str, ...]:
 # --------------------------------------------------------------------------- validation
 
 
-def _positive(where: str, name: str, value: Any) -> float:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ModelError(f"{where}: {name} must be a finite number, got {value!r}")
-    if value <= 0:
-        raise ModelError(f"{where}: {name} must be positive, got {value!r}")
-    return float(value)
-
-
-def _number(where: str, name: str, value: Any) -> float:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ModelError(f"{where}: {name} must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _inertia(where: str, value: Any) -> FloatArray:
-    try:
-        t = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(
-            f"{where}: inertia must be a 3x3 matrix of numbers, got {value!r}"
-        ) from None
-    if t.shape != (3, 3) or not np.all(np.isfinite(t)):
-        raise ModelError(f"{where}: inertia must be a finite 3x3 matrix, got {value!r}")
-    if not np.allclose(t, t.T, rtol=0, atol=1e-12 + 1e-9 * np.abs(t).max()):
-        raise ModelError(f"{where}: inertia must be symmetric, got {t.tolist()}")
-    eig = np.linalg.eigvalsh(t)
-    if eig.min() <= 0:
-        raise ModelError(
-            f"{where}: inertia must be positive definite, got eigenvalues {eig.tolist()}"
-        )
-    a, b, c = eig
-    if a + b < c * (1 - 1e-9):
-        raise ModelError(
-            f"{where}: inertia violates the triangle inequality (principal moments {eig.tolist()})"
-        )
-    return t
-
-
 def _read_toml(path: Path | None, text: str | None, label: str) -> dict[str, Any]:
     try:
         if text is None:
@@ -82,6 +45,11 @@ def _read_toml(path: Path | None, text: str | None, label: str) -> dict[str, Any
         raise ConfigError(f"robot file {label!s} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"robot file {label!s} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"robot file {label!s} is not UTF-8 text (byte {exc.object[exc.start]:#04x} "
+            f"at offset {exc.start}); expected a UTF-8 TOML file"
+        ) from None
     except OSError as exc:
         raise ConfigError(f"robot file {label!s} cannot be read: {exc.strerror}") from None
 
@@ -263,7 +231,9 @@ class ChainRobot:
 def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
     where = f"robot {label}"
     links_raw = data.get("links")
-    if not isinstance(links_raw, list) or not links_raw:
+    if links_raw is not None and not isinstance(links_raw, list):
+        raise ModelError(f"{where}: links must be [[links]] tables, got {links_raw!r}")
+    if not links_raw:
         raise ModelError(f"{where}: needs at least one [[links]] table (n >= 1), got n = 0")
     links: list[LinkData] = []
     for i, raw in enumerate(links_raw):
@@ -299,7 +269,10 @@ def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
         n_j = len(joints_raw) if isinstance(joints_raw, list) else joints_raw
         raise ModelError(f"{where}: needs one [[joints]] table per link ({len(links)}), got {n_j}")
     joints: list[JointData] = []
+    seen_ids: dict[int, str] = {}
     for i, raw in enumerate(joints_raw):
+        if not isinstance(raw, dict):
+            raise ModelError(f"{where}: joints[{i}] must be a table, got {raw!r}")
         name = str(raw.get("name", links[i].joint))
         jw = f"{where}, joint {name!r}"
         lower = math.radians(_number(jw, "lower_deg", raw.get("lower_deg", -360.0)))
@@ -310,15 +283,27 @@ def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
         if friction < 0:
             raise ModelError(f"{jw}: friction must be non-negative, got {friction!r}")
         servos = raw.get("servos", 0)
-        if not isinstance(servos, int) or servos < 0:
+        if not isinstance(servos, int) or isinstance(servos, bool) or servos < 0:
             raise ModelError(f"{jw}: servos must be a non-negative integer, got {servos!r}")
         ids = raw.get("servo_ids", [])
-        if not isinstance(ids, list) or not all(isinstance(v, int) and 0 <= v <= 253 for v in ids):
+        if not isinstance(ids, list) or not all(
+            isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 253 for v in ids
+        ):
             raise ModelError(f"{jw}: servo_ids must be a list of ids 0..253, got {ids!r}")
+        for sid in ids:
+            if sid in seen_ids:
+                raise ModelError(
+                    f"{jw}: servo id {sid} is already used by joint {seen_ids[sid]!r}; "
+                    "expected every servo id once"
+                )
+            seen_ids[sid] = name
+        actuated = raw.get("actuated", i > 0)
+        if not isinstance(actuated, bool):
+            raise ModelError(f"{jw}: actuated must be true or false, got {actuated!r}")
         joints.append(
             JointData(
                 name=name,
-                actuated=bool(raw.get("actuated", i > 0)),
+                actuated=actuated,
                 lower=lower,
                 upper=upper,
                 friction=friction,
@@ -329,18 +314,28 @@ def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
     gravity = _number(where, "gravity", data.get("gravity", 9.81))
     if gravity < 0:
         raise ModelError(f"{where}: gravity must be >= 0, got {gravity!r}")
-    bar = data.get("bar", {})
-    gyro = data.get("gyro", {})
+    bar, gyro = _table(where, data, "bar"), _table(where, data, "gyro")
+    bar_position = _vector3(f"{where}, [bar]", "position", bar.get("position", [0.0, 0.0, 0.0]))
+    if "friction" in bar:  # documentation of the hands' joint friction; must still be physical
+        _nonnegative(f"{where}, [bar]", "friction", bar["friction"], " N·m·s/rad")
+    gyro_body = gyro.get("body")
+    names = [lk.name for lk in links]
+    if gyro_body is not None and gyro_body not in names:
+        raise ModelError(
+            f"{where}, [gyro]: body {gyro_body!r} is not a link of the robot; expected one of "
+            f"{names}"
+        )
+    resolution = _positive(f"{where}, [gyro]", "resolution_deg_s", gyro.get("resolution_deg_s", 10))
     return ChainRobot(
         name=str(data.get("name", label)),
         description=str(data.get("description", "")),
         gravity=gravity,
         links=tuple(links),
         joints=tuple(joints),
-        bar_position=np.asarray(bar.get("position", [0.0, 0.0, 0.0]), dtype=float),
-        bar_radius=float(bar.get("radius", 0.005)),
-        gyro_body=gyro.get("body"),
-        gyro_resolution=math.radians(float(gyro.get("resolution_deg_s", 10.0))),
+        bar_position=bar_position,
+        bar_radius=_positive(f"{where}, [bar]", "radius", bar.get("radius", 0.005)),
+        gyro_body=gyro_body,
+        gyro_resolution=math.radians(resolution),
         source=label,
     )
 

@@ -12,11 +12,12 @@ tests on the same machine and the same futures API scales to a cluster (``dask-j
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from typing import Any, Literal, TypeVar
 
 from bioloid.errors import InputError
+from bioloid.simulation.workers import map_jobs as map_worker_jobs
+from bioloid.simulation.workers import stop_on_signals
 
 Engine = Literal["local", "dask"]
 
@@ -40,23 +41,10 @@ def map_local(
     each: Callable[[_T], None] | None = None,
 ) -> list[_T]:
     """``fn(*job)`` for every job, returned in the jobs' order: in this process for one
-    worker, else on a ``ProcessPoolExecutor``; ``each(result)`` is called in this process
-    as each job finishes (in any order)."""
-    if workers == 1:
-        out: list[_T] = []
-        for job in jobs:
-            out.append(fn(*job))
-            if each:
-                each(out[-1])
-        return out
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futs = {pool.submit(fn, *job): k for k, job in enumerate(jobs)}
-        got: dict[int, _T] = {}
-        for fut in as_completed(futs):
-            got[futs[fut]] = fut.result()
-            if each:
-                each(got[futs[fut]])
-    return [got[k] for k in range(len(jobs))]
+    worker, else on worker processes; ``each(result)`` is called in this process as each
+    job finishes (in any order). Ctrl-C and SIGTERM stop it within a second, keeping what
+    ``each`` was given (:func:`bioloid.simulation.workers.map_jobs`)."""
+    return map_worker_jobs(fn, jobs, workers, each)
 
 
 def local_cluster(workers: int) -> Any:
@@ -119,14 +107,20 @@ def map_dask(
     ``each(result)`` is called in this process as each job finishes (in any order)."""
     from distributed import as_completed as dask_completed
 
-    with dask_client(workers, client) as cl:
+    with dask_client(workers, client) as cl, stop_on_signals() as guard:
         futs = [cl.submit(fn, *job, pure=False) for job in jobs]
         where = {f.key: k for k, f in enumerate(futs)}
         got: dict[int, _T] = {}
-        for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
-            got[where[fut.key]] = fut.result()
-            if each:
-                each(got[where[fut.key]])
+        try:
+            for fut in dask_completed(futs):  # type: ignore[no-untyped-call]
+                got[where[fut.key]] = fut.result()
+                if each:
+                    with guard.protect():
+                        each(got[where[fut.key]])
+        except BaseException:
+            guard.hold()  # cancel what is queued or running; the client and cluster close
+            cl.cancel(futs)
+            raise
     return [got[k] for k in range(len(jobs))]
 
 
