@@ -1,6 +1,13 @@
-"""Transactions per second over `bioloid bus serve --pty` (realtime off): the ROBOTIS SDK as
-client and our client, each as a ratio to a baseline measured in the same process (the SDK's
-rate for our client; our in-memory transport for both).
+"""Reads per second over `bioloid bus serve --pty` (realtime off), each as a ratio to a
+baseline measured in the same run: a 40-line ``select()`` responder on a pty
+(:data:`RESPONDER`, a fixed answer to every READ: the most a Python server can do) with the
+same official ROBOTIS SDK client.
+
+* ``test_bench_sdk_over_pty``: the SDK's ``read2ByteTxRx`` against our server (target
+  10,000/s) and against the responder; ``ratio_to_responder``.
+* ``test_bench_ours_over_pty``: our ``Bus.read_raw`` against our server (target 15,000/s),
+  with the SDK on the responder as its baseline; ``ratio_to_sdk_on_responder``.
+* ``test_bench_ours_in_memory``: our client and the virtual bus with no OS in between.
 
 Run: ``.venv/bin/pytest benchmarks/test_bench_bus.py -q`` (figures in ``extra_info``).
 """
@@ -21,94 +28,154 @@ from bioloid.servo.simple import SimpleServo
 
 sdk = pytest.importorskip("dynamixel_sdk", reason="the ROBOTIS SDK (test extra) is not installed")
 
-N = 100  # transactions per round
+N = 400  # reads per round
+ROUNDS = 7
+
+#: The baseline: a pty whose every READ is answered with one fixed status packet.
+RESPONDER = r"""
+import os, select, signal, sys, tty
+link = sys.argv[1]
+master, slave = os.openpty()
+tty.setraw(master)
+tty.setraw(slave)
+os.symlink(os.ttyname(slave), link)
+signal.signal(signal.SIGTERM, lambda *a: sys.exit(0))
+answer = bytes([0xFF, 0xFF, 1, 4, 0, 0x00, 0x02])
+answer += bytes([~sum(answer[2:]) & 0xFF])
+print(link, flush=True)
+buf = b""
+try:
+    while True:
+        r, _, _ = select.select([master], [], [], 1.0)
+        if not r:
+            continue
+        buf += os.read(master, 4096)
+        while True:
+            i = buf.find(b"\xff\xff")
+            if i < 0:
+                buf = buf[-1:]
+                break
+            if len(buf) < i + 4:
+                buf = buf[i:]
+                break
+            end = i + 4 + buf[i + 3]
+            if len(buf) < end:
+                buf = buf[i:]
+                break
+            if buf[i + 4] == 2:
+                os.write(master, answer)
+            buf = buf[end:]
+finally:
+    os.unlink(link)
+"""
 
 
-@pytest.fixture(scope="module")
-def pty_path(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    path = tmp_path_factory.mktemp("bench") / "bus"
+def _start(argv: list[str]) -> subprocess.Popen[str]:
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bioloid.cli.main",
-            "bus",
-            "serve",
-            "--robot",
-            "gymnast",
-            "--pty",
-            str(path),
-        ],
+        argv,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
         env=dict(os.environ, PYTHONUNBUFFERED="1"),
     )
     assert proc.stdout is not None
-    line = proc.stdout.readline().strip()
-    assert Path(line).is_symlink()
-    yield line
+    assert Path(proc.stdout.readline().strip()).is_symlink()
+    return proc
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
     proc.terminate()
     proc.wait(10)
+    assert proc.stdout is not None
     proc.stdout.close()
 
 
+@pytest.fixture(scope="module")
+def server_pty(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    path = tmp_path_factory.mktemp("bench") / "bus"
+    proc = _start(
+        [sys.executable, "-m", "bioloid.cli.main", "bus", "serve", "--robot", "gymnast",
+         "--pty", str(path)]
+    )  # fmt: skip
+    yield str(path)
+    _stop(proc)
+
+
+@pytest.fixture(scope="module")
+def responder_pty(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    path = tmp_path_factory.mktemp("bench") / "responder"
+    proc = _start([sys.executable, "-c", RESPONDER, str(path)])
+    yield str(path)
+    _stop(proc)
+
+
 def _rate(fn: Callable[[], object], n: int = N) -> float:
+    """Calls per second over ``n`` calls of ``fn``."""
     t = time.perf_counter()
     for _ in range(n):
         fn()
     return n / (time.perf_counter() - t)
 
 
-def _memory_rate() -> float:
-    vb = VirtualBus([VirtualAX12(1, SimpleServo())])
-    bus = Bus(MemoryTransport(DynamixelEndpoint(vb)))
-    return _rate(lambda: bus.read_raw(1, "present_position"), 2 * N)
+def _interleaved(
+    benchmark: pytest.FixtureRequest, fn: Callable[[], object], baseline: Callable[[], object]
+) -> tuple[float, float]:
+    """Best rates of ``fn`` (timed by pytest-benchmark) and ``baseline`` (a round of it
+    before each of ``fn``'s, untimed by the benchmark): on a shared machine the load moves
+    between rounds, and interleaving gives both the same conditions."""
+    base: list[float] = []
+
+    def rounds() -> None:
+        for _ in range(N):
+            fn()
+
+    benchmark.pedantic(  # type: ignore[attr-defined]
+        rounds, setup=lambda: base.append(_rate(baseline)), rounds=ROUNDS, iterations=1
+    )
+    return N / benchmark.stats.stats.min, max(base)  # type: ignore[attr-defined]
 
 
-def test_bench_sdk_over_pty(benchmark: pytest.FixtureRequest, pty_path: str) -> None:
-    port = sdk.PortHandler(pty_path)
-    assert port.openPort()
+def _sdk_reader(path: str) -> tuple[object, Callable[[], None]]:
+    port = sdk.PortHandler(path)
+    assert port.openPort() and port.setBaudRate(1_000_000)
     ph = sdk.PacketHandler(1.0)
+
+    def read() -> None:
+        _, result, error = ph.read2ByteTxRx(port, 1, 36)
+        assert result == 0 and error == 0
+
+    return port, read
+
+
+def test_bench_sdk_over_pty(
+    benchmark: pytest.FixtureRequest, server_pty: str, responder_pty: str
+) -> None:
+    base_port, base_read = _sdk_reader(responder_pty)
+    port, read = _sdk_reader(server_pty)
     try:
-        base = _memory_rate()
-
-        def rounds() -> None:
-            for _ in range(N):
-                _, result, _ = ph.read2ByteTxRx(port, 1, 36)
-                assert result == 0
-
-        benchmark.pedantic(rounds, rounds=5, iterations=1)  # type: ignore[attr-defined]
-        tps = N / benchmark.stats.stats.mean  # type: ignore[attr-defined]
+        rate, base = _interleaved(benchmark, read, base_read)
         benchmark.extra_info.update(  # type: ignore[attr-defined]
-            transactions_per_s=tps, memory_baseline_per_s=base, ratio_to_memory=tps / base
+            reads_per_s=rate, responder_reads_per_s=base, ratio_to_responder=rate / base
         )
     finally:
-        port.closePort()
+        port.closePort()  # type: ignore[attr-defined]
+        base_port.closePort()  # type: ignore[attr-defined]
 
 
-def test_bench_ours_over_pty(benchmark: pytest.FixtureRequest, pty_path: str) -> None:
-    port = sdk.PortHandler(pty_path)
-    assert port.openPort()
-    ph = sdk.PacketHandler(1.0)
-    sdk_tps = _rate(lambda: ph.read2ByteTxRx(port, 1, 36))
-    port.closePort()
-    base = _memory_rate()
-    with Bus.open(pty_path) as bus:
-
-        def rounds() -> None:
-            for _ in range(N):
-                bus.read_raw(1, "present_position")
-
-        benchmark.pedantic(rounds, rounds=5, iterations=1)  # type: ignore[attr-defined]
-        tps = N / benchmark.stats.stats.mean  # type: ignore[attr-defined]
-        benchmark.extra_info.update(  # type: ignore[attr-defined]
-            transactions_per_s=tps,
-            sdk_baseline_per_s=sdk_tps,
-            ratio_to_sdk=tps / sdk_tps,
-            memory_baseline_per_s=base,
-            ratio_to_memory=tps / base,
-        )
+def test_bench_ours_over_pty(
+    benchmark: pytest.FixtureRequest, server_pty: str, responder_pty: str
+) -> None:
+    base_port, base_read = _sdk_reader(responder_pty)
+    try:
+        with Bus.open(server_pty) as bus:
+            rate, base = _interleaved(
+                benchmark, lambda: bus.read_raw(1, "present_position"), base_read
+            )
+    finally:
+        base_port.closePort()  # type: ignore[attr-defined]
+    benchmark.extra_info.update(  # type: ignore[attr-defined]
+        reads_per_s=rate, sdk_on_responder_per_s=base, ratio_to_sdk_on_responder=rate / base
+    )
 
 
 def test_bench_ours_in_memory(benchmark: pytest.FixtureRequest) -> None:
@@ -119,5 +186,5 @@ def test_bench_ours_in_memory(benchmark: pytest.FixtureRequest) -> None:
         for _ in range(N):
             bus.read_raw(1, "present_position")
 
-    benchmark.pedantic(rounds, rounds=5, iterations=1)  # type: ignore[attr-defined]
-    benchmark.extra_info["transactions_per_s"] = N / benchmark.stats.stats.mean  # type: ignore[attr-defined]
+    benchmark.pedantic(rounds, rounds=ROUNDS, iterations=1)  # type: ignore[attr-defined]
+    benchmark.extra_info["reads_per_s"] = N / benchmark.stats.stats.min  # type: ignore[attr-defined]

@@ -150,13 +150,13 @@ def test_ids_change_with_the_id_register(serve: Callable[..., Server]) -> None:
 #: `bioloid bus serve` on a disk where each state-file write takes 0.5 s (a busy disk's fsyncs).
 _SLOW_DISK_SERVER = """
 import sys, time
-import bioloid.bus.server as server
+import bioloid.bus.state as state
 from bioloid.cli.main import main
-write = server.atomic_write_text
+write = state.atomic_write_text
 def slow(path, text):
     time.sleep(0.5)
     return write(path, text)
-server.atomic_write_text = slow
+state.atomic_write_text = slow
 sys.exit(main(["bus", "serve", *sys.argv[1:]]))
 """
 

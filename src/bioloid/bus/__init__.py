@@ -7,7 +7,8 @@ from bioloid.bus.budget import Budget, budget
 from bioloid.bus.client import Bus, BusStats, ScanResult
 from bioloid.bus.cm5 import CM5Client, CM5Endpoint, CM5Sample
 from bioloid.bus.loop import LoopReport, run_cm5_stream, run_loop
-from bioloid.bus.server import BusServer, EepromStore, LinePacer
+from bioloid.bus.server import BusServer, LinePacer
+from bioloid.bus.state import EepromStore
 from bioloid.bus.transport import MemoryTransport, SerialTransport, Transport
 from bioloid.bus.virtual import BusDevice, DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
 

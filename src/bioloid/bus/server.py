@@ -6,33 +6,48 @@ are paced as on a UART at the baud rate (10 bits a byte, 8N1): an instruction oc
 line for its length, a servo answers after its Return Delay Time, and the answer is
 delivered when its last byte would have arrived. The Dynamixel bus is half duplex (one line
 for both directions); the CM-5's RS-232 link is full duplex.
+
+The server is one thread around an epoll selector (no limit on descriptor numbers). Every
+write is non-blocking: what the kernel does not take waits in the connection's own output
+buffer, so a client that does not read its answers never holds up another client or the
+shutdown; a TCP client whose unread answers pass ``max_output`` bytes is closed, with a log
+line (on the pty the unread answers are dropped instead: the line has one controller).
+Beyond ``max_clients`` TCP connections a new one gets a one-line refusal and is closed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import heapq
-import json
 import os
+import resource
+import select
 import selectors
 import signal
 import socket
-import threading
+import sys
 import time
 import tty
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import Any, Protocol
 
 from bioloid import units
-from bioloid.bus.virtual import Reply, VirtualAX12
+from bioloid.bus.state import STATE_FORMAT, EepromStore
+from bioloid.bus.virtual import Reply
 from bioloid.errors import InputError
-from bioloid.io import atomic_write_text, check_writable
-from bioloid.protocol.table import EEPROM_SIZE
+from bioloid.io import check_writable
 
-STATE_FORMAT = "bioloid-eeprom/1"
+MAX_CLIENTS = 1000
+"""TCP connections served at once (``--max-clients``); more are refused."""
+MAX_OUTPUT = 1 << 20
+"""Bytes of unread answers a TCP client may leave before it is closed (``--max-output``)."""
+TICK = 0.1
+"""Seconds between two calls of the server's ``tick`` (the bus clock kept up to date)."""
+REFUSAL = b"bioloid bus serve: refused: %d clients already connected (--max-clients)\n"
 
 
 class ByteEndpoint(Protocol):
@@ -45,124 +60,6 @@ class ByteEndpoint(Protocol):
     def expire(self) -> list[Reply]:
         """The line went idle."""
         ...
-
-
-class EepromStore:
-    """EEPROM images of the virtual servos in a JSON file, rewritten atomically on change.
-
-    The file maps each servo's configured id to its 24 EEPROM bytes (hex); a ``kill -9`` at
-    any moment leaves either the old or the new file, never a partial one.
-
-    :meth:`update` only records the image and wakes a writer thread, so the bus answers a
-    write at once however slow the disk's fsyncs are; :meth:`close` (the server's exit)
-    waits for that thread and writes the file one last time.
-    """
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = check_writable(path)
-        self._images: dict[str, bytes] = {}
-        self._wake = threading.Condition()
-        self._io = threading.Lock()  # one atomic write at a time
-        self._pending = False
-        self._closed = False
-        self._writer: threading.Thread | None = None
-        self._error: OSError | InputError | None = None
-        if self.path.exists():
-            try:
-                data = json.loads(self.path.read_text(encoding="utf-8"))
-                if data.get("format") != STATE_FORMAT:
-                    raise ValueError(f"format is {data.get('format')!r}, expected {STATE_FORMAT!r}")
-                for key, hexes in data["servos"].items():
-                    image = bytes.fromhex(hexes)
-                    if len(image) != EEPROM_SIZE:
-                        raise ValueError(f"servo {key}: {len(image)} bytes, expected {EEPROM_SIZE}")
-                    self._images[str(key)] = image
-            except (ValueError, KeyError, TypeError, AttributeError) as exc:
-                raise InputError(
-                    f"state file {self.path} is not a bioloid EEPROM file: {exc}"
-                ) from None
-
-    def get(self, key: int | str) -> bytes | None:
-        """The saved image of servo ``key`` (its configured id), if any."""
-        with self._wake:
-            return self._images.get(str(key))
-
-    def update(self, key: int | str, image: bytes) -> None:
-        """Record a new image; the writer thread rewrites the file atomically soon after.
-
-        Raises
-        ------
-        OSError, InputError
-            The writer thread's last write failed (the error it met).
-        """
-        with self._wake:
-            self._raise_error()
-            self._images[str(key)] = bytes(image)
-            self._pending = True
-            if not self._closed and self._writer is None:  # closed: only save() writes
-                self._writer = threading.Thread(
-                    target=self._write_loop, name=f"eeprom-store {self.path.name}", daemon=True
-                )
-                self._writer.start()
-            self._wake.notify()
-
-    def save(self) -> None:
-        """Write the file now (atomically), with every image recorded so far."""
-        with self._io:
-            with self._wake:
-                text = self._text()
-                self._pending = False
-            atomic_write_text(self.path, text)
-
-    def close(self) -> None:
-        """Stop the writer thread and write the file one last time.
-
-        Raises
-        ------
-        OSError, InputError
-            The writer thread's last write failed, or this one does.
-        """
-        with self._wake:
-            self._closed = True
-            self._wake.notify()
-            writer = self._writer
-        if writer is not None:
-            writer.join()
-        with self._wake:
-            self._raise_error()
-        self.save()
-
-    def bind(self, servo: VirtualAX12, key: int) -> None:
-        """Save ``servo``'s EEPROM under ``key`` whenever it changes."""
-        servo.on_eeprom_change = lambda s: self.update(key, s.eeprom())
-
-    def _text(self) -> str:
-        body = {
-            "format": STATE_FORMAT,
-            "servos": {
-                k: v.hex() for k, v in sorted(self._images.items(), key=lambda kv: int(kv[0]))
-            },
-        }
-        return json.dumps(body, indent=1) + "\n"
-
-    def _raise_error(self) -> None:
-        if self._error is not None:
-            error, self._error = self._error, None
-            raise error
-
-    def _write_loop(self) -> None:
-        while True:
-            with self._wake:
-                while not self._pending and not self._closed:
-                    self._wake.wait()
-                if not self._pending:
-                    return
-            try:
-                self.save()
-            except (OSError, InputError) as exc:
-                with self._wake:
-                    self._error = exc
-                    self._pending = False
 
 
 @dataclass
@@ -199,18 +96,31 @@ class LinePacer:
         return out
 
 
-@dataclass
 class _Conn:
-    fd: int
-    endpoint: ByteEndpoint
-    pacer: LinePacer
-    sock: socket.socket | None = None
-    last_rx: float = 0.0
-    queue: list[tuple[float, int, bytes]] = field(default_factory=list)
+    """One client: a pty master or an accepted TCP socket."""
+
+    __slots__ = ("closed", "endpoint", "fd", "name", "out", "pacer", "sock", "writing")
+
+    def __init__(
+        self, fd: int, endpoint: ByteEndpoint, pacer: LinePacer, sock: socket.socket | None,
+        name: str,
+    ) -> None:  # fmt: skip
+        self.fd = fd
+        self.endpoint = endpoint
+        self.pacer = pacer
+        self.sock = sock
+        self.name = name
+        self.out = bytearray()
+        self.writing = False
+        self.closed = False
+
+
+def _log(message: str) -> None:
+    print(f"bus serve: {message}", file=sys.stderr, flush=True)
 
 
 class BusServer:
-    """The byte pump between a pty/TCP client and the virtual bus endpoints.
+    """The byte pump between pty/TCP clients and the virtual bus endpoints.
 
     Parameters
     ----------
@@ -224,6 +134,18 @@ class BusServer:
         RS-232 (CM-5) rather than the half-duplex Dynamixel bus, for pacing.
     idle
         Seconds of silence after which a partial packet is given up.
+    on_stop
+        Called once when serving ends (saves the state file).
+    tick
+        Called every ``tick_interval`` seconds, busy or idle (e.g.
+        :meth:`~bioloid.bus.virtual.VirtualBus.sync`, which keeps the servos' time).
+    max_clients
+        TCP connections served at once; a further one is sent :data:`REFUSAL` and closed.
+    max_output
+        Bytes of unread answers a client may leave; past it a TCP client is closed and a
+        pty's unread answers are dropped (each with a log line).
+    log
+        Where the server's one-line notices go (default: stderr).
     """
 
     def __init__(
@@ -234,20 +156,53 @@ class BusServer:
         full_duplex: bool = False,
         idle: float = 0.02,
         on_stop: Callable[[], None] | None = None,
+        *,
+        tick: Callable[[], None] | None = None,
+        tick_interval: float = TICK,
+        max_clients: int = MAX_CLIENTS,
+        max_output: int = MAX_OUTPUT,
+        log: Callable[[str], None] = _log,
     ) -> None:
+        if not (isinstance(max_clients, int) and max_clients >= 1):
+            raise InputError(f"--max-clients {max_clients!r}: expected a positive integer")
+        if not (isinstance(max_output, int) and max_output >= 64):
+            raise InputError(f"--max-output {max_output!r}: expected an integer >= 64 (bytes)")
+        if not tick_interval > 0:
+            raise InputError(f"tick interval must be positive, got {tick_interval!r}")
         self.endpoint_factory = endpoint_factory
         self.baud = baud
         self.realtime = realtime
         self.full_duplex = full_duplex
         self.idle = idle
         self.on_stop = on_stop
+        self.tick = tick
+        self.tick_interval = tick_interval
+        self.max_clients = max_clients
+        self.max_output = max_output
+        self.log = log
+        self.refused = 0
+        """TCP connections refused so far (over ``max_clients``, or no descriptor left)."""
+        self.dropped = 0
+        """Clients closed (TCP) or answers dropped (pty) for passing ``max_output``."""
         self._stop = False
         self._seq = 0
-        self._sel = selectors.SelectSelector()  # µs timeouts (epoll rounds to ms)
+        self._sel = selectors.DefaultSelector()  # epoll: no FD_SETSIZE limit
+        self._conns: dict[int, _Conn] = {}
+        self._timers: list[tuple[float, int, _Conn, bytes]] = []  # realtime answers
+        self._rx: dict[_Conn, float] = {}  # input not yet expired, oldest first
+        self._listener: socket.socket | None = None
+        self._relisten = 0.0  # when to watch the listener again after EMFILE
+        self._last_refusal_log = -1e9
+        self._refused_logged = 0
 
     def stop(self, *_: Any) -> None:
         """Ask the loop to end (signal-safe)."""
         self._stop = True
+
+    @property
+    def clients(self) -> int:
+        """Connections served now (the pty counts as one)."""
+        return len(self._conns)
 
     @contextlib.contextmanager
     def _signals(self) -> Iterator[None]:
@@ -261,67 +216,220 @@ class BusServer:
             for s, h in old.items():
                 signal.signal(s, h)
 
-    def _conn(self, fd: int, sock: socket.socket | None = None) -> _Conn:
-        c = _Conn(fd, self.endpoint_factory(), LinePacer(self.baud, self.full_duplex), sock)
+    # ----------------------------------------------------------------- connections
+    def _add(self, fd: int, sock: socket.socket | None, name: str) -> _Conn:
+        c = _Conn(fd, self.endpoint_factory(), LinePacer(self.baud, self.full_duplex), sock, name)
+        self._conns[fd] = c
         self._sel.register(fd, selectors.EVENT_READ, c)
         return c
 
-    def _emit(self, c: _Conn, now: float, n_in: int, replies: list[Reply]) -> None:
-        if not replies:
+    def _close(self, c: _Conn) -> None:
+        if c.closed:
             return
+        c.closed = True
+        self._rx.pop(c, None)
+        self._conns.pop(c.fd, None)
+        with contextlib.suppress(KeyError, ValueError, OSError):
+            self._sel.unregister(c.fd)
+        if c.sock is not None:
+            c.sock.close()
+        c.out.clear()
+
+    def _accept(self) -> None:
+        srv = self._listener
+        assert srv is not None
+        for _ in range(256):
+            try:
+                sock, addr = srv.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:
+                if exc.errno in (errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM):
+                    # no descriptor for it: stop watching the listener for a moment (the
+                    # kernel keeps the connection queued) instead of spinning on it
+                    self._refusal(f"cannot accept a connection: {exc.strerror}")
+                    with contextlib.suppress(KeyError, ValueError):
+                        self._sel.unregister(srv.fileno())
+                    self._relisten = time.monotonic() + 0.1
+                return
+            if len(self._conns) >= self.max_clients:
+                with contextlib.suppress(OSError):
+                    sock.setblocking(False)
+                    sock.send(REFUSAL % self.max_clients)
+                sock.close()
+                self.refused += 1
+                self._refusal(
+                    f"refused {addr[0]}:{addr[1]}: {self.max_clients} clients already "
+                    "connected (--max-clients)"
+                )
+                continue
+            sock.setblocking(False)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._add(sock.fileno(), sock, f"{addr[0]}:{addr[1]}")
+
+    def _refusal(self, message: str) -> None:
+        """Log a refusal, at most one line a second (with the count since the last one)."""
+        now = time.monotonic()
+        if now - self._last_refusal_log >= 1.0:
+            more = self.refused - self._refused_logged - 1
+            extra = f" (and {more} more since the last notice)" if more > 0 else ""
+            self.log(message + extra)
+            self._last_refusal_log = now
+            self._refused_logged = self.refused
+
+    # ----------------------------------------------------------------- output
+    def _send(self, c: _Conn, data: bytes) -> None:
+        if c.out:
+            c.out += data
+        else:
+            try:
+                n = c.sock.send(data) if c.sock is not None else os.write(c.fd, data)
+            except (BlockingIOError, InterruptedError):
+                n = 0
+            except OSError as exc:
+                self._broken(c, exc)
+                return
+            if n == len(data):
+                return
+            c.out += memoryview(data)[n:]
+            self._watch_write(c, True)
+        if len(c.out) > self.max_output:
+            self._overflow(c)
+
+    def _flush(self, c: _Conn) -> None:
+        try:
+            n = c.sock.send(c.out) if c.sock is not None else os.write(c.fd, c.out)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError as exc:
+            self._broken(c, exc)
+            return
+        del c.out[:n]
+        if not c.out:
+            self._watch_write(c, False)
+
+    def _watch_write(self, c: _Conn, on: bool) -> None:
+        if c.writing != on and not c.closed:
+            c.writing = on
+            events = selectors.EVENT_READ | (selectors.EVENT_WRITE if on else 0)
+            self._sel.modify(c.fd, events, c)
+
+    def _broken(self, c: _Conn, exc: OSError) -> None:
+        if c.sock is not None:
+            self._close(c)  # the peer went away
+        else:
+            c.out.clear()  # the pty cannot take bytes: they are lost, as on a real line
+            self._watch_write(c, False)
+
+    def _overflow(self, c: _Conn) -> None:
+        self.dropped += 1
+        size = len(c.out)
+        if c.sock is not None:
+            self.log(
+                f"closed client {c.name}: {size} bytes of answers unread "
+                f"(more than --max-output {self.max_output})"
+            )
+            self._close(c)
+        else:
+            self.log(
+                f"dropped {size} bytes of answers nobody read on the pty "
+                f"(more than --max-output {self.max_output})"
+            )
+            c.out.clear()
+            self._watch_write(c, False)
+
+    def _emit(self, c: _Conn, now: float, n_in: int, replies: list[Reply]) -> None:
         if self.realtime:
             for t, data in c.pacer.schedule(now, n_in, replies):
                 self._seq += 1
-                heapq.heappush(c.queue, (t, self._seq, data))
+                heapq.heappush(self._timers, (t, self._seq, c, data))
+        elif len(replies) == 1:
+            self._send(c, replies[0].data)
         else:
-            self._write(c, b"".join(r.data for r in replies))
+            self._send(c, b"".join([r.data for r in replies]))
 
-    def _write(self, c: _Conn, data: bytes) -> None:
+    # ----------------------------------------------------------------- input
+    def _receive(self, c: _Conn, now: float) -> None:
         try:
+            data = c.sock.recv(65536) if c.sock is not None else os.read(c.fd, 65536)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            data = b""
+        if not data:
             if c.sock is not None:
-                c.sock.sendall(data)
-            else:
-                os.write(c.fd, data)
-        except (BlockingIOError, OSError):
-            pass  # nobody reading: the bytes are lost, as on a real line
+                self._close(c)
+            return
+        rx = self._rx
+        if c in rx:
+            del rx[c]
+        rx[c] = now
+        replies = c.endpoint.feed(data)
+        if replies:
+            self._emit(c, now, len(data), replies)
 
-    def _loop(self, conns: dict[int, _Conn], on_accept: Callable[[], None] | None) -> None:
+    def _wait(self, timeout: float) -> list[tuple[selectors.SelectorKey, int]]:
+        if self.realtime and 0.0 < timeout < 0.01:
+            # epoll rounds its timeout up to whole ms: wait on its descriptor with select's µs
+            with contextlib.suppress(ValueError, AttributeError):
+                select.select([self._sel.fileno()], [], [], timeout)
+                timeout = 0.0
+        return self._sel.select(timeout)
+
+    def _loop(self) -> None:
+        timers, rx, idle = self._timers, self._rx, self.idle
+        tick = self.tick
+        wait_for = self._wait if self.realtime else self._sel.select
+        monotonic = time.monotonic
+        now = monotonic()
+        next_tick = now + self.tick_interval
         while not self._stop:
-            now = time.monotonic()
             wait = 0.05
-            for c in conns.values():
-                while c.queue and c.queue[0][0] <= now:
-                    self._write(c, heapq.heappop(c.queue)[2])
-                if c.queue:
-                    wait = min(wait, c.queue[0][0] - now)
-                if c.last_rx:
-                    wait = min(wait, max(0.0, c.last_rx + self.idle - now))
-            for key, _ in self._sel.select(max(0.0, wait)):
+            if timers:
+                wait = min(wait, timers[0][0] - now)
+            if rx:
+                wait = min(wait, next(iter(rx.values())) + idle - now)
+            if tick is not None:
+                wait = min(wait, next_tick - now)
+            events = wait_for(max(0.0, wait))
+            now = monotonic()
+            for key, mask in events:
                 c = key.data
                 if c is None:
-                    if on_accept is not None:
-                        on_accept()
+                    self._accept()
                     continue
-                try:
-                    data = c.sock.recv(65536) if c.sock is not None else os.read(c.fd, 65536)
-                except (BlockingIOError, InterruptedError):
-                    continue
-                except OSError:
-                    data = b""
-                if not data:
-                    if c.sock is not None:
-                        self._sel.unregister(c.fd)
-                        c.sock.close()
-                        del conns[c.fd]
-                    continue
-                now = time.monotonic()
-                c.last_rx = now
-                self._emit(c, now, len(data), c.endpoint.feed(data))
-            now = time.monotonic()
-            for c in list(conns.values()):
-                if c.last_rx and now - c.last_rx >= self.idle:
-                    c.last_rx = 0.0
-                    self._emit(c, now, 0, c.endpoint.expire())
+                if mask & selectors.EVENT_WRITE:
+                    self._flush(c)
+                if mask & selectors.EVENT_READ and not c.closed:
+                    self._receive(c, now)
+            while timers and timers[0][0] <= now:
+                _, _, c, data = heapq.heappop(timers)
+                if not c.closed:
+                    self._send(c, data)
+            while rx:
+                c, t = next(iter(rx.items()))
+                if now - t < idle:
+                    break
+                del rx[c]
+                replies = c.endpoint.expire()
+                if replies:
+                    self._emit(c, now, 0, replies)
+            if tick is not None and now >= next_tick:
+                tick()
+                now = monotonic()
+                next_tick = now + self.tick_interval
+            if self._relisten and now >= self._relisten and self._listener is not None:
+                self._relisten = 0.0
+                self._sel.register(self._listener.fileno(), selectors.EVENT_READ, None)
+
+    # ----------------------------------------------------------------- serving
+    def _finish(self) -> None:
+        for c in list(self._conns.values()):
+            self._close(c)
+        self._timers.clear()
+        self._sel.close()
+        if self.on_stop is not None:
+            self.on_stop()
 
     def serve_pty(self, path: str | Path, ready: Callable[[str], None] | None = None) -> None:
         """Open a pseudo-terminal, make ``path`` a symlink to it, serve until stopped.
@@ -344,55 +452,60 @@ class BusServer:
             tmp.unlink()
         os.symlink(name, tmp)
         os.replace(tmp, link)
-        conns: dict[int, _Conn] = {}
         try:
             with self._signals():
-                conns[master] = self._conn(master)
+                self._add(master, None, name)
                 if ready is not None:
                     ready(name)
-                self._loop(conns, None)
+                self._loop()
         finally:
             with contextlib.suppress(OSError):
                 if os.readlink(link) == name:
                     link.unlink()
-            self._sel.close()
+            self._conns.pop(master, None)  # closed below, with the slave
+            self._finish()
             os.close(master)
             os.close(slave)
-            if self.on_stop is not None:
-                self.on_stop()
 
     def serve_tcp(
         self, host: str, port: int, ready: Callable[[str, int], None] | None = None
     ) -> None:
-        """Listen on ``host:port`` (port 0: any free port) and serve each client."""
+        """Listen on ``host:port`` (port 0: any free port) and serve each client.
+
+        The soft limit on open files is raised (up to the hard limit) to fit ``max_clients``.
+        """
+        soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+        want = self.max_clients + 64
+        if soft != resource.RLIM_INFINITY and soft < want:
+            top = want if hard == resource.RLIM_INFINITY else min(hard, want)
+            with contextlib.suppress(ValueError, OSError):
+                resource.setrlimit(resource.RLIMIT_NOFILE, (top, hard))
         try:
-            srv = socket.create_server((host, port), reuse_port=False)
+            srv = socket.create_server((host, port), reuse_port=False, backlog=512)
         except OSError as exc:
             raise InputError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
         srv.setblocking(False)
-        conns: dict[int, _Conn] = {}
-
-        def accept() -> None:
-            try:
-                sock, _ = srv.accept()
-            except BlockingIOError:
-                return
-            sock.setblocking(True)
-            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            conns[sock.fileno()] = self._conn(sock.fileno(), sock)
-
+        self._listener = srv
         try:
             with self._signals():
                 self._sel.register(srv.fileno(), selectors.EVENT_READ, None)
                 if ready is not None:
                     h, p = srv.getsockname()[:2]
                     ready(h, p)
-                self._loop(conns, accept)
+                self._loop()
         finally:
-            for c in conns.values():
-                if c.sock is not None:
-                    c.sock.close()
-            self._sel.close()
+            self._finish()
             srv.close()
-            if self.on_stop is not None:
-                self.on_stop()
+
+
+__all__ = [
+    "MAX_CLIENTS",
+    "MAX_OUTPUT",
+    "REFUSAL",
+    "STATE_FORMAT",
+    "TICK",
+    "BusServer",
+    "ByteEndpoint",
+    "EepromStore",
+    "LinePacer",
+]

@@ -104,6 +104,20 @@ _REG = {
     )
 }
 
+MAX_CATCH_UP = 1.0
+"""The longest span (s) a ``"wall"`` bus integrates at once (see :class:`VirtualBus`)."""
+
+
+MIN_STEP = 0.001
+"""The shortest span (s) a ``"wall"`` bus integrates: a device synced more recently is not
+stepped again (see :class:`VirtualBus`)."""
+
+
+def wall_time() -> float:
+    """The wall clock a ``"wall"`` bus follows (``time.monotonic``; a test may replace it)."""
+    return time.monotonic()
+
+
 OVERLOAD_TIME = 1.0
 """Seconds of saturated torque at standstill before the overload bit is set (our choice)."""
 
@@ -161,7 +175,10 @@ class VirtualAX12:
                 raise InputError(f"an EEPROM image has {EEPROM_SIZE} bytes, got {len(eeprom)}")
             self.mem[:EEPROM_SIZE] = eeprom
         self._registered: tuple[int, bytes] | None = None
+        self._command: ServoCommand | None = None
+        self._command_key: tuple[bytes, float] = (b"", 0.0)
         self._stalled = 0.0
+        self._refreshed: tuple[ServoState, bytes, float, bool] | None = None
         self._conditions = 0
         self.alarm_led = False
         """True while a condition in the Alarm LED mask holds (the LED blinks)."""
@@ -171,7 +188,9 @@ class VirtualAX12:
     # ----------------------------------------------------------------- registers
     def get(self, name: str | int) -> int:
         """The raw value of a register (by name or address)."""
-        r = register(name)
+        r = _REG.get(name) if isinstance(name, str) else None
+        if r is None:
+            r = register(name)
         return int.from_bytes(self.mem[r.address : r.address + r.size], "little")
 
     def _set(self, name: str, value: int) -> None:
@@ -207,7 +226,14 @@ class VirtualAX12:
         self._set("goal_position", self.get("present_position"))
 
     def command(self) -> ServoCommand:
-        """The registers as the SI command the model obeys."""
+        """The registers as the SI command the model obeys (cached while they are unchanged)."""
+        key = (bytes(self.mem), self.supply_voltage)
+        if self._command is None or key != self._command_key:
+            self._command = self._make_command()
+            self._command_key = key
+        return self._command
+
+    def _make_command(self) -> ServoCommand:
         g = self.get
         ms = g("moving_speed")
         if self.wheel_mode:
@@ -231,26 +257,39 @@ class VirtualAX12:
         )
 
     def _refresh(self, s: ServoState) -> None:
+        mem = self.mem
+        # the registers are a function of (state, table, supply, overload): skip a refresh
+        # that would write what is already there (a servo at rest, read again and again)
+        key = (s, bytes(mem), self.supply_voltage, self._stalled >= OVERLOAD_TIME)
+        if key == self._refreshed:
+            return
         ticks = round(s.position / units.RAD_PER_TICK) + units.POSITION_CENTER_TICK
-        self._set("present_position", max(0, min(units.POSITION_MAX_TICK, ticks)))
-        self._set("present_speed", units.rads_to_speed(s.velocity))
-        self._set("present_load", units.fraction_to_load(max(-1.0, min(1.0, s.load))))
-        self._set("present_voltage", max(0, min(255, round(s.voltage / units.VOLT_PER_UNIT))))
-        self._set("present_temperature", max(0, min(255, round(s.temperature))))
-        self._set("moving", int(s.moving))
+        ticks = 0 if ticks < 0 else min(units.POSITION_MAX_TICK, ticks)
+        speed = units.rads_to_speed(s.velocity)
+        load = units.fraction_to_load(max(-1.0, min(1.0, s.load)))
+        mem[36] = ticks & 0xFF
+        mem[37] = ticks >> 8
+        mem[38] = speed & 0xFF
+        mem[39] = speed >> 8
+        mem[40] = load & 0xFF
+        mem[41] = load >> 8
+        mem[42] = max(0, min(255, round(s.voltage / units.VOLT_PER_UNIT)))
+        mem[43] = max(0, min(255, round(s.temperature)))
+        mem[46] = int(s.moving)
         volts = self.supply_voltage / units.VOLT_PER_UNIT
         cond = 0
-        if not self.get("min_voltage_limit") <= volts <= self.get("max_voltage_limit"):
+        if not mem[12] <= volts <= mem[13]:  # min / max voltage limit
             cond |= ErrorBit.INPUT_VOLTAGE
-        if s.temperature > self.get("temperature_limit"):
+        if s.temperature > mem[11]:  # temperature limit
             cond |= ErrorBit.OVERHEATING
         if self._stalled >= OVERLOAD_TIME:
             cond |= ErrorBit.OVERLOAD
         self._conditions = cond
-        self.alarm_led = bool(cond & self.get("alarm_led"))
-        if cond & self.get("shutdown"):
+        self.alarm_led = bool(cond & mem[17])
+        if cond & mem[18]:  # shutdown mask
             # e-manual: the alarm shutdown sets Torque Limit to 0 (2006 manual: torque off)
-            self._set("torque_limit", 0)
+            mem[34] = mem[35] = 0
+        self._refreshed = (s, bytes(mem), self.supply_voltage, self._stalled >= OVERLOAD_TIME)
 
     def advance(self, dt: float) -> None:
         """Step the model ``dt`` seconds (in steps of at most ``max_step``)."""
@@ -285,6 +324,24 @@ class VirtualAX12:
 
     def _status(self, error: int, params: bytes = b"", ident: int | None = None) -> StatusPacket:
         return StatusPacket(self.id if ident is None else ident, error | self._conditions, params)
+
+    def read_reply(self, params: bytes) -> bytes | None:
+        """The encoded answer to a READ (not broadcast) with ``params``: what
+        :meth:`handle` answers, without building packet objects (the bus's fast path)."""
+        mem = self.mem
+        if mem[16] < 1:  # status return level 0: only PING answers
+            return None
+        error: int = 0
+        body = b""
+        if len(params) != 2:
+            error = ErrorBit.INSTRUCTION
+        elif params[0] + params[1] > TABLE_SIZE or params[1] == 0:
+            error = ErrorBit.RANGE
+        else:
+            body = bytes(mem[params[0] : params[0] + params[1]])
+        head = bytes((0xFF, 0xFF, mem[3], len(body) + 2, error | self._conditions))
+        total = head[2] + head[3] + head[4] + sum(body)
+        return head + body + bytes((~total & 0xFF,))
 
     def handle_corrupt(self, frame: Frame) -> StatusPacket | None:
         """A frame with a bad checksum addressed to this servo: the checksum error bit."""
@@ -406,17 +463,44 @@ class VirtualBus:
         The devices on the bus (servos, sensors): anything with the :class:`BusDevice` interface.
     clock
         ``"wall"``: before a device answers it is advanced to the wall clock (time starts
-        when the bus is made); ``"lockstep"``: time moves only by :meth:`advance`.
+        when the bus is made; :meth:`sync` brings every device up to it, and the server
+        calls it every 0.1 s, so time is kept continuously); ``"lockstep"``: time moves only
+        by :meth:`advance`.
+    min_step
+        ``"wall"`` only: a device last brought up less than this long ago (s) answers
+        from its registers as they are (a servo read 30,000 times a second is stepped at
+        most 1,000 times a second).
+    max_catch_up
+        ``"wall"`` only: a device is never integrated over more than this many seconds at
+        once. A longer gap means the process did not run (stopped, suspended, a test that
+        moves :func:`wall_time`): its first ``max_catch_up`` seconds are integrated, the
+        rest is skipped, as a paused simulation resumes where it stopped.
     """
 
-    def __init__(self, devices: Iterable[BusDevice] = (), clock: ClockMode = "wall") -> None:
+    def __init__(
+        self,
+        devices: Iterable[BusDevice] = (),
+        clock: ClockMode = "wall",
+        *,
+        max_catch_up: float = MAX_CATCH_UP,
+        min_step: float = MIN_STEP,
+    ) -> None:
         if clock not in ("wall", "lockstep"):
             raise InputError(f"clock must be 'wall' or 'lockstep', got {clock!r}")
+        if not (math.isfinite(max_catch_up) and max_catch_up > 0):
+            raise InputError(
+                f"max_catch_up must be a positive number of seconds, got {max_catch_up!r}"
+            )
         self.clock: ClockMode = clock
+        self.max_catch_up = float(max_catch_up)
+        if not (math.isfinite(min_step) and 0 <= min_step < max_catch_up):
+            raise InputError(f"min_step must be in [0, max_catch_up) seconds, got {min_step!r}")
+        self.min_step = float(min_step)
         self._devices: list[BusDevice] = []
-        self._t0 = time.monotonic()
+        self._t0 = wall_time()
         self._time = 0.0
         self._synced: dict[int, float] = {}
+        self._index: dict[int, list[BusDevice]] | None = None
         for d in devices:
             self.add(d)
 
@@ -436,6 +520,7 @@ class VirtualBus:
             raise InputError(f"{device!r} does not have the BusDevice interface")
         self._devices.append(device)
         self._synced[id(device)] = self._time
+        self._index = None
 
     def device(self, ident: int) -> BusDevice | None:
         """The first device that currently has id ``ident`` (None if none)."""
@@ -449,27 +534,46 @@ class VirtualBus:
         if not math.isfinite(dt) or dt < 0:
             raise InputError(f"time step must be a non-negative number, got {dt!r}")
         self._time += dt
-        self._bring_up(self._devices)
+        self._bring_up(self._devices, cap=False)
 
-    def _bring_up(self, devices: Iterable[BusDevice]) -> None:
+    def sync(self) -> None:
+        """``"wall"``: bring every device up to the wall clock now (lockstep: nothing)."""
+        self._sync_wall(self._devices)
+
+    def _bring_up(self, devices: Iterable[BusDevice], cap: bool) -> None:
+        now = self._time
+        least = self.min_step if cap else 0.0
         for d in devices:
-            last = self._synced[id(d)]
-            if self._time > last:
-                d.advance(self._time - last)
-                self._synced[id(d)] = self._time
+            key = id(d)
+            last = self._synced[key]
+            if now - last > least:
+                dt = now - last
+                d.advance(min(dt, self.max_catch_up) if cap else dt)
+                self._synced[key] = now
 
     def _sync_wall(self, devices: Iterable[BusDevice]) -> None:
         if self.clock == "wall":
-            self._time = time.monotonic() - self._t0
-            self._bring_up(devices)
+            self._time = wall_time() - self._t0
+            self._bring_up(devices, cap=True)
 
     def _targets(self, ident: int) -> list[BusDevice]:
         if ident == BROADCAST_ID:
             return list(self._devices)
         return [d for d in self._devices if d.id == ident]
 
+    def _lookup(self, ident: int) -> list[BusDevice]:
+        index = self._index
+        if index is None:
+            index = {}
+            for d in self._devices:
+                index.setdefault(d.id, []).append(d)
+            self._index = index
+        return index.get(ident, [])
+
     def handle(self, packet: InstructionPacket) -> list[Reply]:
         """Dispatch one instruction; return the answers (in device order)."""
+        if packet.instruction not in (Instruction.READ, Instruction.PING):
+            self._index = None  # ids may change (ID register, RESET)
         targets = self._targets(packet.id)
         if packet.instruction == Instruction.SYNC_WRITE and packet.id != BROADCAST_ID:
             targets = []
@@ -480,6 +584,21 @@ class VirtualBus:
             if status is not None:
                 out.append(Reply(status.encode(), d.return_delay))
         return out
+
+    def handle_bytes(self, ident: int, code: int, params: bytes) -> list[Reply]:
+        """Dispatch a valid instruction given as its fields: as :meth:`handle`, with a READ
+        of one :class:`VirtualAX12` answered without building packet objects."""
+        if code == Instruction.READ and ident != BROADCAST_ID:
+            found = self._lookup(ident)
+            if not found:
+                self._sync_wall(found)
+                return []
+            d = found[0]
+            if len(found) == 1 and isinstance(d, VirtualAX12):
+                self._sync_wall(found)
+                data = d.read_reply(params)
+                return [] if data is None else [Reply(data, d.return_delay)]
+        return self.handle(InstructionPacket(ident, code, params))
 
     def handle_frame(self, frame: Frame) -> list[Reply]:
         """Dispatch a parsed frame: valid ones as :meth:`handle`, corrupt ones to the
@@ -505,9 +624,30 @@ class DynamixelEndpoint:
         self.parser = PacketParser()
 
     def feed(self, data: bytes) -> list[Reply]:
-        """Bytes from the controller; returns the answers they cause."""
+        """Bytes from the controller; returns the answers they cause.
+
+        Whole valid packets at the head of ``data`` (the usual case: one request per
+        chunk) are dispatched straight from the bytes; anything else (noise, a partial or
+        corrupt packet, bytes held from before) goes through the :class:`PacketParser`,
+        which finds the same frames.
+        """
         out: list[Reply] = []
-        for frame in self.parser.feed(data):
+        i = 0
+        if not self.parser.pending:
+            n = len(data)
+            bus = self.bus
+            while i + 6 <= n and data[i] == 0xFF and data[i + 1] == 0xFF:
+                ident, length = data[i + 2], data[i + 3]
+                end = i + length + 4
+                if ident == 0xFF or length < 2 or end > n:
+                    break
+                if ~sum(data[i + 2 : end - 1]) & 0xFF != data[end - 1]:
+                    break
+                out += bus.handle_bytes(ident, data[i + 4], data[i + 5 : end - 1])
+                i = end
+            if i == n:
+                return out
+        for frame in self.parser.feed(data[i:] if i else data):
             out += self.bus.handle_frame(frame)
         return out
 

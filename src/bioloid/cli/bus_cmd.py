@@ -25,6 +25,7 @@ from bioloid.bus import (
     run_cm5_stream,
     run_loop,
 )
+from bioloid.bus.server import MAX_CLIENTS, MAX_OUTPUT
 from bioloid.cli import groups
 from bioloid.cli.common import console, emit_json
 from bioloid.errors import InputError
@@ -162,6 +163,12 @@ def register(app: typer.Typer) -> None:
         record: str | None = typer.Option(
             None, "--record", help="--physics: on exit, write the true state a SYNC WRITE (CSV)."
         ),
+        max_clients: int = typer.Option(
+            MAX_CLIENTS, "--max-clients", help="TCP clients served at once; more are refused."
+        ),
+        max_output: int = typer.Option(
+            MAX_OUTPUT, "--max-output", help="Unread answer bytes before a client is cut off."
+        ),
     ) -> None:
         """Serve virtual AX-12 servos on a pty or TCP socket until SIGTERM/SIGINT.
 
@@ -221,8 +228,10 @@ def register(app: typer.Typer) -> None:
                 friction=friction, voltage=voltage, record=record,
             )  # fmt: skip
         server = BusServer(
-            make, baud=line, realtime=realtime, full_duplex=mode == "cm5", on_stop=on_stop
-        )
+            make, baud=line, realtime=realtime, full_duplex=mode == "cm5", on_stop=on_stop,
+            tick=vbus.sync if physics == "none" else None, max_clients=max_clients,
+            max_output=max_output,
+        )  # fmt: skip
         if pty is not None:
 
             def ready_pty(name: str) -> None:
