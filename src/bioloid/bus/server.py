@@ -11,7 +11,7 @@ The server is one thread around an epoll selector (no limit on descriptor number
 write is non-blocking: what the kernel does not take waits in the connection's own output
 buffer, so a client that does not read its answers never holds up another client or the
 shutdown; a TCP client whose unread answers pass ``max_output`` bytes is closed, with a log
-line (on the pty the unread answers are dropped instead: the line has one controller).
+line. On the pty, answers its full buffer cannot take are dropped (as on a real line).
 Beyond ``max_clients`` TCP connections a new one gets a one-line refusal and is closed.
 """
 
@@ -142,8 +142,9 @@ class BusServer:
     max_clients
         TCP connections served at once; a further one is sent :data:`REFUSAL` and closed.
     max_output
-        Bytes of unread answers a client may leave; past it a TCP client is closed and a
-        pty's unread answers are dropped (each with a log line).
+        Bytes of unread answers a TCP client may leave in the server; past it the client
+        is closed (with a log line). A pty keeps nothing: what its buffer cannot take is
+        dropped (a log line a second at most).
     log
         Where the server's one-line notices go (default: stderr).
     """
@@ -193,6 +194,8 @@ class BusServer:
         self._listener: socket.socket | None = None
         self._relisten = 0.0  # when to watch the listener again after EMFILE
         self._last_refusal_log = -1e9
+        self._last_loss_log = -1e9
+        self._lost_bytes = 0
         self._refused_logged = 0
 
     def stop(self, *_: Any) -> None:
@@ -279,30 +282,60 @@ class BusServer:
 
     # ----------------------------------------------------------------- output
     def _send(self, c: _Conn, data: bytes) -> None:
+        if c.sock is None:
+            self._send_pty(c, data)
+            return
         if c.out:
             c.out += data
         else:
             try:
-                n = c.sock.send(data) if c.sock is not None else os.write(c.fd, data)
+                n = c.sock.send(data)
             except (BlockingIOError, InterruptedError):
                 n = 0
-            except OSError as exc:
-                self._broken(c, exc)
+            except OSError:
+                self._close(c)  # the peer went away
                 return
             if n == len(data):
                 return
             c.out += memoryview(data)[n:]
             self._watch_write(c, True)
         if len(c.out) > self.max_output:
-            self._overflow(c)
+            self.dropped += 1
+            self.log(
+                f"closed client {c.name}: {len(c.out)} bytes of answers unread "
+                f"(more than --max-output {self.max_output})"
+            )
+            self._close(c)
+
+    def _send_pty(self, c: _Conn, data: bytes) -> None:
+        """The pty is the line itself: what its buffer cannot take now is lost, as bytes
+        nobody reads are on a real line (and no stale answer waits to be read later)."""
+        try:
+            n = os.write(c.fd, data)
+        except (BlockingIOError, InterruptedError):
+            n = 0
+        except OSError:
+            n = 0
+        if n < len(data):
+            self.dropped += 1
+            self._lost_bytes += len(data) - n
+            now = time.monotonic()
+            if now - self._last_loss_log >= 1.0:
+                self.log(
+                    f"dropped {self._lost_bytes} bytes of answers: nobody reads the pty "
+                    f"{c.name} (its buffer is full)"
+                )
+                self._last_loss_log = now
+                self._lost_bytes = 0
 
     def _flush(self, c: _Conn) -> None:
+        assert c.sock is not None
         try:
-            n = c.sock.send(c.out) if c.sock is not None else os.write(c.fd, c.out)
+            n = c.sock.send(c.out)
         except (BlockingIOError, InterruptedError):
             return
-        except OSError as exc:
-            self._broken(c, exc)
+        except OSError:
+            self._close(c)
             return
         del c.out[:n]
         if not c.out:
@@ -313,30 +346,6 @@ class BusServer:
             c.writing = on
             events = selectors.EVENT_READ | (selectors.EVENT_WRITE if on else 0)
             self._sel.modify(c.fd, events, c)
-
-    def _broken(self, c: _Conn, exc: OSError) -> None:
-        if c.sock is not None:
-            self._close(c)  # the peer went away
-        else:
-            c.out.clear()  # the pty cannot take bytes: they are lost, as on a real line
-            self._watch_write(c, False)
-
-    def _overflow(self, c: _Conn) -> None:
-        self.dropped += 1
-        size = len(c.out)
-        if c.sock is not None:
-            self.log(
-                f"closed client {c.name}: {size} bytes of answers unread "
-                f"(more than --max-output {self.max_output})"
-            )
-            self._close(c)
-        else:
-            self.log(
-                f"dropped {size} bytes of answers nobody read on the pty "
-                f"(more than --max-output {self.max_output})"
-            )
-            c.out.clear()
-            self._watch_write(c, False)
 
     def _emit(self, c: _Conn, now: float, n_in: int, replies: list[Reply]) -> None:
         if self.realtime:

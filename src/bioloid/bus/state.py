@@ -103,7 +103,9 @@ def _target(path: Path) -> Path:
     if target.exists():
         if not target.is_file():
             raise InputError(f"{path}: not a regular file")
-        if not os.access(target, os.W_OK):
+        # no write bit at all is read-only for everyone, root included (os.access says
+        # yes to root whatever the mode)
+        if not os.access(target, os.W_OK) or not target.stat().st_mode & 0o222:
             raise InputError(f"{path}: the file is read-only; not replacing it")
     return target
 

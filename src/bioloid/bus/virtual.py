@@ -104,7 +104,9 @@ _REG = {
     )
 }
 
-MAX_CATCH_UP = 1.0
+SETTLE_CHECK = 20
+"""Substeps between two asks of a model whether it has settled (spans of 20 or more)."""
+MAX_CATCH_UP = 0.25
 """The longest span (s) a ``"wall"`` bus integrates at once (see :class:`VirtualBus`)."""
 
 
@@ -145,6 +147,14 @@ class VirtualAX12:
         Called with the servo after each write that changed its EEPROM.
     max_step
         The longest model step (s) :meth:`advance` takes.
+
+    Notes
+    -----
+    A model may have a ``settled(command) -> bool`` method: True when stepping it under
+    ``command`` changes nothing, for any step. Over a span of :data:`SETTLE_CHECK` steps or
+    more, :meth:`advance` asks it every :data:`SETTLE_CHECK` steps and skips the rest of the
+    span once it says so, which is exact (a servo at rest at its goal, torque off, wheel at
+    speed 0), so idle time costs nothing.
     """
 
     def __init__(
@@ -301,10 +311,20 @@ class VirtualAX12:
         n = max(1, math.ceil(dt / self.max_step - 1e-9))
         h = dt / n
         cmd = self.command()
-        s = self.model.state
-        for _ in range(n):
-            s = self.model.step(h, cmd)
-            tl = cmd.torque_limit if cmd.torque_enabled else 0.0
+        model = self.model
+        s = model.state
+        tl = cmd.torque_limit if cmd.torque_enabled else 0.0
+        # a model that can tell it is settled (stepping changes nothing under this command)
+        # skips the rest of a long span in closed form: nothing moves
+        settled = getattr(model, "settled", None) if n >= SETTLE_CHECK else None
+        for k in range(n):
+            if settled is not None and k % SETTLE_CHECK == 0 and settled(cmd):
+                if tl > 0 and abs(s.load) >= 0.999 * tl and not s.moving:
+                    self._stalled += (n - k) * h
+                else:
+                    self._stalled = 0.0
+                break
+            s = model.step(h, cmd)
             if tl > 0 and abs(s.load) >= 0.999 * tl and not s.moving:
                 self._stalled += h
             else:

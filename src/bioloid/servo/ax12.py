@@ -559,6 +559,15 @@ class AX12Model:
             self._cache[dt] = hit
         return hit
 
+    def settled(self, command: ServoCommand) -> bool:
+        """True when a step under ``command`` (no external torque) changes nothing: the
+        shaft is at rest and nothing drives it (then it holds for any ``dt``)."""
+        saved = (self._x, self._resting, self._theta, self._omega, self._load, self._voltage)
+        self.step(0.005, command)
+        after = (self._x, self._resting, self._theta, self._omega, self._load, self._voltage)
+        self._x, self._resting, self._theta, self._omega, self._load, self._voltage = saved
+        return after == saved
+
     def step(self, dt: float, command: ServoCommand, external_torque: float = 0.0) -> ServoState:
         """Advance by ``dt`` (s) under ``command`` and an external shaft torque (N·m)."""
         if not (math.isfinite(dt) and dt > 0):

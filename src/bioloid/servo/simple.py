@@ -66,6 +66,14 @@ class SimpleServo:
         """The current sensed state."""
         return self._state
 
+    def settled(self, command: ServoCommand) -> bool:
+        """True when a step under ``command`` (no external torque, any ``dt``) changes
+        nothing: the shaft is at rest where the command holds it."""
+        before = self._state
+        after = self.step(self.tau, command)
+        self._state = before
+        return after == before
+
     def step(self, dt: float, command: ServoCommand, external_torque: float = 0.0) -> ServoState:
         """Advance ``dt`` seconds under ``command``; returns the new state."""
         if not math.isfinite(dt) or dt < 0:
