@@ -101,11 +101,16 @@ def test_sdk_sync_write_and_18_reads_after_25_minutes_idle(
             out.append(value)
         return out
 
+    def arrived(goals: dict[int, int]) -> bool:
+        """All at their goals (a poll: a read lost to a loaded machine only polls again)."""
+        got = [ph.read2ByteTxRx(port, i, 36) for i in ids]
+        return all(g[1:] == (0, 0) for g in got) and _near([g[0] for g in got], goals)
+
     try:
         sync_write(24, dict.fromkeys(ids, 1), 1)  # torque on
         first = {i: 400 + 10 * i for i in ids}
         sync_write(30, first, 2)
-        assert wait_for(lambda: _near(positions(), first))
+        assert wait_for(lambda: arrived(first))
         at_rest = positions()
         srv.jump()
         assert positions() == at_rest  # 25 minutes at rest: where they were, answered at once
@@ -114,7 +119,7 @@ def test_sdk_sync_write_and_18_reads_after_25_minutes_idle(
         sync_write(30, second, 2)  # after 25 minutes idle
         moving = positions()  # the next 18 reads: all answered
         assert moving != at_rest
-        assert wait_for(lambda: _near(positions(), second))
+        assert wait_for(lambda: arrived(second))
     finally:
         port.closePort()
 

@@ -8,6 +8,7 @@ times; an answer with error bits raises :class:`~bioloid.errors.ServoError` at o
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -43,6 +44,20 @@ class BusStats:
     timeouts: int
     tx_bytes: int
     rx_bytes: int
+
+
+@functools.lru_cache(maxsize=256)
+def _named(name: str) -> Register:
+    return register(name)
+
+
+def _reg(reg: str | int | Register) -> Register:
+    """The register ``reg`` names (names are looked up once)."""
+    if isinstance(reg, Register):
+        return reg
+    if isinstance(reg, str):
+        return _named(reg)
+    return register(reg)
 
 
 def _check_id(ident: int, broadcast: bool = False) -> int:
@@ -94,6 +109,7 @@ class Bus:
         self.retries = retries
         self.latency = latency
         self._parser = PacketParser()
+        self._reads: dict[tuple[int, int, int], InstructionPacket] = {}
         self._n = self._retries = self._timeouts = self._tx = self._rx = 0
 
     @classmethod
@@ -245,8 +261,14 @@ class Bus:
 
     def read_bytes(self, ident: int, address: int, length: int) -> bytes:
         """READ ``length`` raw bytes from ``address``."""
-        _check_id(ident)
-        st = self.transact(InstructionPacket.read(ident, address, length), length)
+        key = (ident, address, length)
+        packet = self._reads.get(key)
+        if packet is None:
+            _check_id(ident)
+            packet = InstructionPacket.read(ident, address, length)
+            if len(self._reads) < 4096:
+                self._reads[key] = packet  # the same few reads, over and over
+        st = self.transact(packet, length)
         return st.params
 
     def write_bytes(self, ident: int, address: int, data: bytes) -> int:
@@ -256,12 +278,12 @@ class Bus:
 
     def read_raw(self, ident: int, reg: str | int | Register) -> int:
         """A register's raw value."""
-        r = reg if isinstance(reg, Register) else register(reg)
+        r = _reg(reg)
         return int.from_bytes(self.read_bytes(ident, r.address, r.size), "little")
 
     def read(self, ident: int, reg: str | int | Register) -> float:
         """A register's value in SI (the table's converter: rad, rad/s, V, °C, fraction, s)."""
-        r = reg if isinstance(reg, Register) else register(reg)
+        r = _reg(reg)
         return r.converter.to_si(self.read_raw(ident, r))
 
     def _encode(self, r: Register, value: float, raw: bool) -> bytes:
@@ -277,26 +299,26 @@ class Bus:
 
     def write_raw(self, ident: int, reg: str | int | Register, value: int) -> None:
         """Write a raw register value (checked against the table's range first)."""
-        r = reg if isinstance(reg, Register) else register(reg)
+        r = _reg(reg)
         self.write_bytes(ident, r.address, self._encode(r, value, True))
 
     def write(self, ident: int, reg: str | int | Register, value: float) -> None:
         """Write a register's value given in SI (converted by the table's converter)."""
-        r = reg if isinstance(reg, Register) else register(reg)
+        r = _reg(reg)
         self.write_bytes(ident, r.address, self._encode(r, value, False))
 
     def broadcast_write(
         self, reg: str | int | Register, value: float, *, raw: bool = False
     ) -> None:
         """WRITE a register of every servo at once (broadcast id, no answer)."""
-        r = reg if isinstance(reg, Register) else register(reg)
+        r = _reg(reg)
         self.send(InstructionPacket.write(BROADCAST_ID, r.address, self._encode(r, value, raw)))
 
     def reg_write(
         self, ident: int, reg: str | int | Register, value: float, *, raw: bool = False
     ) -> None:
         """REG_WRITE: the servo holds the value until :meth:`action`."""
-        r = reg if isinstance(reg, Register) else register(reg)
+        r = _reg(reg)
         _check_id(ident, broadcast=True)
         pkt = InstructionPacket.reg_write(ident, r.address, self._encode(r, value, raw))
         if ident == BROADCAST_ID:
@@ -329,7 +351,7 @@ class Bus:
         values
             ``{id: value}``, SI unless ``raw``.
         """
-        r = reg if isinstance(reg, Register) else register(reg)
+        r = _reg(reg)
         data = {_check_id(i): self._encode(r, v, raw) for i, v in values.items()}
         if not data:
             raise InputError("sync_write needs at least one servo")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bioloid.protocol.packet import HEADER, InstructionPacket, StatusPacket, checksum
+from bioloid.protocol.packet import HEADER, InstructionPacket, StatusPacket
 
 
 @dataclass(frozen=True)
@@ -95,11 +95,14 @@ class PacketParser:
             if len(buf) < total:
                 return out
             raw = bytes(buf[:total])
-            chk = checksum(raw[2:-1])
-            if chk == raw[-1]:
-                out.append(Frame(ident, raw[4], raw[5:-1], raw[-1], True, raw))
+            chk = raw[-1]
+            if ~sum(raw[2:-1]) & 0xFF == chk:
+                out.append(Frame(ident, raw[4], raw[5:-1], chk, True, raw))
+                if len(buf) == total:  # the usual case: one whole packet, nothing after it
+                    buf.clear()
+                    return out
                 del buf[:total]
             else:
-                out.append(Frame(ident, raw[4], raw[5:-1], raw[-1], False, raw))
+                out.append(Frame(ident, raw[4], raw[5:-1], chk, False, raw))
                 del buf[0]
                 self.dropped += 1
