@@ -7,6 +7,9 @@ bus endpoint in-process, for tests.
 
 from __future__ import annotations
 
+import os
+import select
+import time
 from typing import Any, Protocol, runtime_checkable
 
 from bioloid.errors import BusError, InputError
@@ -65,11 +68,26 @@ class SerialTransport:
             raise InputError(f"cannot open port {url!r}: {exc}") from None
         self.url = url
         self._timeout: float | None = 0.0
+        # a POSIX port (a device or a pty): its descriptor directly, without pyserial's
+        # per-call objects (pyserial still opens, configures, flushes and closes it)
+        fd = getattr(self._port, "fd", None)
+        posix = type(self._port).__module__ == "serial.serialposix"
+        self._fd: int | None = fd if posix and isinstance(fd, int) else None
 
     def write(self, data: bytes) -> None:
         """Send ``data`` (and wait until the OS has taken it)."""
         import serial
 
+        if self._fd is not None:
+            try:
+                n = os.write(self._fd, data)
+            except BlockingIOError:
+                n = 0
+            except OSError as exc:
+                raise BusError(f"write to {self.url} failed: {exc}") from None
+            if n == len(data):
+                return
+            data = data[n:]  # the rest, through pyserial's waiting write
         try:
             self._port.write(data)
         except (serial.SerialException, OSError) as exc:
@@ -79,6 +97,8 @@ class SerialTransport:
         """Up to ``n`` bytes within ``timeout`` seconds."""
         import serial
 
+        if self._fd is not None:
+            return self._read_fd(self._fd, n, timeout)
         if timeout != self._timeout:
             self._port.timeout = timeout
             self._timeout = timeout
@@ -87,12 +107,41 @@ class SerialTransport:
         except (serial.SerialException, OSError) as exc:
             raise BusError(f"read from {self.url} failed: {exc}") from None
 
+    def _read_fd(self, fd: int, n: int, timeout: float) -> bytes:
+        # pyserial's timeout=0 sets VMIN = VTIME = 0: a read with nothing there returns b""
+        out = b""
+        deadline = None
+        ready = False
+        while True:
+            try:
+                chunk = os.read(fd, n - len(out))
+            except BlockingIOError:
+                chunk = b""
+            except OSError as exc:
+                raise BusError(f"read from {self.url} failed: {exc}") from None
+            if chunk:
+                out += chunk
+                if len(out) >= n:
+                    return out
+                ready = False
+                continue
+            if ready:  # select said readable, yet nothing came: the other end hung up
+                raise BusError(f"read from {self.url} failed: the device reports no data")
+            now = time.monotonic()
+            if deadline is None:
+                deadline = now + timeout
+            left = deadline - now
+            if left <= 0 or not select.select([fd], [], [], left)[0]:
+                return out
+            ready = True
+
     def reset_input_buffer(self) -> None:
         """Discard unread input."""
         self._port.reset_input_buffer()
 
     def close(self) -> None:
         """Close the port."""
+        self._fd = None
         self._port.close()
 
 
