@@ -53,6 +53,14 @@ def test_parse_ids() -> None:
         (["bus", "serve", "--mode", "cm6", "--tcp", "127.0.0.1:0"], "--mode 'cm6'"),
         (["bus", "budget", "--exchange", "bulk"], "unknown exchange 'bulk'"),
         (
+            ["bus", "serve", "--max-clients", "0", "--tcp", "127.0.0.1:0"],
+            "--max-clients 0: expected a positive integer",
+        ),
+        (
+            ["bus", "serve", "--max-output", "10", "--tcp", "127.0.0.1:0"],
+            "--max-output 10: expected an integer >= 64 (bytes)",
+        ),
+        (
             ["bus", "read", "socket://127.0.0.1:1", "1", "goal_pos"],
             "unknown AX-12 register 'goal_pos'",
         ),

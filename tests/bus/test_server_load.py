@@ -197,3 +197,21 @@ def test_a_pty_client_that_never_reads_loses_answers_not_the_server(
         srv.proc.send_signal(signal.SIGTERM)
         assert srv.proc.wait(5) == 0
         srv.stop()
+
+
+def test_the_server_updates_a_symlinked_state_file_and_keeps_the_link(tmp_path: Path) -> None:
+    target = tmp_path / "data" / "eeprom.json"
+    target.parent.mkdir()
+    link = tmp_path / "eeprom.json"
+    link.symlink_to(target)
+    srv = start_server(["--ids", "4", "--servo-model", "simple", "--state", str(link),
+                        "--pty", str(tmp_path / "bus")])  # fmt: skip
+    try:
+        with Bus.open(srv.address) as bus:
+            bus.write_raw(4, "return_delay_time", 17)  # EEPROM
+    finally:
+        assert srv.stop(signal.SIGTERM) == 0
+    assert link.is_symlink() and link.resolve() == target.resolve()
+    from bioloid.bus.state import load_state
+
+    assert load_state(target)[4][5] == 17
