@@ -18,6 +18,7 @@ import pytest
 
 from bioloid.bus import Bus
 from bioloid.bus.server import REFUSAL
+from bioloid.bus.state import load_state
 from bioloid.protocol import InstructionPacket
 
 from .conftest import Server, start_server, wait_for
@@ -212,6 +213,4 @@ def test_the_server_updates_a_symlinked_state_file_and_keeps_the_link(tmp_path: 
     finally:
         assert srv.stop(signal.SIGTERM) == 0
     assert link.is_symlink() and link.resolve() == target.resolve()
-    from bioloid.bus.state import load_state
-
     assert load_state(target)[4][5] == 17
