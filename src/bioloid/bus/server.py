@@ -7,7 +7,7 @@ line for its length, a servo answers after its Return Delay Time, and the answer
 delivered when its last byte would have arrived. The Dynamixel bus is half duplex (one line
 for both directions); the CM-5's RS-232 link is full duplex.
 
-The server is one thread around an epoll selector (no limit on descriptor numbers). Every
+The server is one thread around ``select.epoll`` (no limit on descriptor numbers). Every
 write is non-blocking: what the kernel does not take waits in the connection's own output
 buffer, so a client that does not read its answers never holds up another client or the
 shutdown; a TCP client whose unread answers pass ``max_output`` bytes is closed, with a log
@@ -23,7 +23,6 @@ import heapq
 import os
 import resource
 import select
-import selectors
 import signal
 import socket
 import sys
@@ -187,7 +186,7 @@ class BusServer:
         """Clients closed (TCP) or answers dropped (pty) for passing ``max_output``."""
         self._stop = False
         self._seq = 0
-        self._sel = selectors.DefaultSelector()  # epoll: no FD_SETSIZE limit
+        self._ep = select.epoll()  # no FD_SETSIZE limit (select() failed past fd 1,023)
         self._conns: dict[int, _Conn] = {}
         self._timers: list[tuple[float, int, _Conn, bytes]] = []  # realtime answers
         self._rx: dict[_Conn, float] = {}  # input not yet expired, oldest first
@@ -223,7 +222,7 @@ class BusServer:
     def _add(self, fd: int, sock: socket.socket | None, name: str) -> _Conn:
         c = _Conn(fd, self.endpoint_factory(), LinePacer(self.baud, self.full_duplex), sock, name)
         self._conns[fd] = c
-        self._sel.register(fd, selectors.EVENT_READ, c)
+        self._ep.register(fd, select.EPOLLIN)
         return c
 
     def _close(self, c: _Conn) -> None:
@@ -232,8 +231,8 @@ class BusServer:
         c.closed = True
         self._rx.pop(c, None)
         self._conns.pop(c.fd, None)
-        with contextlib.suppress(KeyError, ValueError, OSError):
-            self._sel.unregister(c.fd)
+        with contextlib.suppress(ValueError, OSError):
+            self._ep.unregister(c.fd)
         if c.sock is not None:
             c.sock.close()
         c.out.clear()
@@ -251,8 +250,8 @@ class BusServer:
                     # no descriptor for it: stop watching the listener for a moment (the
                     # kernel keeps the connection queued) instead of spinning on it
                     self._refusal(f"cannot accept a connection: {exc.strerror}")
-                    with contextlib.suppress(KeyError, ValueError):
-                        self._sel.unregister(srv.fileno())
+                    with contextlib.suppress(ValueError, OSError):
+                        self._ep.unregister(srv.fileno())
                     self._relisten = time.monotonic() + 0.1
                 return
             if len(self._conns) >= self.max_clients:
@@ -344,8 +343,7 @@ class BusServer:
     def _watch_write(self, c: _Conn, on: bool) -> None:
         if c.writing != on and not c.closed:
             c.writing = on
-            events = selectors.EVENT_READ | (selectors.EVENT_WRITE if on else 0)
-            self._sel.modify(c.fd, events, c)
+            self._ep.modify(c.fd, select.EPOLLIN | (select.EPOLLOUT if on else 0))
 
     def _emit(self, c: _Conn, now: float, n_in: int, replies: list[Reply]) -> None:
         if self.realtime:
@@ -377,18 +375,20 @@ class BusServer:
         if replies:
             self._emit(c, now, len(data), replies)
 
-    def _wait(self, timeout: float) -> list[tuple[selectors.SelectorKey, int]]:
-        if self.realtime and 0.0 < timeout < 0.01:
+    def _wait(self, timeout: float) -> list[tuple[int, int]]:
+        if 0.0 < timeout < 0.01:
             # epoll rounds its timeout up to whole ms: wait on its descriptor with select's µs
-            with contextlib.suppress(ValueError, AttributeError):
-                select.select([self._sel.fileno()], [], [], timeout)
+            with contextlib.suppress(ValueError):
+                select.select([self._ep.fileno()], [], [], timeout)
                 timeout = 0.0
-        return self._sel.select(timeout)
+        return self._ep.poll(timeout)
 
     def _loop(self) -> None:
         timers, rx, idle = self._timers, self._rx, self.idle
         tick = self.tick
-        wait_for = self._wait if self.realtime else self._sel.select
+        wait_for = self._wait if self.realtime else self._ep.poll
+        conns = self._conns
+        readable = select.EPOLLIN | select.EPOLLHUP | select.EPOLLERR
         monotonic = time.monotonic
         now = monotonic()
         next_tick = now + self.tick_interval
@@ -402,14 +402,15 @@ class BusServer:
                 wait = min(wait, next_tick - now)
             events = wait_for(max(0.0, wait))
             now = monotonic()
-            for key, mask in events:
-                c = key.data
+            for fd, mask in events:
+                c = conns.get(fd)
                 if c is None:
-                    self._accept()
+                    if self._listener is not None and fd == self._listener.fileno():
+                        self._accept()
                     continue
-                if mask & selectors.EVENT_WRITE:
+                if mask & select.EPOLLOUT:
                     self._flush(c)
-                if mask & selectors.EVENT_READ and not c.closed:
+                if mask & readable and not c.closed:
                     self._receive(c, now)
             while timers and timers[0][0] <= now:
                 _, _, c, data = heapq.heappop(timers)
@@ -429,14 +430,14 @@ class BusServer:
                 next_tick = now + self.tick_interval
             if self._relisten and now >= self._relisten and self._listener is not None:
                 self._relisten = 0.0
-                self._sel.register(self._listener.fileno(), selectors.EVENT_READ, None)
+                self._ep.register(self._listener.fileno(), select.EPOLLIN)
 
     # ----------------------------------------------------------------- serving
     def _finish(self) -> None:
         for c in list(self._conns.values()):
             self._close(c)
         self._timers.clear()
-        self._sel.close()
+        self._ep.close()
         if self.on_stop is not None:
             self.on_stop()
 
@@ -497,7 +498,7 @@ class BusServer:
         self._listener = srv
         try:
             with self._signals():
-                self._sel.register(srv.fileno(), selectors.EVENT_READ, None)
+                self._ep.register(srv.fileno(), select.EPOLLIN)
                 if ready is not None:
                     h, p = srv.getsockname()[:2]
                     ready(h, p)

@@ -62,8 +62,8 @@ MAX_CATCH_UP = 0.25
 
 
 MIN_STEP = 0.001
-"""The shortest span (s) a ``"wall"`` bus integrates: a device synced more recently is not
-stepped again (see :class:`VirtualBus`)."""
+"""A READ of a servo brought up less than this long ago (s) is answered from its registers
+as they are, without a step (see :class:`VirtualBus`)."""
 
 
 def wall_time() -> float:
@@ -84,9 +84,10 @@ class VirtualBus:
         calls it every 0.1 s, so time is kept continuously); ``"lockstep"``: time moves only
         by :meth:`advance`.
     min_step
-        ``"wall"`` only: a device last brought up less than this long ago (s) answers
-        from its registers as they are (a servo read 30,000 times a second is stepped at
-        most 1,000 times a second).
+        ``"wall"`` only: a READ of a :class:`VirtualAX12` last brought up less than this
+        long ago (s) is answered from its registers as they are (a servo read 30,000 times
+        a second is stepped at most 1,000 times a second). Every other instruction brings
+        its targets up to the clock exactly.
     max_catch_up
         ``"wall"`` only: a device is never integrated over more than this many seconds at
         once. A longer gap means the process did not run (stopped, suspended, a test that
@@ -151,15 +152,14 @@ class VirtualBus:
         if not math.isfinite(dt) or dt < 0:
             raise InputError(f"time step must be a non-negative number, got {dt!r}")
         self._time += dt
-        self._bring_up(self._devices, cap=False)
+        self._bring_up(self._devices, cap=False, least=0.0)
 
     def sync(self) -> None:
         """``"wall"``: bring every device up to the wall clock now (lockstep: nothing)."""
         self._sync_wall(self._devices)
 
-    def _bring_up(self, devices: Iterable[BusDevice], cap: bool) -> None:
+    def _bring_up(self, devices: Iterable[BusDevice], cap: bool, least: float) -> None:
         now = self._time
-        least = self.min_step if cap else 0.0
         for d in devices:
             key = id(d)
             last = self._synced[key]
@@ -168,10 +168,10 @@ class VirtualBus:
                 d.advance(min(dt, self.max_catch_up) if cap else dt)
                 self._synced[key] = now
 
-    def _sync_wall(self, devices: Iterable[BusDevice]) -> None:
+    def _sync_wall(self, devices: Iterable[BusDevice], least: float = 0.0) -> None:
         if self.clock == "wall":
             self._time = wall_time() - self._t0
-            self._bring_up(devices, cap=True)
+            self._bring_up(devices, cap=True, least=least)
 
     def _targets(self, ident: int) -> list[BusDevice]:
         if ident == BROADCAST_ID:
@@ -212,7 +212,7 @@ class VirtualBus:
                 return []
             d = found[0]
             if len(found) == 1 and isinstance(d, VirtualAX12):
-                self._sync_wall(found)
+                self._sync_wall(found, self.min_step)
                 data = d.read_reply(params)
                 return [] if data is None else [Reply(data, d.return_delay)]
         return self.handle(InstructionPacket(ident, code, params))
