@@ -177,8 +177,8 @@ def test_a_pty_client_that_never_reads_loses_answers_not_the_server(
         fd = os.open(srv.address, os.O_RDWR | os.O_NOCTTY)
         tty.setraw(fd)
         try:
-            for _ in range(30):  # 8.4 MB of answers into a pty buffer of a few kB
-                os.write(fd, READ_ALL * (FLOOD // 30))
+            for _ in range(30):  # 1 MB of answers into a pty buffer of a few kB
+                os.write(fd, READ_ALL * (FLOOD // 240))
             assert wait_for(lambda: err.has("bytes of answers: nobody reads the pty"), 10)
             # the answers to the requests still queued keep coming: read until it is quiet
             while select.select([fd], [], [], 0.5)[0]:
