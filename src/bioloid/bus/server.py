@@ -183,7 +183,8 @@ class BusServer:
         self.refused = 0
         """TCP connections refused so far (over ``max_clients``, or no descriptor left)."""
         self.dropped = 0
-        """Clients closed (TCP) or answers dropped (pty) for passing ``max_output``."""
+        """TCP clients closed for passing ``max_output``, and pty answers its full buffer
+        could not take."""
         self._stop = False
         self._seq = 0
         self._ep = select.epoll()  # no FD_SETSIZE limit (select() failed past fd 1,023)
