@@ -8,16 +8,20 @@ loop behind ``bioloid simulate handstand``) on the same plant, servos, sensors a
 controller, built once, as control periods per wall second.
 
 * single: ``HandstandEnv`` stepped by the DLQR through ``ControllerPolicy``;
-* vector: ``HandstandVectorEnv`` of ``N`` gymnasts on the NumPy kernel, the DLQR applied to
-  the whole batch in one matrix product (``a = −K(obs − x_ref)/2``), env-steps = N × steps.
+* vector: ``HandstandVectorEnv`` of ``N`` gymnasts on the compiled kernel (the batched RK4
+  of :mod:`bioloid.dynamics.compiled`, the default), the DLQR applied to the whole batch in
+  one matrix product (``a = −K(obs − x_ref)/2``), env-steps = N × steps;
+* vector, NumPy kernel: the same on the ``"numpy"`` kernel.
 
-``extra_info``: the three rates (steps/s) and ``ratio_single_vs_loop``,
-``ratio_vector_vs_loop``, ``ratio_vector_vs_single``.
+``extra_info``: the four rates (steps/s) and ``ratio_single_vs_loop``,
+``ratio_vector_vs_loop``, ``ratio_vector_numpy_vs_loop``, ``ratio_vector_vs_single``,
+``ratio_compiled_vs_numpy_kernel``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -61,31 +65,42 @@ def test_env_steps_per_second(benchmark, num_envs: int) -> None:  # type: ignore
             obs, _, term, trunc, _ = env.step(policy(obs))
         assert trunc and not term
 
-    vec = HandstandVectorEnv(num_envs, scenario=sc)
     gain = ctrl.K / 2.0  # type: ignore[attr-defined]
     ref = np.r_[ctrl.x_ref, ctrl.x_ref[1]]  # type: ignore[attr-defined]  # obs: q, q̇, gyro
 
-    def vector() -> None:
-        obs, _ = vec.reset(seed=0)
-        for _ in range(STEPS):
-            obs, _, term, trunc, _ = vec.step(-(obs - ref)[:, :6] @ gain.T)
-        assert trunc.all() and not term.any()
+    def vector_on(kernel: str) -> Callable[[], None]:
+        vec = HandstandVectorEnv(num_envs, scenario=sc, kernel=kernel)
 
+        def run() -> None:
+            obs, _ = vec.reset(seed=0)
+            for _ in range(STEPS):
+                obs, _, term, trunc, _ = vec.step(-(obs - ref)[:, :6] @ gain.T)
+            assert trunc.all() and not term.any()
+
+        return run
+
+    vector, vector_numpy = vector_on("compiled"), vector_on("numpy")
+    vector()  # the compiled kernel's first call loads (or compiles) it
     t_loop = best_time(loop, repeat=3)
     t_single = best_time(single, repeat=3)
+    t_numpy = best_time(vector_numpy, repeat=3)
     benchmark.pedantic(vector, rounds=3, iterations=1)
     t_vec = benchmark.stats.stats.min
     loop_rate = (STEPS + 1) / t_loop
     single_rate = STEPS / t_single
     vec_rate = num_envs * STEPS / t_vec
+    numpy_rate = num_envs * STEPS / t_numpy
     benchmark.extra_info.update(
         {
             "num_envs": num_envs,
             "loop_steps_per_s": loop_rate,
             "single_env_steps_per_s": single_rate,
             "vector_env_steps_per_s": vec_rate,
+            "vector_env_numpy_steps_per_s": numpy_rate,
             "ratio_single_vs_loop": single_rate / loop_rate,
             "ratio_vector_vs_loop": vec_rate / loop_rate,
+            "ratio_vector_numpy_vs_loop": numpy_rate / loop_rate,
             "ratio_vector_vs_single": vec_rate / single_rate,
+            "ratio_compiled_vs_numpy_kernel": vec_rate / numpy_rate,
         }
     )

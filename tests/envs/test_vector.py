@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bioloid.envs import HandstandEnv, HandstandVectorEnv, SwingupVectorEnv
-from bioloid.envs.vector import numpy_rk4, sequential
+from bioloid.envs.vector import compiled_rk4, numpy_rk4, sequential
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 from bioloid.simulation.plants import PlanarPlant
@@ -34,6 +34,23 @@ def test_the_numpy_kernel_integrates_each_plants_equations() -> None:
     assert np.abs(x - np.c_[np.pi / 2 * np.ones((5, 1)), np.zeros((5, 5))]).max() > 0.5
 
 
+def test_the_compiled_kernel_is_each_plants_step_bit_for_bit() -> None:
+    # five different bodies, random torques (some beyond the clamp), 1 s from one start
+    rng = np.random.default_rng(3)
+    nominal = load_chain_robot("gymnast")
+    cfg = MonteCarloConfig(spread=0.2, friction=(0.0, 0.5))
+    plants = [PlanarPlant(perturbed_robot(nominal, draw_sample(cfg, i))) for i in range(5)]
+    x = np.c_[np.pi / 2 + rng.uniform(-0.3, 0.3, (5, 3)), rng.uniform(-1, 1, (5, 3))]
+    for p, xi in zip(plants, x, strict=True):
+        p.reset(xi[:3], xi[3:])
+    for k in range(100):
+        u = rng.uniform(-2.5, 2.5, (5, 2)) if k < 5 else np.zeros((5, 2))
+        x = compiled_rk4(x, u, plants, 0.01)
+        np.testing.assert_array_equal(x, sequential(np.zeros_like(x), u, plants, 0.01))
+    assert np.abs(x[:, :3] - np.pi / 2).max() > 0.5  # they moved: a test that can fail
+
+
+@pytest.mark.parametrize("kernel", ["sequential", "compiled"])
 @pytest.mark.parametrize(
     "opts",
     [
@@ -41,8 +58,8 @@ def test_the_numpy_kernel_integrates_each_plants_equations() -> None:
         {"scenario": "deadzone", "lean": 0.02, "duration": 0.3},  # alike servos: one call
     ],
 )
-def test_sub_environments_are_the_single_environments(opts: dict) -> None:
-    vec = HandstandVectorEnv(3, kernel="sequential", **opts)
+def test_sub_environments_are_the_single_environments(kernel: str, opts: dict) -> None:
+    vec = HandstandVectorEnv(3, kernel=kernel, **opts)
     singles = [HandstandEnv(**opts) for _ in range(3)]
     obs, _ = vec.reset(seed=10)
     for i, env in enumerate(singles):
@@ -62,9 +79,10 @@ def test_sub_environments_are_the_single_environments(opts: dict) -> None:
 
 def test_numpy_kernel_env_agrees_with_the_sequential_one() -> None:
     opts = {"scenario": "dlqr-10ms", "randomize": True, "duration": 0.2}
-    a = HandstandVectorEnv(4, **opts)
+    a = HandstandVectorEnv(4, kernel="numpy", **opts)
     b = HandstandVectorEnv(4, kernel="sequential", **opts)
     assert a.kernel is numpy_rk4
+    assert HandstandVectorEnv(1, duration=0.1).kernel is compiled_rk4  # the planar default
     np.testing.assert_array_equal(a.reset(seed=0)[0], b.reset(seed=0)[0])
     acts = np.random.default_rng(2).uniform(-0.2, 0.2, (15, 4, 2))
     for act in acts:
@@ -109,6 +127,8 @@ def test_bad_vector_options() -> None:
         HandstandVectorEnv(2, kernel="cuda")
     with pytest.raises(InputError, match="planar"):
         HandstandVectorEnv(2, kernel="numpy", plant="mujoco")
+    with pytest.raises(InputError, match="planar"):
+        HandstandVectorEnv(2, kernel="compiled", plant="mujoco")
     vec = HandstandVectorEnv(2)
     vec.reset(seed=0)
     with pytest.raises(InputError, match="shape"):

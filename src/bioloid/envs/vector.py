@@ -1,20 +1,24 @@
-"""Many gymnasts in one call: Gymnasium's ``VectorEnv`` over the planar plant, batched in NumPy.
+"""Many gymnasts in one call: Gymnasium's ``VectorEnv`` over the planar plant, batched.
 
 :class:`GymnastVectorEnv` holds ``num_envs`` gymnast environments for their servos, sensors,
 rules and draws, and steps their plants together through one *kernel*: a function
 ``kernel(x, u, plants, dt) -> x_next`` from the batch state (``num_envs × 2n``), the
 delivered torques (``num_envs × l``) and the sub-environments' plants (for their
-parameters) to the state ``dt`` later. Two come with it:
+parameters) to the state ``dt`` later. Three come with it:
 
-* :func:`numpy_rk4` (the default on the planar plant): the equations of
+* :func:`numpy_rk4`: the equations of
   :class:`~bioloid.simulation.plants.PlanarPlant` (its coefficients), RK4 at the plant's
   step, every gymnast at once in NumPy. It agrees with the plant to round-off (under
   1e-12 per control period from the same state, tests/envs/test_vector.py), not to the
   bit: the order of the sums differs.
 * :func:`sequential` (the default on MuJoCo): each plant's own ``step``; bit for bit the
   single environments.
+* :func:`compiled_rk4` (the default on the planar plant): the compiled batched RK4 of
+  :mod:`bioloid.dynamics.compiled` (the engine of ``simulate_batch``), each gymnast with its
+  own coefficients; it does the plant's floating-point operations in the plant's order, so
+  it is bit for bit the single environments (tests/envs/test_vector.py).
 
-A compiled batched engine is one more such function (``kernel=``). Autoreset follows
+Any other function of that signature is one more kernel (``kernel=``). Autoreset follows
 Gymnasium's default ``NEXT_STEP`` mode: the step after an episode ends resets that gymnast
 (its action ignored, reward 0).
 """
@@ -29,6 +33,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
+from bioloid.dynamics.compiled import ChainCoefficients, rk4_steps_serial
 from bioloid.envs.gymnast import GymnastEnv, HandstandEnv, SwingupEnv
 from bioloid.errors import InputError
 from bioloid.simulation.plants import PlanarPlant, Plant
@@ -118,7 +123,65 @@ def numpy_rk4(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: float) 
     return x
 
 
-_KERNELS: dict[str, Kernel] = {"numpy": numpy_rk4, "sequential": sequential}
+class _Compiled:
+    """The plants' chains stacked for the compiled kernel (one row per gymnast)."""
+
+    def __init__(self, plants: Sequence[PlanarPlant]) -> None:
+        self.coef = ChainCoefficients.from_chains([p.chain for p in plants])
+        self.T = np.array([p._T for p in plants])
+        self.limit = np.array([p.torque_limit for p in plants])
+        hs = {p.h for p in plants}
+        if len(hs) != 1:
+            raise InputError(f"the plants must share one step h, got {sorted(hs)}")
+        self.h = hs.pop()
+        self.plants = tuple(plants)  # held, so that no other plant can take their ids
+
+    def same(self, plants: Sequence[Plant]) -> bool:
+        """Whether these are the plants the coefficients were stacked from."""
+        return len(plants) == len(self.plants) and all(
+            a is b for a, b in zip(plants, self.plants, strict=True)
+        )
+
+
+_COMPILED: list[_Compiled] = []  # the last few stackings, newest first
+
+
+def compiled_rk4(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: float) -> FloatArray:
+    """RK4 of every planar plant at once, compiled (:mod:`bioloid.dynamics.compiled`).
+
+    The torques are clamped and mapped to the joints as ``PlanarPlant.step`` does, then the
+    batch is integrated by ``rk4_steps_serial`` with each plant's own coefficients: the
+    plant's operations in its order, so bit for bit each plant's own ``step``. It runs on
+    the calling thread: one control period of 64 gymnasts is about a millisecond, less than
+    what starting Numba's threads cost on a shared machine (docs/envs.md).
+    """
+    c = next((c for c in _COMPILED if c.same(plants)), None)
+    if c is None:
+        if not all(isinstance(p, PlanarPlant) for p in plants):
+            raise InputError("the compiled kernel steps planar plants only (plant='planar')")
+        c = _Compiled(plants)  # type: ignore[arg-type]
+        _COMPILED.insert(0, c)
+        del _COMPILED[4:]
+    h = c.h
+    k = round(dt / h)
+    if k < 1 or abs(k * h - dt) > 1e-9 * max(dt, 1.0):
+        raise InputError(f"dt = {dt!r} s must be a whole multiple of the plant step h = {h!r} s")
+    ua = np.clip(u, -c.limit, c.limit)
+    tau = np.ascontiguousarray(np.matmul(c.T, ua[:, :, None])[:, :, 0])
+    xs = np.array(x, dtype=np.float64, order="C")
+    co = c.coef
+    active = np.ones(xs.shape[0], dtype=bool)
+    rk4_steps_serial(
+        xs, tau, h, k, active, co.P, co.Q, co.inertia, co.h, co.v, co.friction, co.s_inv_t
+    )
+    return xs
+
+
+_KERNELS: dict[str, Kernel] = {
+    "numpy": numpy_rk4,
+    "compiled": compiled_rk4,
+    "sequential": sequential,
+}
 
 
 class GymnastVectorEnv(VectorEnv[FloatArray, FloatArray, NDArray[Any]]):
@@ -132,8 +195,9 @@ class GymnastVectorEnv(VectorEnv[FloatArray, FloatArray, NDArray[Any]]):
         :class:`~bioloid.envs.gymnast.HandstandEnv` or
         :class:`~bioloid.envs.gymnast.SwingupEnv`.
     kernel
-        The batch plant step: ``"numpy"`` (default on the planar plant), ``"sequential"``
-        (default on MuJoCo), or a function ``kernel(x, u, plants, dt) -> x_next``.
+        The batch plant step: ``"compiled"`` (default on the planar plant), ``"numpy"``
+        (planar), ``"sequential"`` (default on MuJoCo), or a function
+        ``kernel(x, u, plants, dt) -> x_next``.
     **options
         Options of the environment (``randomize``, ``deadzone``, …), the same for each;
         each gymnast draws its own body and start from its own seeded generator.
@@ -159,15 +223,15 @@ class GymnastVectorEnv(VectorEnv[FloatArray, FloatArray, NDArray[Any]]):
         self.envs = [env_class(**options) for _ in range(num_envs)]
         first = self.envs[0]
         if kernel is None:
-            kernel = "numpy" if first.options.plant == "planar" else "sequential"
+            kernel = "compiled" if first.options.plant == "planar" else "sequential"
         if isinstance(kernel, str):
             if kernel not in _KERNELS:
                 raise InputError(
                     f"kernel must be one of {sorted(_KERNELS)} or a function, got {kernel!r}"
                 )
-            if kernel == "numpy" and first.options.plant != "planar":
+            if kernel in ("numpy", "compiled") and first.options.plant != "planar":
                 raise InputError(
-                    "kernel 'numpy' steps the planar plant; use plant='planar' "
+                    f"kernel {kernel!r} steps the planar plant; use plant='planar' "
                     "or kernel='sequential'"
                 )
             kernel = _KERNELS[kernel]
