@@ -43,6 +43,7 @@ from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.simulation.plants import Plant, make_plant
 from bioloid.simulation.sensors import Sensors
+from bioloid.simulation.task import Handstand, HandstandRun
 from bioloid.studies.draws import SampleDraw, perturbed_robot, start_state
 
 FloatArray = NDArray[np.float64]
@@ -75,6 +76,22 @@ def observation(meas: Measurement) -> FloatArray:
     if not all(math.isfinite(v) for v in out):
         obs = np.nan_to_num(obs, nan=0.0, posinf=math.pi, neginf=-math.pi)
     return obs
+
+
+class _Policy:
+    """The policy's place in the task (:meth:`Handstand.start` takes the run's controller for
+    its set point): a learner has none of its own, so the set point is the straight
+    handstand. The environment never calls it; the policy acts through ``step``."""
+
+    def __init__(self, ts: float) -> None:
+        self.ts = ts
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def compute(self, t: float, meas: Measurement) -> FloatArray:
+        """Refused: the policy's actions come through ``step``."""
+        raise InputError("an environment's policy acts through env.step(), not compute()")
 
 
 def measurement(obs: FloatArray, t: float) -> Measurement:
@@ -170,6 +187,14 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
     def _default_x0(self) -> tuple[float, ...] | None:
         return self.default_x0
 
+    def _tasks(self) -> list[Handstand]:
+        """The task objects of the fall rule (:meth:`_rule` picks the one in force)."""
+        return [Handstand(self.options.fall_angle, self.options.check_limits)]
+
+    def _rule(self) -> HandstandRun:
+        """The task run whose fall rule applies now."""
+        return self._runs[0]
+
     def _build(self, draw: SampleDraw) -> None:
         """The plant, servos and sensors of a draw (the plant kept while the body is the same)."""
         o = self.options
@@ -178,12 +203,8 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
             self.real = perturbed_robot(self.nominal, draw)
             self.plant = make_plant(o.plant, self.real, com="real", friction=True, h=o.plant_step)
             self._cog = PlanarChain(self.real.view("real", friction=False))
-            self._limits = [
-                (j, float(jd.lower), float(jd.upper))
-                for j, jd in enumerate(self.real.joints)
-                if jd.actuated
-            ]
             self._key = key
+            self._runs = [t.start(self.plant, _Policy(o.ts)) for t in self._tasks()]
         self.actuator = ServoActuator(self.real, deadzone=draw.deadzone, max_torque=o.max_torque)
         self.limit = self.actuator.limit
 
@@ -325,32 +346,16 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
                 self._phi = math.atan2(float(cog[0]), float(cog[1]))
         return self._phi
 
-    def _fall(self, t: float, phi: float) -> str | None:
-        o = self.options
-        if abs(phi) > o.fall_angle:
-            return (
-                f"fell at {t:.2f} s: CoG {math.degrees(phi):+.0f}° from the vertical "
-                f"(limit {math.degrees(o.fall_angle):.0f}°)"
-            )
-        return None
-
     def _status(self, t: float) -> str | None:
-        """Why the episode ends at ``t``, or ``None``: the fall rule of ``simulate``."""
-        q = self._q.tolist()
-        if not all(math.isfinite(v) for v in (*q, *self._qd.tolist())):
+        """Why the episode ends at ``t``, or ``None``: ``simulate``'s rule (a non-finite state,
+        then the task's failure: the CoG past ``fall_angle``, a joint past its limit)."""
+        if not (np.all(np.isfinite(self._q)) and np.all(np.isfinite(self._qd))):
             return f"diverged at {t:.3f} s: non-finite state"
-        fell = self._fall(t, self.cog_angle())
-        if fell is not None:
-            return fell
-        if self.options.check_limits:
-            for j, lo, hi in self._limits:
-                if q[j] < lo or q[j] > hi:
-                    return (
-                        f"{self.real.joints[j].name} past its limit at {t:.2f} s "
-                        f"({math.degrees(q[j]):.1f}° outside {math.degrees(lo):.1f}°"
-                        f"…{math.degrees(hi):.1f}°)"
-                    )
-        return None
+        self._observe_task(t)
+        return self._rule().failure(t, self._q, self._qd)
+
+    def _observe_task(self, t: float) -> None:
+        """The task's own bookkeeping before the rule is asked (the swing-up's region)."""
 
     def _torque_term(self) -> float:
         return self.options.torque_cost * float(np.mean((self._u / self.torque_scale) ** 2))
@@ -450,15 +455,26 @@ class SwingupEnv(GymnastEnv):
         self.reached_at = None
         self.succeeded_at = None
 
-    def _fall(self, t: float, phi: float) -> str | None:
+    def _tasks(self) -> list[Handstand]:
+        # before the region: the joint limits only (simulate swingup's fall_angle = π)
+        o = self.options
+        return [Handstand(math.pi, o.check_limits), Handstand(o.fall_angle, o.check_limits)]
+
+    def _rule(self) -> HandstandRun:
+        return self._runs[0 if self.reached_at is None else 1]
+
+    def _observe_task(self, t: float) -> None:
+        phi = self.cog_angle()
         if self.reached_at is None:
             if abs(phi) < REACH_ANGLE and float(np.max(np.abs(self._qd))) < REACH_RATE:
                 self.reached_at = t
-            return None
-        fell = super()._fall(t, phi)
-        if fell is None and self.succeeded_at is None and t - self.reached_at >= self.hold - 1e-9:
+            return
+        if (
+            self.succeeded_at is None
+            and abs(phi) <= self.options.fall_angle
+            and t - self.reached_at >= self.hold - 1e-9
+        ):
             self.succeeded_at = t
-        return fell
 
     def _reward(self) -> float:
         return 0.5 * (1.0 + math.cos(self.cog_angle())) - self._torque_term()
