@@ -34,7 +34,12 @@ def rollout(env: gym.Env, seed: int, steps: int, actions: np.ndarray) -> np.ndar
 def test_check_env_passes(env_id: str) -> None:
     # render modes are checked below: "human" needs a display this machine has not
     env = gym.make(env_id, duration=0.5, randomize=True, render_mode="rgb_array")
-    check_env(env.unwrapped, skip_render_check=True)
+    if env_id.startswith("bioloid/Humanoid"):
+        # its actions are goal angles in rad (docs/envs.md), which the checker warns about
+        with pytest.warns(UserWarning, match="symmetric and normalized"):
+            check_env(env.unwrapped, skip_render_check=True)
+    else:
+        check_env(env.unwrapped, skip_render_check=True)
     env.reset(seed=3)
     frame = env_render_passive_checker(env.unwrapped)
     assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8

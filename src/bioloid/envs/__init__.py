@@ -1,6 +1,8 @@
-"""The twin as Gymnasium environments: the gymnast's handstand and swing-up on the AX-12 robot.
+"""The twin as Gymnasium environments on the AX-12 robot: the gymnast's handstand and swing-up,
+the humanoid standing.
 
-Importing this package registers ``bioloid/Handstand-v0`` and ``bioloid/Swingup-v0``
+Importing this package registers ``bioloid/Handstand-v0``, ``bioloid/Swingup-v0`` and
+``bioloid/HumanoidStand-v0``
 (:func:`~bioloid.envs.registration.register_envs`); ``gymnasium.make("bioloid.envs:
 bioloid/Handstand-v0")`` imports it itself. See docs/envs.md.
 """
@@ -14,6 +16,7 @@ from bioloid.envs.gymnast import (
     measurement,
     observation,
 )
+from bioloid.envs.humanoid import HumanoidStandEnv
 from bioloid.envs.options import GymnastOptions, resolve_options
 from bioloid.envs.registration import ENVS, register_envs
 from bioloid.envs.vector import GymnastVectorEnv, HandstandVectorEnv, SwingupVectorEnv
@@ -27,6 +30,7 @@ __all__ = [
     "GymnastVectorEnv",
     "HandstandEnv",
     "HandstandVectorEnv",
+    "HumanoidStandEnv",
     "PolicyController",
     "SwingupEnv",
     "SwingupVectorEnv",

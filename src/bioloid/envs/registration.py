@@ -1,11 +1,11 @@
 """Registration of the environments with Gymnasium.
 
 :func:`register_envs` registers ``bioloid/Handstand-v0`` and ``bioloid/Swingup-v0`` (and
-their vector entry points); importing :mod:`bioloid.envs` calls it. Gymnasium 1.x makes a
-third-party environment after importing its module, which ``gymnasium.make`` does itself
-for an id written ``"bioloid.envs:bioloid/Handstand-v0"``. The package also declares the
-entry point ``[project.entry-points."gymnasium.envs"] bioloid =
-"bioloid.envs.registration:register_envs"``, which Gymnasium 0.26-0.29 called on
+their vector entry points) and ``bioloid/HumanoidStand-v0``; importing :mod:`bioloid.envs`
+calls it. Gymnasium 1.x makes a third-party environment after importing its module, which
+``gymnasium.make`` does itself for an id written ``"bioloid.envs:bioloid/Handstand-v0"``.
+The package also declares the entry point ``[project.entry-points."gymnasium.envs"]
+bioloid = "bioloid.envs.registration:register_envs"``, which Gymnasium 0.26-0.29 called on
 ``import gymnasium``; Gymnasium 1.0 removed that plugin loader (docs/envs.md).
 """
 
@@ -17,6 +17,7 @@ import gymnasium as gym
 ENVS = {
     "bioloid/Handstand-v0": "bioloid.envs.gymnast:HandstandEnv",
     "bioloid/Swingup-v0": "bioloid.envs.gymnast:SwingupEnv",
+    "bioloid/HumanoidStand-v0": "bioloid.envs.humanoid:HumanoidStandEnv",
 }
 VECTOR_ENVS = {
     "bioloid/Handstand-v0": "bioloid.envs.vector:HandstandVectorEnv",
@@ -32,6 +33,6 @@ def register_envs() -> None:
         gym.register(
             id=env_id,
             entry_point=entry,
-            vector_entry_point=VECTOR_ENVS[env_id],
+            vector_entry_point=VECTOR_ENVS.get(env_id),
             disable_env_checker=False,
         )

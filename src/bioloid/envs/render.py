@@ -1,4 +1,4 @@
-"""Frames of the gymnast environments: MuJoCo offscreen (``rgb_array``) or its viewer (``human``).
+"""Frames of the environments: MuJoCo offscreen (``rgb_array``) or its viewer (``human``).
 
 The scene is the one ``bioloid simulate handstand --video`` draws (:mod:`bioloid.viz.video`):
 the gymnast's MJCF (:func:`bioloid.robots.mjcf.gymnast_mjcf`) of the episode's robot, posed
@@ -6,6 +6,9 @@ with ``qpos = q`` (the MJCF's hinges are the thesis's coordinates) and seen from
 camera. The viz layer sits above the environments, so this module drives ``mujoco.Renderer``
 itself rather than importing the video writer; it sets ``MUJOCO_GL=egl`` when unset, as the
 video writer does, so frames render headless.
+
+The humanoid's environment renders its own plant's model (:func:`offscreen_renderer`, the
+model's ``front`` camera).
 
 ``human`` opens ``mujoco.viewer`` (passive) and needs a display: without ``DISPLAY`` or
 ``WAYLAND_DISPLAY`` the environment refuses it when it is made, in one line.
@@ -31,12 +34,32 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _mujoco(offscreen: bool) -> Any:
+def mujoco_module(offscreen: bool) -> Any:
+    """``mujoco``, imported with ``MUJOCO_GL=egl`` set when unset for offscreen frames."""
     if offscreen and "mujoco" not in sys.modules:
         os.environ.setdefault("MUJOCO_GL", "egl")
     import mujoco
 
     return mujoco
+
+
+_mujoco = mujoco_module
+
+
+def offscreen_renderer(model: Any, width: int, height: int) -> Any:
+    """A ``mujoco.Renderer`` of ``width`` × ``height`` for ``model`` (its offscreen buffer
+    enlarged to fit), or a one-line :class:`SimulationError` naming ``MUJOCO_GL``."""
+    mujoco = mujoco_module(True)
+    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+    model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:  # the GL back-ends raise assorted types
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise SimulationError(
+            f"cannot render offscreen (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): "
+            f"{msg}; set MUJOCO_GL=egl (or osmesa) before starting"
+        ) from None
 
 
 class Viewer:
@@ -80,19 +103,10 @@ class Viewer:
         mujoco = _mujoco(self.mode == "rgb_array")
         self.close()
         model = mujoco.MjModel.from_xml_string(gymnast_mjcf(robot))
-        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
-        model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
         self._model, self._data = model, mujoco.MjData(model)
         self._robot = robot
         if self.mode == "rgb_array":
-            try:
-                self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
-            except Exception as exc:  # the GL back-ends raise assorted types
-                msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-                raise SimulationError(
-                    f"cannot render offscreen (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): "
-                    f"{msg}; set MUJOCO_GL=egl (or osmesa) before starting"
-                ) from None
+            self._renderer = offscreen_renderer(model, self.width, self.height)
         else:
             from mujoco import viewer
 
