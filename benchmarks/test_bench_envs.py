@@ -104,3 +104,46 @@ def test_env_steps_per_second(benchmark, num_envs: int) -> None:  # type: ignore
             "ratio_compiled_vs_numpy_kernel": vec_rate / numpy_rate,
         }
     )
+
+
+def test_humanoid_env_steps_per_second(benchmark) -> None:  # type: ignore[no-untyped-def]
+    """``HumanoidStandEnv`` holding the ready pose for 1 s (100 steps of 10 ms) against the
+    bare loop on the same plant: the 18 goals written and the servos and physics stepped
+    10 ms, without the observation, reward and fall rule (the sensor reads and conversions).
+
+    ``extra_info``: both rates (control periods per wall second) and
+    ``ratio_env_vs_loop``."""
+    from bioloid.envs import HumanoidStandEnv
+
+    env = HumanoidStandEnv(duration=1.0)
+    ready = env.ready_action
+    n_steps = 100
+
+    def episode() -> None:
+        env.reset(seed=0)
+        for _ in range(n_steps):
+            _, _, term, trunc, _ = env.step(ready)
+        assert trunc and not term
+
+    env.reset(seed=0)
+    plant = env.plant
+    assert plant is not None
+    ticks = env.nominal.ready_ticks
+
+    def bare() -> None:
+        plant.reset("standing")
+        for _ in range(n_steps):
+            plant.set_goal_ticks(ticks)
+            plant.step(0.01)
+        assert plant.torso_height() > 0.25
+
+    t_bare = best_time(bare, repeat=3)
+    benchmark.pedantic(episode, rounds=3, iterations=1)
+    t_env = benchmark.stats.stats.min
+    benchmark.extra_info.update(
+        {
+            "loop_steps_per_s": n_steps / t_bare,
+            "env_steps_per_s": n_steps / t_env,
+            "ratio_env_vs_loop": t_bare / t_env,
+        }
+    )
