@@ -15,7 +15,8 @@ controller, built once, as control periods per wall second.
 
 ``extra_info``: the four rates (steps/s) and ``ratio_single_vs_loop``,
 ``ratio_vector_vs_loop``, ``ratio_vector_numpy_vs_loop``, ``ratio_vector_vs_single``,
-``ratio_compiled_vs_numpy_kernel``.
+``ratio_compiled_vs_numpy_env``; and the two kernels alone (one control period of the N
+plants, ``kernel_*_period_s``) with ``ratio_kernel_compiled_vs_numpy``.
 """
 
 from __future__ import annotations
@@ -29,10 +30,11 @@ import pytest
 from benchmarks.conftest import best_time
 from bioloid.control.registry import make_controller
 from bioloid.envs import ControllerPolicy, HandstandEnv, HandstandVectorEnv
+from bioloid.envs.vector import compiled_rk4, numpy_rk4
 from bioloid.robots import load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.simulation.loop import simulate
-from bioloid.simulation.plants import make_plant
+from bioloid.simulation.plants import PlanarPlant, make_plant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.studies.scenarios import get_scenario
 
@@ -80,6 +82,21 @@ def test_env_steps_per_second(benchmark, num_envs: int) -> None:  # type: ignore
         return run
 
     vector, vector_numpy = vector_on("compiled"), vector_on("numpy")
+    # the kernels alone: one control period of the N plants, from the same states
+    plants = [PlanarPlant(robot) for _ in range(num_envs)]
+    x0 = np.tile(np.r_[q0, 0.0, 0.0, 0.0], (num_envs, 1))
+    u0 = np.full((num_envs, 2), 0.1)
+
+    def kernel_on(kernel: Callable[..., object]) -> Callable[[], None]:
+        def run() -> None:
+            for _ in range(20):
+                kernel(x0, u0, plants, 0.01)
+
+        return run
+
+    compiled_rk4(x0, u0, plants, 0.01)
+    t_k_numpy = best_time(kernel_on(numpy_rk4), repeat=5) / 20
+    t_k_compiled = best_time(kernel_on(compiled_rk4), repeat=5) / 20
     vector()  # the compiled kernel's first call loads (or compiles) it
     t_loop = best_time(loop, repeat=3)
     t_single = best_time(single, repeat=3)
@@ -101,7 +118,10 @@ def test_env_steps_per_second(benchmark, num_envs: int) -> None:  # type: ignore
             "ratio_vector_vs_loop": vec_rate / loop_rate,
             "ratio_vector_numpy_vs_loop": numpy_rate / loop_rate,
             "ratio_vector_vs_single": vec_rate / single_rate,
-            "ratio_compiled_vs_numpy_kernel": vec_rate / numpy_rate,
+            "ratio_compiled_vs_numpy_env": vec_rate / numpy_rate,
+            "kernel_numpy_period_s": t_k_numpy,
+            "kernel_compiled_period_s": t_k_compiled,
+            "ratio_kernel_compiled_vs_numpy": t_k_numpy / t_k_compiled,
         }
     )
 
