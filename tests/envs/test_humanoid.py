@@ -152,7 +152,7 @@ def test_options_fix_or_draw_the_body_and_servos() -> None:
         ({"spread": 1.5}, "spread"),
         ({"slope": (0.3, 0.1)}, "slope"),
         ({"torque_limit": 2.0}, "torque_limit"),
-        ({"render_mode": "human"}, "render_mode"),
+        ({"render_mode": "ascii"}, "render_mode"),
         ({"randomize": "yes"}, "randomize"),
     ],
 )
@@ -160,3 +160,10 @@ def test_bad_options_are_refused_in_one_line(kwargs: dict[str, object], match: s
     with pytest.raises(InputError, match=match) as exc:
         HumanoidStandEnv(**kwargs)  # type: ignore[arg-type]
     assert "\n" not in str(exc.value)
+
+
+def test_human_rendering_needs_a_display(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(InputError, match="needs a display"):
+        gym.make("bioloid/HumanoidStand-v0", render_mode="human")

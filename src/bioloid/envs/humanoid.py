@@ -45,7 +45,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from bioloid.envs.render import mujoco_module, offscreen_renderer
+from bioloid.envs.render import has_display, mujoco_module, offscreen_renderer
 from bioloid.errors import InputError
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.simulation.humanoid_sensors import TorsoSensors
@@ -134,7 +134,9 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
     tilt_cost, rate_cost, torque_cost
         The reward's weights (see the module).
     render_mode, width, height
-        ``None`` or ``"rgb_array"`` (MuJoCo offscreen, the model's ``front`` camera).
+        ``None``, ``"rgb_array"`` (MuJoCo offscreen frames of ``width`` × ``height``, the
+        model's ``front`` camera) or ``"human"`` (``mujoco.viewer``, updated every step;
+        needs a display).
     robot
         The nominal humanoid (default the built-in one).
 
@@ -146,7 +148,7 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
     :class:`~bioloid.simulation.humanoid.HumanoidPlant` (to push it, say).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}  # noqa: RUF012
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}  # noqa: RUF012
 
     def __init__(
         self,
@@ -219,8 +221,14 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
                 raise InputError(
                     f"render {name} must be a whole number of pixels in 16…4096, got {v!r}"
                 )
+        if render_mode == "human" and not has_display():
+            raise InputError(
+                "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is "
+                "set); use render_mode='rgb_array' for frames"
+            )
         self.render_mode = render_mode
         self.width, self.height = width, height
+        self._window: Any = None
         self._renderer: Any = None
 
         r = self.nominal
@@ -290,6 +298,8 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
         self._done = False
         self._upright = p.torso_tilt() < UPRIGHT_TILT and p.torso_height() > UPRIGHT_HEIGHT
         self._fell_at: float | None = None
+        if self.render_mode == "human":
+            self.render()
         return self._observe(), self._info()
 
     def step(self, action: Any) -> tuple[FloatArray, float, bool, bool, dict[str, Any]]:
@@ -332,6 +342,8 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
                 if terminated
                 else f"stood for {t:g} s"
             )
+        if self.render_mode == "human":
+            self.render()
         return obs, self._reward(tilt), bool(terminated), bool(truncated), info
 
     # ------------------------------------------------------------------ what it senses
@@ -371,11 +383,19 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
     # ------------------------------------------------------------------ rendering
 
     def render(self) -> Any:
-        """An RGB frame of the robot (``rgb_array``; the model's ``front`` camera)."""
+        """An RGB frame of the robot (``rgb_array``; the model's ``front`` camera), or the
+        viewer window updated (``human``)."""
         if self.render_mode is None:
             return None
         if self.plant is None:
             raise InputError("call reset() before render()")
+        if self.render_mode == "human":
+            if self._window is None:
+                from mujoco import viewer
+
+                self._window = viewer.launch_passive(self.plant.model, self.plant.data)
+            self._window.sync()
+            return None
         if self._renderer is None:
             self._renderer = offscreen_renderer(self.plant.model, self.width, self.height)
         self._renderer.update_scene(self.plant.data, camera="front")
@@ -386,7 +406,10 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     def close(self) -> None:
-        """Release the renderer."""
+        """Release the renderer or close the viewer."""
         self._close_renderer()
