@@ -41,6 +41,7 @@ __all__ = [
     "TorqueSpeedFit",
     "fit_torque_speed",
     "load_parameters",
+    "motor_torque",
     "position_model_continuous",
 ]
 
@@ -229,6 +230,32 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
+def motor_torque(
+    units: ArrayLike,
+    slope: float,
+    t_max: ArrayLike,
+    *,
+    back_emf: ArrayLike | None = None,
+    deadzone_units: float = 0.0,
+) -> FloatArray:
+    """The AX-12's motor: eq. 3.3's torque–speed line as a DC motor, within ``±t_max``.
+
+    ``τ = slope·(u' − b)`` clipped to ``±t_max`` (N·m), where ``u`` is the drive in speed
+    units, ``u' = sign(u)·max(0, |u| − deadzone_units)`` (the thesis's dead zone of §6.4 as a
+    shift of the line; 0: none) and ``b`` the back-EMF in speed units (``ω/(g·r₁)``; None:
+    none, the thesis's torque plan). The one place the motor law is written: the gymnast's
+    :class:`JointActuator` (wheel mode, shifted dead zone, no back-EMF) and the humanoid's
+    :class:`~bioloid.servo.bank.AX12Bank` (the position loop's output, back-EMF) call it.
+    """
+    u = np.asarray(units, dtype=float)
+    if deadzone_units:
+        u = np.sign(u) * np.maximum(0.0, np.abs(u) - deadzone_units)
+    drive = u if back_emf is None else u - back_emf
+    lim = np.asarray(t_max, dtype=float)
+    out: FloatArray = np.clip(slope * drive, -lim, lim)
+    return out
+
+
 def _check_fraction(name: str, value: float, hi: float = 1.0) -> float:
     if not isinstance(value, (int, float)) or not math.isfinite(value) or not 0.0 <= value < hi:
         raise InputError(f"{name} must be a number in [0, {hi}), got {value!r}")
@@ -316,8 +343,7 @@ class JointActuator:
     def output(self, units: ArrayLike) -> FloatArray:
         """Joint torque (N·m) the servos deliver for per-servo ``units`` (last axis: servos)."""
         u = np.clip(np.asarray(units, dtype=float), -self.full_scale, self.full_scale)
-        per_servo = np.sign(u) * self.slope * np.maximum(0.0, np.abs(u) - self.deadzone_units)
-        per_servo = np.clip(per_servo, -self.max_torque, self.max_torque)
+        per_servo = motor_torque(u, self.slope, self.max_torque, deadzone_units=self.deadzone_units)
         out: FloatArray = per_servo.sum(axis=-1)
         return out
 

@@ -30,7 +30,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
-from bioloid.servo.ax12 import AX12Parameters, load_parameters, position_model_continuous
+from bioloid.servo.ax12 import (
+    AX12Parameters,
+    load_parameters,
+    motor_torque,
+    position_model_continuous,
+)
 from bioloid.servo.interface import ServoCommand
 from bioloid.units import (
     POSITION_CENTER_TICK,
@@ -198,6 +203,6 @@ class AX12Bank:
         units = self.output_fraction(theta) * (self._full / self.params.tf_nominal_voltage)
         units *= self.supply_voltage
         t_max = self.params.max_torque * np.clip(self.torque_limit, 0.0, 1.0) * self.torque_enabled
-        tau = np.clip(self._slope * (units - w * self._back), -t_max, t_max)
+        tau = motor_torque(units, self._slope, t_max, back_emf=w * self._back)
         self.torque = tau
         return tau
