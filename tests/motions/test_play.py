@@ -118,3 +118,31 @@ def test_play_writes_a_3d_page(tmp_path, capsys: pytest.CaptureFixture[str]) -> 
     capsys.readouterr()
     text = path.read_text(encoding="utf-8")
     assert "<title>bioloid motion Bow</title>" in text and text.count('"name":"0.') >= 2
+
+
+def test_the_f_getup_brings_the_robot_from_prone_to_standing(
+    ready: tuple[float, float], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``motion play bioloid --page "F getup" --from prone`` ends standing: the ready pose's
+    tilt within 3° and its torso height within 5 mm, having stood up, never fallen."""
+    tilt0, height0 = ready
+    argv = ["motion", "play", "bioloid", "--page", "F getup", "--from", "prone", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["page"] == load_stock().find("F getup") and out["fell"] is False
+    assert out["torso_tilt_max_deg"] > 80.0  # it started lying face down
+    assert abs(out["final_tilt_deg"] - tilt0) < 3.0
+    assert abs(out["final_height"] - height0) < 0.005
+    assert abs(out["displacement"][1]) < 0.01 and abs(out["heading_change_deg"]) < 5.0
+    assert max(out["peak_torque"].values()) <= 1.0
+
+
+def test_without_the_push_back_the_f_getup_stays_down() -> None:
+    """The page's fifth step (the hands push the CoM back over the soles) is what lets it
+    stand: without it the same page ends on hands and feet or lying, not standing."""
+    stock = load_stock()
+    page = stock.pages[stock.find("F getup") - 1]  # pages are numbered from 1
+    steps = page.steps[:4] + page.steps[5:]
+    cut = MotionFile.from_pages({1: Page("No push", page.compliance, steps=steps)})
+    out = play_on_humanoid(cut, 1, start="prone")
+    assert out.stood_at is None or out.fell or out.final_height < 0.25

@@ -85,7 +85,8 @@ def test_humanoid_19_blocks_18_servos() -> None:
     ]
     # Table 4.3 positions (mm → m), missing coordinates inherited from the parent
     np.testing.assert_allclose(h.block("left_lower_leg").position, [-0.014, -0.191, -0.033])
-    np.testing.assert_allclose(h.block("right_lower_arm").position, [0.015, 0.0, 0.11425])
+    # Table 4.3 prints z = 114.25 mm; read as the kit's 67.5 mm upper arm (robot-data.md)
+    np.testing.assert_allclose(h.block("right_lower_arm").position, [0.015, 0.0, 0.1435])
     # Appendix C masses (g): torso 648.5, and twice each of the 9 blocks of a side
     assert h.total_mass == pytest.approx(
         (648.5 + 2 * (11.9 + 76.5 + 76.7 + 15.1 + 137.9 + 31.2 + 86.6 + 137.9 + 54.4)) / 1000

@@ -179,3 +179,28 @@ def test_joint_ranges_are_the_servos_300_degrees_in_mjcf_and_urdf() -> None:
         assert_allclose(rng, sorted([q_lo[k], q_hi[k]]), atol=1e-12)
     # the hip yaw's 45° mounting shifts its range: 105° one way, 195° the other
     assert_allclose(np.degrees(mj.joint("right_groin").range), [-194.85, 105.15], atol=0.01)
+
+
+def test_the_kits_arm_and_hip_reach() -> None:
+    """The arm of the kit (robot-data.md, "Arms and hips"): 67.5 mm from the upper-arm servo's
+    axis to the elbow's, and the hips fold to 140° with the knees at 150° (the thesis's hip
+    servos reach 150°, §4.1) without the thighs or shins meeting the torso."""
+    robot = load_humanoid()
+    for side in ("left", "right"):
+        upper, lower = robot.block(f"{side}_upper_arm"), robot.block(f"{side}_lower_arm")
+        assert np.linalg.norm(lower.position - upper.position) == pytest.approx(0.0675)
+    model = mujoco.MjModel.from_xml_string(humanoid_mjcf(robot, timestep=0.001))
+    data = mujoco.MjData(model)
+    data.qpos[2] = 1.0  # in the air: only self-contacts
+    fold = {"upper_leg": 140.0, "lower_leg": -150.0, "ankle": 70.0}
+    for side in ("left", "right"):
+        for part, deg in fold.items():
+            data.joint(f"{side}_{part}").qpos[0] = math.radians(deg)
+    mujoco.mj_forward(model, data)
+    torso = model.body("torso").id
+    legs = {model.body(f"{s}_{p}").id for s in ("left", "right") for p in fold}
+    pairs = {
+        frozenset((int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])))
+        for c in data.contact[: data.ncon]
+    }
+    assert not [p for p in pairs if torso in p and p & legs]

@@ -1,5 +1,5 @@
 """Our own pages for the humanoid, in the ``.mtn`` format: ready, bow, sit down, stand up,
-get up from prone. Built here from the ready pose; ``data/bioloid.mtn`` is their text.
+get up from prone (``F getup``). Built here from the ready pose; ``data/bioloid.mtn`` is their text.
 
 Poses are the ready pose plus symmetric joint moves in degrees, in the kit's senses
 (:data:`SENSES`): which way each servo's ticks go for a flexion, read from the ready pose
@@ -81,12 +81,27 @@ BOW_DOWN = _p(1.0, 0.504, hip_flex=45, knee_flex=12, ankle_dorsiflex=-3, shoulde
 SQUAT = _p(1.504, 0.0, hip_flex=40, knee_flex=60, ankle_dorsiflex=22, shoulder_forward=30)
 READY_POSE = _p(1.0)
 
+#: From prone (lying face down, legs straight): the legs as they lie, as moves from ready.
+_LYING_LEGS = {"hip_flex": -50.0, "knee_flex": -80.0, "ankle_dorsiflex": -40.0}
+#: The fold: hips 140°, knees 150°, ankles 70° of flexion (the soles flat under the hips).
+_FOLD = {"hip_flex": 90.0, "knee_flex": 70.0, "ankle_dorsiflex": 30.0}
+F_GETUP = (
+    _p(0.504, arm_raise=80, **_LYING_LEGS),  # the arms out sideways on the floor
+    _p(0.504, arm_raise=80, shoulder_forward=90, **_LYING_LEGS),  # turned to push
+    _p(0.504, arm_raise=0, shoulder_forward=90, **_LYING_LEGS),  # push-up: the chest rises
+    _p(0.8, shoulder_forward=90, **_FOLD),  # the legs fold under: on hands and feet
+    _p(0.6, shoulder_forward=40, **_FOLD),  # the hands push the CoM back over the soles
+    _p(1.0, **dict(SQUAT.moves)),  # up into the squat of "Sit down"
+    READY_POSE,
+)
+
 #: number -> (name, compliance level, poses, next page)
 PAGES: dict[int, tuple[str, int, tuple[Pose, ...], int]] = {
     1: ("Ready", 5, (READY_POSE,), 0),
     2: ("Bow", 5, (BOW_DOWN, READY_POSE), 0),
     3: ("Sit down", 5, (_p(0.8, **{k: v / 2 for k, v in SQUAT.moves}), SQUAT), 0),
     4: ("Stand up", 5, (_p(0.8, **{k: v / 2 for k, v in SQUAT.moves}), _p(0.8)), 0),
+    5: ("F getup", 5, F_GETUP, 0),
 }
 
 

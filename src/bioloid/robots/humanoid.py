@@ -57,7 +57,11 @@ class HumanoidBlock:
     com
         The CoG in the torso frame (m), given in the data or halfway to the first child.
     box
-        The block's size (x, y, z) from the kit's parts (m), for the mass-property check.
+        The block's size (x, y, z) from the kit's parts (m), for the mass-property check and
+        as its collision box.
+    box_centre
+        The collision box's centre in the torso frame (m): given in the data (``box_centre``)
+        where the kit's parts do not sit around the CoG, else the CoG.
     zero
         The servo's shaft angle at q = 0 (rad about tick 512).
     direction
@@ -75,6 +79,7 @@ class HumanoidBlock:
     box: FloatArray
     zero: float = 0.0
     direction: int = 1
+    box_centre: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -231,6 +236,8 @@ def _block(raw: dict[str, Any], label: str, seen: set[str], ids: set[int]) -> Hu
         raise ModelError(f"{where}: box sizes must be >= 0, got {box.tolist()}")
     com_raw = raw.get("com")
     com = _vec3(where, "com", com_raw) if com_raw is not None else np.full(3, np.nan)
+    bc_raw = raw.get("box_centre")
+    box_centre = _vec3(where, "box_centre", bc_raw) if bc_raw is not None else None
     return HumanoidBlock(
         name=name,
         parent=parent,
@@ -243,18 +250,20 @@ def _block(raw: dict[str, Any], label: str, seen: set[str], ids: set[int]) -> Hu
         box=box,
         zero=zero,
         direction=int(direction),
+        box_centre=box_centre,
     )
 
 
 def _with_coms(blocks: list[HumanoidBlock]) -> tuple[HumanoidBlock, ...]:
     out = []
     for b in blocks:
-        if np.all(np.isfinite(b.com)):
-            out.append(b)
-            continue
-        kids = [k for k in blocks if k.parent == b.name]
-        com = 0.5 * (b.position + kids[0].position) if kids else b.position.copy()
-        out.append(dataclasses.replace(b, com=np.asarray(com)))
+        if not np.all(np.isfinite(b.com)):
+            kids = [k for k in blocks if k.parent == b.name]
+            com = 0.5 * (b.position + kids[0].position) if kids else b.position.copy()
+            b = dataclasses.replace(b, com=np.asarray(com))
+        if b.box_centre is None:
+            b = dataclasses.replace(b, box_centre=b.com.copy())
+        out.append(b)
     return tuple(out)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
-from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
+from bioloid.robots.humanoid import HumanoidBlock, HumanoidRobot, load_humanoid
 from bioloid.robots.mjcf import FRAME_QUAT, _f, _full_inertia, _header, _to_xml, _visual_assets
 from bioloid.servo.bank import GEAR_FRICTION, reflected_inertia
 from bioloid.units import RAD_PER_TICK
@@ -111,6 +111,10 @@ def _sole_centre(robot: HumanoidRobot, foot: str) -> FloatArray:
     return out
 
 
+def _box_centre(b: HumanoidBlock) -> FloatArray:
+    return b.com if b.box_centre is None else b.box_centre
+
+
 def _corners(centre: FloatArray, half: FloatArray) -> FloatArray:
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
     return np.asarray(centre + signs * half)
@@ -121,7 +125,7 @@ def _geom_points(robot: HumanoidRobot, pose: Pose) -> FloatArray:
     pts = []
     for b in robot.blocks:
         if not b.name.endswith("foot"):
-            local = _corners(b.com - b.position, b.box / 2)
+            local = _corners(_box_centre(b) - b.position, b.box / 2)
             pts.append(pose.origin[b.name] + local @ pose.rotation[b.name].T)
         else:
             s = robot.sole
@@ -278,8 +282,9 @@ def humanoid_mjcf(robot: HumanoidRobot | str | None = None, *, timestep: float =
             ET.SubElement(el, "joint", name=b.name, type="hinge", axis=_f(*b.axis), range=_f(*ends))
         if not b.name.endswith("foot"):
             mat = "body" if b.servo_id is None else "servo"
+            centre = _box_centre(b) - b.position
             ET.SubElement(
-                el, "geom", name=f"{b.name}_box", type="box", pos=_f(*(b.com - b.position)),
+                el, "geom", name=f"{b.name}_box", type="box", pos=_f(*centre),
                 size=_f(*(b.box / 2)), material=mat,
             )  # fmt: skip
         else:
