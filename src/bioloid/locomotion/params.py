@@ -10,7 +10,7 @@ The defaults are sized for the kit from two sources:
   ``stepHeight`` 18 mm, single support ``phSingle`` 0.16–0.84 of the step) on the NAO's
   203 mm leg (100 mm thigh, 103 mm tibia), scaled to our 154 mm by the length ratio 0.76
   (lengths) and its square root 0.87 (times, equal Froude number), and Kajita et al. (2003)'s
-  preview controller (weights Q = 1, R = 1e-6, a preview of about six pendulum time constants).
+  preview controller (weight Q = 1, a preview of about six pendulum time constants).
 """
 
 from __future__ import annotations
@@ -61,10 +61,14 @@ class GaitParams:
         1.6 s is 5.6 of HRP-2's).
     zmp_weight, jerk_weight
         The preview controller's weights on the ZMP error (1/m²) and the CoM jerk
-        (s⁶/m²): Kajita et al.'s Q = 1 and R = 1e-6.
+        (s⁶/m²): Kajita et al.'s Q = 1, and R = 1e-7, a tenth of theirs: our pendulum is
+        2.2 times quicker than HRP-2's, and with R = 1e-6 the ZMP strays 12 mm from its
+        reference at the double supports' corners, with 1e-7 under 8 mm (tests).
     start_time
         Double support before the first step, the CoM moving onto the first support foot
-        (s): one ``step_period``'s worth, 0.30.
+        (s): 0.60, two steps' worth; with one (0.30 s) the preview has under two pendulum
+        time constants to start the CoM from rest and the ZMP first swings 33 mm the
+        wrong way (the cart-table's non-minimum phase).
     end_time
         Double support after the last step, the CoM coming back over the feet (s): 0.60.
     gravity
@@ -84,8 +88,8 @@ class GaitParams:
     dt: float = 0.01
     preview_time: float = 0.8
     zmp_weight: float = 1.0
-    jerk_weight: float = 1e-6
-    start_time: float = 0.30
+    jerk_weight: float = 1e-7
+    start_time: float = 0.60
     end_time: float = 0.60
     gravity: float = 9.81
 
