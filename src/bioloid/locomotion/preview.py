@@ -178,7 +178,7 @@ def zmp_reference(plan: FootstepPlan, dt: float | None = None) -> tuple[FloatArr
     """The ZMP reference (times (n,), points (n, 2)) of a footstep plan, every ``dt``."""
     step = plan.params.dt if dt is None else dt
     n = round(plan.duration / step) + 1
-    t = np.arange(n) * step
+    t: FloatArray = np.arange(n, dtype=float) * step
     knots_t: list[float] = [0.0]
     knots_p: list[FloatArray] = [0.5 * (plan.left0[:2] + plan.right0[:2])]
     feet = {"left": plan.left0[:2], "right": plan.right0[:2]}
@@ -192,7 +192,7 @@ def zmp_reference(plan: FootstepPlan, dt: float | None = None) -> tuple[FloatArr
     final = 0.5 * (feet["left"] + feet["right"])
     knots_p += [knots_p[-1], final, final]
     kt, kp = np.array(knots_t), np.array(knots_p)
-    ref = np.column_stack([np.interp(t, kt, kp[:, i]) for i in range(2)])
+    ref: FloatArray = np.column_stack([np.interp(t, kt, kp[:, i]) for i in range(2)])
     return t, ref
 
 
