@@ -1,0 +1,195 @@
+"""The walking pattern: footsteps, preview-control CoM, swing feet and leg IK → joint angles.
+
+:class:`WalkPattern` puts the pieces together, open loop (the stabiliser that closes the
+loop on the torso's sensors is still to come, docs/locomotion.md):
+
+1. the footsteps of a velocity command (:mod:`~bioloid.locomotion.footsteps`);
+2. the CoM by ZMP preview control (:mod:`~bioloid.locomotion.preview`);
+3. the feet: on the ground at their footprints, the swing foot along
+   :mod:`~bioloid.locomotion.swing`'s trajectory;
+4. the torso: upright, its heading the mean of the feet's, its origin ``hip_height`` plus
+   the hip origins' depth above the ground, and placed horizontally so that the CoM of the
+   nominal stance (computed once from the robot data, :func:`stance_com_offset`) lies on the
+   planned CoM; the arms hold the ready pose;
+5. each foot's pose relative to its hip origin, in the torso's axes, through
+   :class:`~bioloid.locomotion.kinematics.LegKinematics` to the six joint angles.
+
+The torso is placed from the CoM of the *nominal* stance: the legs' own motion moves the
+real CoM by a few millimetres, which the stabiliser is there to absorb.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bioloid.errors import InputError
+from bioloid.locomotion.footsteps import FootstepPlan, VelocityCommand, plan_footsteps
+from bioloid.locomotion.kinematics import FootPose, Legs, Side, rpy_matrix
+from bioloid.locomotion.params import GaitParams
+from bioloid.locomotion.preview import CoMTrajectory, plan_com
+from bioloid.locomotion.swing import swing_state
+from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
+from bioloid.robots.humanoid_mjcf import forward_kinematics
+
+FloatArray = NDArray[np.float64]
+
+_DATA_TO_BODY = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def stance_q(params: GaitParams, legs: Legs) -> FloatArray:
+    """The 18 joint angles (servo-id order) of the nominal stance: the torso upright, each
+    sole flat ``hip_height`` below its hip origin and ``foot_separation/2`` to its side of the
+    torso's centre line, the arms of the ready pose."""
+    robot = legs.left.robot
+    angles = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        leg = legs.leg(side)  # type: ignore[arg-type]
+        target = np.array([0.0, sign * params.foot_separation / 2 - leg.hip_origin[1], 0.0])
+        target[2] = -params.hip_height
+        angles[side] = leg.inverse(FootPose.from_rpy(target))
+    return legs.joint_vector(robot.ready_q, angles["left"], angles["right"])
+
+
+def stance_com_offset(params: GaitParams, legs: Legs) -> FloatArray:
+    """The 19 blocks' CoM in the nominal stance, in the body frame from the torso (m)."""
+    robot = legs.left.robot
+    pose = forward_kinematics(robot, stance_q(params, legs))
+    com = np.zeros(3)
+    for b in robot.blocks:
+        com += b.mass * (pose.origin[b.name] + pose.rotation[b.name] @ (b.com - b.position))
+    out: FloatArray = _DATA_TO_BODY @ (com / robot.total_mass)
+    return out
+
+
+@dataclass(frozen=True)
+class WalkSample:
+    """The pattern at one instant.
+
+    Attributes
+    ----------
+    t
+        Time (s).
+    q
+        The 18 joint angles (rad, servo-id order).
+    torso_position, torso_yaw
+        The torso origin in the ground frame (m) and its heading (rad); upright.
+    feet
+        Each foot's sole point (x, y, z) and heading, ground frame: ``{"left": (4,), ...}``.
+    com, zmp_reference
+        The planned CoM (x, y) and the ZMP reference (m).
+    """
+
+    t: float
+    q: FloatArray
+    torso_position: FloatArray
+    torso_yaw: float
+    feet: dict[str, FloatArray]
+    com: FloatArray
+    zmp_reference: FloatArray
+
+
+class WalkPattern:
+    """The open-loop walking pattern of a footstep plan (see the module docstring).
+
+    Parameters
+    ----------
+    plan
+        The footsteps; its ``params`` are the gait's.
+    robot
+        The humanoid (default: the built-in one).
+    """
+
+    def __init__(self, plan: FootstepPlan, robot: HumanoidRobot | None = None) -> None:
+        self.plan = plan
+        self.params = plan.params
+        self.robot = robot if robot is not None else load_humanoid()
+        self.legs = Legs.of(self.robot)
+        self.com_trajectory: CoMTrajectory = plan_com(plan)
+        self.com_offset = stance_com_offset(self.params, self.legs)
+        self._base_q = self.robot.ready_q
+        hip_depth = float(self.legs.left.hip_origin[2])
+        self.torso_height = self.params.hip_height - hip_depth
+        """The torso origin's height above the ground (m)."""
+
+    @classmethod
+    def from_command(
+        cls,
+        command: VelocityCommand,
+        n_steps: int,
+        params: GaitParams | None = None,
+        robot: HumanoidRobot | None = None,
+    ) -> WalkPattern:
+        """The pattern of ``n_steps`` steps of ``command`` from the origin, facing +x."""
+        return cls(plan_footsteps(params or GaitParams(), command, n_steps), robot)
+
+    @property
+    def duration(self) -> float:
+        """The plan's duration (s)."""
+        return self.plan.duration
+
+    def feet_at(self, t: float) -> dict[str, FloatArray]:
+        """Each foot's sole point (x, y, z) and heading in the ground frame at ``t``."""
+        feet: dict[str, FloatArray] = {
+            "left": np.append(self.plan.left0[:2], [0.0, self.plan.left0[2]]),
+            "right": np.append(self.plan.right0[:2], [0.0, self.plan.right0[2]]),
+        }
+        prints: dict[str, FloatArray] = {"left": self.plan.left0, "right": self.plan.right0}
+        for s in self.plan.steps:
+            if t >= s.touch_down:
+                prints[s.side] = s.pose
+                feet[s.side] = np.array([s.x, s.y, 0.0, s.yaw])
+            elif t > s.lift_off:
+                st = swing_state(
+                    prints[s.side], s.pose, s.lift_off, s.touch_down, self.params.foot_lift, t
+                )
+                feet[s.side] = st.pose
+                break
+            else:
+                break
+        return feet
+
+    def at(self, t: float) -> WalkSample:
+        """The pattern at time ``t`` (s, from 0 to :attr:`duration`).
+
+        Raises
+        ------
+        InputError
+            ``t`` outside the plan, or a pose the legs cannot reach (naming it).
+        """
+        if not 0.0 <= t <= self.duration + 1e-9:
+            raise InputError(f"t must lie in 0..{self.duration:.3f} s, got {t!r}")
+        traj = self.com_trajectory
+        k = min(round(t / self.params.dt), traj.t.size - 1)
+        com = traj.com[k]
+        feet = self.feet_at(t)
+        dyaw = (feet["right"][3] - feet["left"][3] + math.pi) % (2 * math.pi) - math.pi
+        yaw = float(feet["left"][3] + dyaw / 2.0)
+        rot = rpy_matrix(0.0, 0.0, yaw)
+        offset = rot @ self.com_offset
+        torso = np.array([com[0] - offset[0], com[1] - offset[1], self.torso_height])
+        angles: dict[Side, FloatArray] = {}
+        for side in ("left", "right"):
+            leg = self.legs.leg(side)  # type: ignore[arg-type]
+            f = feet[side]
+            rel = rot.T @ (f[:3] - torso) - leg.hip_origin
+            pose = FootPose(rel, rpy_matrix(0.0, 0.0, f[3] - yaw))
+            angles[side] = leg.inverse(pose)  # type: ignore[index]
+        q = self.legs.joint_vector(self._base_q, angles["left"], angles["right"])
+        return WalkSample(
+            t=t,
+            q=q,
+            torso_position=torso,
+            torso_yaw=yaw,
+            feet=feet,
+            com=com.copy(),
+            zmp_reference=traj.zmp_reference[k].copy(),
+        )
+
+    def joint_trajectory(self) -> tuple[FloatArray, FloatArray]:
+        """(times (n,), joint angles (n, 18)) every ``dt`` over the whole plan."""
+        t = self.com_trajectory.t
+        return t, np.array([self.at(float(x)).q for x in t])

@@ -1,0 +1,66 @@
+"""Swing-foot trajectories: lift, carry, land with zero velocity and acceleration.
+
+Over the swing's phase τ = (t − lift_off)/(touch_down − lift_off) ∈ [0, 1]:
+
+* horizontally (x, y and the heading) the minimum-jerk quintic s(τ) = 10τ³ − 15τ⁴ + 6τ⁵
+  from the lift-off footprint to the landing one (heading along the shorter way round);
+* vertically z(τ) = h·64·τ³(1 − τ)³, up to the apex h = ``foot_lift`` at τ = ½.
+
+Both start and end with zero velocity and zero acceleration, so the foot leaves and meets
+the ground without a jolt; outside the swing the foot is on the ground at its footprint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from bioloid.errors import InputError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SwingState:
+    """The swing foot's (x, y, z, yaw) and its rate (m, rad; per second)."""
+
+    pose: FloatArray
+    velocity: FloatArray
+
+
+def _angle_step(a: float, b: float) -> float:
+    return (b - a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def swing_state(
+    start: ArrayLike, end: ArrayLike, lift_off: float, touch_down: float, lift: float, t: float
+) -> SwingState:
+    """The swing foot at time ``t`` between footprints ``start`` and ``end`` ((x, y, yaw)).
+
+    Raises
+    ------
+    InputError
+        A swing of no duration, a negative lift, or footprints that are not (x, y, yaw).
+    """
+    a, b = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    if a.shape != (3,) or b.shape != (3,):
+        raise InputError(f"footprints must be (x, y, yaw), got {a.tolist()!r}, {b.tolist()!r}")
+    span = touch_down - lift_off
+    if not span > 0:
+        raise InputError(f"touch_down must come after lift_off, got {lift_off!r}..{touch_down!r}")
+    if not lift >= 0:
+        raise InputError(f"lift must be >= 0 m, got {lift!r}")
+    tau = min(max((t - lift_off) / span, 0.0), 1.0)
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / span
+    z = lift * 64.0 * tau**3 * (1.0 - tau) ** 3
+    dz = lift * 192.0 * tau * tau * (1.0 - tau) ** 2 * (1.0 - 2.0 * tau) / span
+    delta = np.array([b[0] - a[0], b[1] - a[1], _angle_step(a[2], b[2])])
+    pose = np.array([a[0] + s * delta[0], a[1] + s * delta[1], z, a[2] + s * delta[2]])
+    vel = np.array([ds * delta[0], ds * delta[1], dz, ds * delta[2]])
+    if t <= lift_off or t >= touch_down:
+        vel = np.zeros(4)
+    return SwingState(pose, vel)
