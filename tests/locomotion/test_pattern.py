@@ -69,7 +69,7 @@ def test_planned_feet_through_fk_follow_the_footsteps(
         s = walk.at(float(t))
         rot = rpy_matrix(0.0, 0.0, s.torso_yaw)
         for side in ("left", "right"):
-            leg = walk.legs.leg(side)  # type: ignore[arg-type]
+            leg = walk.legs.leg(side)
             qs = s.q[[walk.robot.servo_ids.index(i) for i in leg.servo_ids]]
             fk = leg.forward(qs)
             world = s.torso_position + rot @ (leg.hip_origin + fk.position)

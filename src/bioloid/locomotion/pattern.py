@@ -173,11 +173,11 @@ class WalkPattern:
         torso = np.array([com[0] - offset[0], com[1] - offset[1], self.torso_height])
         angles: dict[Side, FloatArray] = {}
         for side in ("left", "right"):
-            leg = self.legs.leg(side)  # type: ignore[arg-type]
+            leg = self.legs.leg(side)
             f = feet[side]
             rel = rot.T @ (f[:3] - torso) - leg.hip_origin
             pose = FootPose(rel, rpy_matrix(0.0, 0.0, f[3] - yaw))
-            angles[side] = leg.inverse(pose)  # type: ignore[index]
+            angles[side] = leg.inverse(pose)
         q = self.legs.joint_vector(self._base_q, angles["left"], angles["right"])
         return WalkSample(
             t=t,
