@@ -116,6 +116,19 @@ def test_pattern_in_mujoco_puts_the_soles_on_the_footprints(walks: dict[str, Wal
             assert_allclose(data.geom_xpos[g], want, atol=1e-6)
 
 
+def test_com_between_samples_is_the_cart_tables_cubic(walks: dict[str, WalkPattern]) -> None:
+    walk = walks["straight"]
+    traj = walk.com_trajectory
+    for k in (0, 57, 133, traj.t.size - 2):
+        assert_allclose(walk.com_at(float(traj.t[k]))[0], traj.com[k], atol=1e-15)
+        # the cubic from sample k reaches sample k + 1 (the model's own step)
+        end = walk.com_at(float(traj.t[k]) + P.dt * (1 - 1e-12))[0]
+        assert_allclose(end, traj.com[k + 1], atol=1e-12)
+        mid = walk.com_at(float(traj.t[k]) + P.dt / 2)[0]
+        assert np.all(np.minimum(traj.com[k], traj.com[k + 1]) - 1e-4 <= mid)
+        assert np.all(mid <= np.maximum(traj.com[k], traj.com[k + 1]) + 1e-4)
+
+
 def test_bad_time_says_why(walks: dict[str, WalkPattern]) -> None:
     with pytest.raises(InputError, match=r"t must lie in 0\.\.\d+\.\d+ s"):
         walks["straight"].at(-1.0)

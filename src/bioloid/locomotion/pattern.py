@@ -152,6 +152,24 @@ class WalkPattern:
                 break
         return feet
 
+    def com_at(self, t: float) -> tuple[FloatArray, FloatArray]:
+        """The planned CoM (x, y) and the ZMP reference at ``t`` (m), between the samples too:
+        the cart-table's cubic of the sample before (its jerk held), the reference linear."""
+        traj = self.com_trajectory
+        dt = self.params.dt
+        k = min(max(math.floor(t / dt), 0), traj.t.size - 1)
+        tau = t - traj.t[k]
+        com: FloatArray = (
+            traj.com[k]
+            + traj.com_velocity[k] * tau
+            + traj.com_acceleration[k] * tau**2 / 2.0
+            + traj.jerk[k] * tau**3 / 6.0
+        )
+        ref: FloatArray = np.array(
+            [np.interp(t, traj.t, traj.zmp_reference[:, i]) for i in range(2)]
+        )
+        return com, ref
+
     def at(self, t: float) -> WalkSample:
         """The pattern at time ``t`` (s, from 0 to :attr:`duration`).
 
@@ -162,9 +180,7 @@ class WalkPattern:
         """
         if not 0.0 <= t <= self.duration + 1e-9:
             raise InputError(f"t must lie in 0..{self.duration:.3f} s, got {t!r}")
-        traj = self.com_trajectory
-        k = min(round(t / self.params.dt), traj.t.size - 1)
-        com = traj.com[k]
+        com, zmp_ref = self.com_at(t)
         feet = self.feet_at(t)
         dyaw = (feet["right"][3] - feet["left"][3] + math.pi) % (2 * math.pi) - math.pi
         yaw = float(feet["left"][3] + dyaw / 2.0)
@@ -185,8 +201,8 @@ class WalkPattern:
             torso_position=torso,
             torso_yaw=yaw,
             feet=feet,
-            com=com.copy(),
-            zmp_reference=traj.zmp_reference[k].copy(),
+            com=com,
+            zmp_reference=zmp_ref,
         )
 
     def joint_trajectory(self) -> tuple[FloatArray, FloatArray]:
