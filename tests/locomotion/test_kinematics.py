@@ -192,3 +192,22 @@ def test_default_com_height_is_the_robot_data_com() -> None:
     com_b = c @ (com / ROBOT.total_mass)
     sole_z = LEGS.left.hip_origin[2] - p.hip_height
     assert com_b[2] - sole_z == pytest.approx(p.com_height, abs=0.002)
+
+
+def test_hip_yaw_ticks_carry_the_kits_45_degree_mounting() -> None:
+    """The IK's hip yaw is the joint angle; the ticks add the groins' ±45° zeros."""
+    from bioloid.units import RAD_PER_TICK
+
+    leg = LEGS.left
+    flat = leg.inverse(FootPose.from_rpy([0.0, 0.003, -0.16]))
+    turned = leg.inverse(FootPose.from_rpy([0.0, 0.003, -0.16], yaw=math.radians(10)))
+    assert flat[0] == pytest.approx(0.0, abs=1e-12)
+    assert turned[0] == pytest.approx(math.radians(10), abs=1e-12)  # sole flat: yaw = foot's
+    base = np.zeros(18)
+    t_flat = ROBOT.q_to_ticks(LEGS.joint_vector(base, flat, np.zeros(6)))
+    t_turn = ROBOT.q_to_ticks(LEGS.joint_vector(base, turned, np.zeros(6)))
+    step = math.radians(45) / RAD_PER_TICK
+    assert t_flat[7] == pytest.approx(512 + step, abs=1e-9)  # id 8, zero +45°
+    assert t_flat[6] == pytest.approx(512 - step, abs=1e-9)  # id 7, zero −45°
+    # servo 8 turns against the joint (direction −1): 10° of yaw is 34.1 ticks down
+    assert t_turn[7] - t_flat[7] == pytest.approx(-math.radians(10) / RAD_PER_TICK, abs=1e-9)
