@@ -16,7 +16,7 @@ from bioloid.locomotion.params import GaitParams
 from bioloid.locomotion.pattern import WalkPattern, stance_com_offset
 from bioloid.locomotion.swing import swing_state
 from bioloid.robots import load_humanoid
-from bioloid.robots.humanoid_mjcf import hinge_order, humanoid_mjcf
+from bioloid.robots.humanoid_mjcf import forward_kinematics, hinge_order, humanoid_mjcf
 
 P = GaitParams()
 
@@ -132,3 +132,26 @@ def test_com_between_samples_is_the_cart_tables_cubic(walks: dict[str, WalkPatte
 def test_bad_time_says_why(walks: dict[str, WalkPattern]) -> None:
     with pytest.raises(InputError, match=r"t must lie in 0\.\.\d+\.\d+ s"):
         walks["straight"].at(-1.0)
+
+
+def test_whole_body_com_is_on_the_planned_com(walks: dict[str, WalkPattern]) -> None:
+    """The torso placed so that the 19 blocks' CoM (by the robot data's own FK) is on the
+    preview controller's CoM; the nominal placement alone misses it by millimetres."""
+    robot = load_humanoid()
+    c = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    nominal = WalkPattern(walks["straight"].plan, com_tolerance=None)
+    worst = {"corrected": 0.0, "nominal": 0.0}
+    for label, walk in (("corrected", walks["straight"]), ("nominal", nominal)):
+        for t in walk.com_trajectory.t[::9]:
+            s = walk.at(float(t))
+            pose = forward_kinematics(robot, s.q)
+            com = sum(
+                b.mass * (pose.origin[b.name] + pose.rotation[b.name] @ (b.com - b.position))
+                for b in robot.blocks
+            )
+            world = s.torso_position + rpy_matrix(0.0, 0.0, s.torso_yaw) @ (
+                c @ com / robot.total_mass
+            )
+            worst[label] = max(worst[label], float(np.hypot(*(world[:2] - s.com))))
+    assert worst["corrected"] < 1e-5
+    assert 2e-3 < worst["nominal"] < 1e-2

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError, ModelError
-from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
+from bioloid.robots.humanoid import HumanoidBlock, HumanoidRobot, load_humanoid
 from bioloid.units import RAD_PER_TICK
 
 FloatArray = NDArray[np.float64]
@@ -67,6 +67,12 @@ def rpy_matrix(roll: float, pitch: float, yaw: float) -> FloatArray:
     z, y, x = (0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)
     out: FloatArray = _rot(z, yaw) @ _rot(y, pitch) @ _rot(x, roll)
     return out
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def _wrap(a: float) -> float:
@@ -165,6 +171,11 @@ class LegKinematics:
         )
         """Each joint's range (rad, rows in chain order): the servo's 300° through its zero."""
 
+    @property
+    def blocks(self) -> tuple[HumanoidBlock, ...]:
+        """The leg's six blocks (groin, hip, upper leg, lower leg, ankle, foot)."""
+        return tuple(self._blocks)
+
     @staticmethod
     def _check(err: float, what: str) -> None:
         if err > 1e-12:
@@ -230,13 +241,13 @@ class LegKinematics:
             raise InputError(f"knee must be 'forward' or 'backward', got {knee!r}")
         c = _DATA_TO_BODY
         rf = c.T @ np.asarray(pose.rotation, dtype=float) @ c
-        if not np.allclose(rf.T @ rf, np.eye(3), atol=1e-9) or np.linalg.det(rf) < 0:
+        if float(np.abs(rf.T @ rf - np.eye(3)).max()) > 1e-9 or np.linalg.det(rf) < 0:
             raise InputError("foot rotation must be a rotation matrix")
         sole = c.T @ np.asarray(pose.position, dtype=float) + self._origin
         ankle = sole - rf @ self._sole + rf @ self._ankle_in_foot
         fx = rf[:, 0]
         d = self._origin - ankle
-        w = np.cross(d, fx)
+        w = _cross(d, fx)
         if math.hypot(w[0], w[2]) < _TOL * max(1.0, float(np.linalg.norm(d))):
             raise InputError(
                 f"foot pose is degenerate for the leg (the ankle-to-hip line {d.tolist()} lies "
@@ -256,7 +267,7 @@ class LegKinematics:
                 f"foot pose out of reach: the ankle is {dist:.4f} m from the hip pitch axis, "
                 f"the {self.side} leg reaches {lo:.4f}..{hi:.4f} m"
             )
-        n = np.cross(u, d)
+        n = _cross(u, d)
         n /= np.linalg.norm(n)
         if n @ (r_yaw @ np.array([0.0, 0.0, 1.0])) < 0:
             n = -n

@@ -8,14 +8,15 @@ loop on the torso's sensors is still to come, docs/locomotion.md):
 3. the feet: on the ground at their footprints, the swing foot along
    :mod:`~bioloid.locomotion.swing`'s trajectory;
 4. the torso: upright, its heading the mean of the feet's, its origin ``hip_height`` plus
-   the hip origins' depth above the ground, and placed horizontally so that the CoM of the
-   nominal stance (computed once from the robot data, :func:`stance_com_offset`) lies on the
-   planned CoM; the arms hold the ready pose;
+   the hip origins' depth above the ground; the arms hold the ready pose;
 5. each foot's pose relative to its hip origin, in the torso's axes, through
-   :class:`~bioloid.locomotion.kinematics.LegKinematics` to the six joint angles.
-
-The torso is placed from the CoM of the *nominal* stance: the legs' own motion moves the
-real CoM by a few millimetres, which the stabiliser is there to absorb.
+   :class:`~bioloid.locomotion.kinematics.LegKinematics` to the six joint angles;
+6. the torso placed horizontally so that the whole body's CoM (the 19 blocks of the robot
+   data, with these leg angles) lies on the planned CoM: first from the CoM of the nominal
+   stance (:func:`stance_com_offset`), then shifted by the remaining error and the legs
+   solved again, until it is under ``com_tolerance`` (the legs' own motion moves the CoM by
+   up to 7 mm at 0.2 m/s, as much as the ZMP's tracking error; ``com_tolerance=None``
+   keeps the nominal placement).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from bioloid.robots.humanoid_mjcf import forward_kinematics
 FloatArray = NDArray[np.float64]
 
 _DATA_TO_BODY = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+_MAX_COM_ITERATIONS = 20
 
 
 def stance_q(params: GaitParams, legs: Legs) -> FloatArray:
@@ -103,17 +105,43 @@ class WalkPattern:
         The humanoid (default: the built-in one).
     """
 
-    def __init__(self, plan: FootstepPlan, robot: HumanoidRobot | None = None) -> None:
+    def __init__(
+        self,
+        plan: FootstepPlan,
+        robot: HumanoidRobot | None = None,
+        *,
+        com_tolerance: float | None = 1e-5,
+    ) -> None:
+        if com_tolerance is not None and not com_tolerance > 0:
+            raise InputError(f"com_tolerance must be > 0 m or None, got {com_tolerance!r}")
         self.plan = plan
         self.params = plan.params
         self.robot = robot if robot is not None else load_humanoid()
         self.legs = Legs.of(self.robot)
         self.com_trajectory: CoMTrajectory = plan_com(plan)
         self.com_offset = stance_com_offset(self.params, self.legs)
+        self.com_tolerance = com_tolerance
         self._base_q = self.robot.ready_q
+        self._leg_blocks = {
+            side: [(b.mass, _DATA_TO_BODY @ (b.com - b.position)) for b in leg.blocks]
+            for side, leg in (("left", self.legs.left), ("right", self.legs.right))
+        }
+        in_legs = {b.name for leg in (self.legs.left, self.legs.right) for b in leg.blocks}
+        pose = forward_kinematics(self.robot, self._base_q)
+        fixed = np.zeros(3)
+        for b in self.robot.blocks:
+            if b.name not in in_legs:
+                fixed += b.mass * (
+                    pose.origin[b.name] + pose.rotation[b.name] @ (b.com - b.position)
+                )
+        self._fixed_moment = _DATA_TO_BODY @ fixed
+        """Σ m·c of the torso and arms (body frame, kg·m): they do not move with the legs."""
         hip_depth = float(self.legs.left.hip_origin[2])
         self.torso_height = self.params.hip_height - hip_depth
         """The torso origin's height above the ground (m)."""
+        self._com_gain = self._com_response()
+        """(∂ CoM / ∂ torso)⁻¹ in the stance, the feet fixed (body axes): the correction's
+        Newton step."""
 
     @classmethod
     def from_command(
@@ -187,13 +215,19 @@ class WalkPattern:
         rot = rpy_matrix(0.0, 0.0, yaw)
         offset = rot @ self.com_offset
         torso = np.array([com[0] - offset[0], com[1] - offset[1], self.torso_height])
-        angles: dict[Side, FloatArray] = {}
-        for side in ("left", "right"):
-            leg = self.legs.leg(side)
-            f = feet[side]
-            rel = rot.T @ (f[:3] - torso) - leg.hip_origin
-            pose = FootPose(rel, rpy_matrix(0.0, 0.0, f[3] - yaw))
-            angles[side] = leg.inverse(pose)
+        angles = self._solve(feet, torso, rot, yaw)
+        if self.com_tolerance is not None:
+            for _ in range(_MAX_COM_ITERATIONS):
+                err = com - (torso + rot @ self.body_com(angles["left"], angles["right"]))[:2]
+                if float(np.hypot(*err)) < self.com_tolerance:
+                    break
+                torso[:2] += rot[:2, :2] @ self._com_gain @ rot[:2, :2].T @ err
+                angles = self._solve(feet, torso, rot, yaw)
+            else:
+                raise InputError(
+                    f"the whole-body CoM did not reach the planned CoM at t = {t:.3f} s "
+                    f"(off by {float(np.hypot(*err)):.2e} m after {_MAX_COM_ITERATIONS} tries)"
+                )
         q = self.legs.joint_vector(self._base_q, angles["left"], angles["right"])
         return WalkSample(
             t=t,
@@ -204,6 +238,49 @@ class WalkPattern:
             com=com,
             zmp_reference=zmp_ref,
         )
+
+    def _com_response(self) -> FloatArray:
+        feet = {
+            side: np.append(np.array([0.0, sign * self.params.foot_separation / 2, 0.0]), 0.0)
+            for side, sign in (("left", 1.0), ("right", -1.0))
+        }
+        rot = np.eye(3)
+        torso = np.array([-self.com_offset[0], -self.com_offset[1], self.torso_height])
+        jac = np.empty((2, 2))
+        h = 1e-4
+        for i in range(2):
+            plus, minus = torso.copy(), torso.copy()
+            plus[i] += h
+            minus[i] -= h
+            coms = []
+            for tor in (plus, minus):
+                a = self._solve(feet, tor, rot, 0.0)
+                coms.append(tor + self.body_com(a["left"], a["right"]))
+            jac[:, i] = (coms[0][:2] - coms[1][:2]) / (2 * h)
+        out: FloatArray = np.asarray(np.linalg.inv(jac), dtype=float)
+        return out
+
+    def _solve(
+        self, feet: dict[str, FloatArray], torso: FloatArray, rot: FloatArray, yaw: float
+    ) -> dict[Side, FloatArray]:
+        angles: dict[Side, FloatArray] = {}
+        for side in ("left", "right"):
+            leg = self.legs.leg(side)
+            f = feet[side]
+            rel = rot.T @ (f[:3] - torso) - leg.hip_origin
+            angles[side] = leg.inverse(FootPose(rel, rpy_matrix(0.0, 0.0, f[3] - yaw)))
+        return angles
+
+    def body_com(self, left: FloatArray, right: FloatArray) -> FloatArray:
+        """The 19 blocks' CoM in the body frame from the torso (m), for the legs' angles
+        (chain order) and the arms of the ready pose."""
+        moment = self._fixed_moment.copy()
+        for side, q in (("left", left), ("right", right)):
+            frames = self.legs.leg(side).block_frames(q)  # type: ignore[arg-type]
+            for (rot, org), (m, c) in zip(frames.values(), self._leg_blocks[side], strict=True):
+                moment += m * (org + rot @ c)
+        out: FloatArray = moment / self.robot.total_mass
+        return out
 
     def joint_trajectory(self) -> tuple[FloatArray, FloatArray]:
         """(times (n,), joint angles (n, 18)) every ``dt`` over the whole plan."""
