@@ -142,6 +142,7 @@ class LegKinematics:
             if b.axis != axis:
                 raise ModelError(f"{b.name}: the leg IK needs axis {axis}, the data give {b.axis}")
         self._blocks = blocks
+        self._root = self.robot.block(str(blocks[0].parent)).position.copy()
         self.servo_ids: tuple[int, ...] = tuple(int(b.servo_id or 0) for b in blocks)
         """The servo ids of the six joints, in chain order."""
         groin, hip, upper, lower, ankle, foot = (b.position for b in blocks)
@@ -190,7 +191,7 @@ class LegKinematics:
     def _chain(self, q: FloatArray) -> list[tuple[FloatArray, FloatArray]]:
         """(rotation, origin) of the six blocks in the data frame."""
         out: list[tuple[FloatArray, FloatArray]] = []
-        rot, org, prev = np.eye(3), np.zeros(3), np.zeros(3)
+        rot, org, prev = np.eye(3), self._root.copy(), self._root
         for b, axis, angle in zip(self._blocks, _AXES, q, strict=True):
             org = org + rot @ (b.position - prev)
             rot = rot @ _rot(axis, float(angle))
