@@ -102,8 +102,8 @@ def test_through_a_lockstep_bus_the_humanoid_moves_as_in_the_direct_simulation()
     bit for bit."""
     import numpy as np
 
+    from bioloid.run.humanoid import HumanoidEndpoint, HumanoidWorld
     from bioloid.simulation.humanoid import HumanoidPlant
-    from bioloid.simulation.humanoid_bus import HumanoidEndpoint, HumanoidWorld
     from bioloid.simulation.motionplay import play_on_humanoid
 
     motion = load_stock()

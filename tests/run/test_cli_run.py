@@ -50,7 +50,10 @@ def test_bad_input_exits_2_with_one_line(
         (["--physics", "mujoco", "--period", "0"], "--period 0.0: expected a positive"),
         (["--physics", "mujoco", "--x0", "1,2"], "--x0 must be 6 comma-separated"),
         (["--physics", "mujoco", "--deadzone", "1.5"], "--deadzone 1.5: expected a fraction"),
-        (["--physics", "planar", "--robot", "humanoid"], "--physics needs --robot gymnast"),
+        (
+            ["--physics", "planar", "--robot", "humanoid"],
+            "--robot humanoid serves --physics mujoco in dynamixel mode only",
+        ),
     ],
 )
 def test_bus_serve_physics_bad_input(

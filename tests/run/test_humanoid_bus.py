@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from bioloid.bus import Bus, MemoryTransport, SerialTransport
+from bioloid.run.humanoid import PITCH_RATE, humanoid_bus
 from bioloid.simulation.humanoid import HumanoidPlant
-from bioloid.simulation.humanoid_bus import PITCH_RATE, humanoid_bus
 
 from .conftest import Proc, start_server
 

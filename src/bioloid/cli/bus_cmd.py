@@ -220,7 +220,7 @@ def register(app: typer.Typer) -> None:
         if physics == "none" and clock != "realtime":
             raise InputError(f"--clock {clock!r} needs --physics mujoco or planar")
         if physics != "none" and robot == "humanoid":
-            from bioloid.simulation.humanoid_bus import humanoid_bus
+            from bioloid.run.humanoid import humanoid_bus
 
             if physics != "mujoco" or mode != "dynamixel" or ids is not None or state is not None:
                 raise InputError("--robot humanoid serves --physics mujoco in dynamixel mode only")
