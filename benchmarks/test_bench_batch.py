@@ -31,13 +31,8 @@ from bioloid.simulation.batch import simulate_batch, simulate_compiled
 from bioloid.simulation.loop import simulate
 from bioloid.simulation.plants import PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
-from bioloid.studies.montecarlo import (
-    MonteCarloConfig,
-    build_sample,
-    draw_sample,
-    perturbed_robot,
-    start_state,
-)
+from bioloid.studies.draws import MonteCarloConfig, draw_sample, perturbed_robot, start_state
+from bioloid.studies.montecarlo import build_sample
 from bioloid.studies.scenarios import get_scenario
 
 DURATION = 10.0

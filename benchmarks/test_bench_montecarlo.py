@@ -12,7 +12,9 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.conftest import best_time
-from bioloid.studies.montecarlo import MonteCarloConfig, local_cluster, run_montecarlo
+from bioloid.studies.draws import MonteCarloConfig
+from bioloid.studies.engine import local_cluster
+from bioloid.studies.montecarlo import run_montecarlo
 
 CONFIG = MonteCarloConfig(samples=8, seed=0, duration=2.0)
 CONTROLLERS = ("identified", "dlqr")

@@ -29,7 +29,8 @@ from numpy.typing import NDArray
 
 from bioloid.control.base import Measurement
 from bioloid.control.robust import RobustBalance
-from bioloid.studies.montecarlo import MonteCarloConfig, build_sample
+from bioloid.studies.draws import MonteCarloConfig
+from bioloid.studies.montecarlo import build_sample
 
 
 class Logged:

@@ -34,6 +34,7 @@ from bioloid.control.robust import IDENTIFIED_POSTURE
 from bioloid.control.uncertainty import uncontrollable_friction
 from bioloid.dynamics import PlanarChain
 from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.studies import draws
 from bioloid.studies import montecarlo as mc
 from bioloid.studies.probes import probed_controller, register_probed
 
@@ -69,17 +70,17 @@ register_probed()  # identified-probed: ``identified`` with the study options (c
 
 def distance_to_fstar(index: int) -> tuple[int, float]:
     """Draw ``index``'s hand friction minus its true chain's f*."""
-    cfg = mc.MonteCarloConfig(samples=1000)
+    cfg = draws.MonteCarloConfig(samples=1000)
     nominal = load_chain_robot("gymnast")
-    d = mc.draw_sample(cfg, index, nominal.n)
-    real = mc.perturbed_robot(nominal, d)
+    d = draws.draw_sample(cfg, index, nominal.n)
+    real = draws.perturbed_robot(nominal, d)
     f_star, _ = uncontrollable_friction(PlanarChain(real.view("real", friction=True)))
     return index, d.friction - f_star
 
 
 def _one(job: tuple[str, int, dict[str, Any], float, dict[str, Any]]) -> dict[str, Any]:
     name, index, opts, duration, config = job
-    cfg = mc.MonteCarloConfig(samples=1000, duration=duration, **config)
+    cfg = draws.MonteCarloConfig(samples=1000, duration=duration, **config)
     r = mc.run_sample(name, cfg, index, opts)
     return {"i": index, "ok": r.success, "fell": r.fell_at, "reason": r.reason}
 

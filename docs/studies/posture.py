@@ -28,6 +28,7 @@ import numpy as np
 from bioloid.control.uncertainty import controllability_margin, uncontrollable_friction
 from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.robots import load_chain_robot
+from bioloid.studies import draws
 from bioloid.studies import montecarlo as mc
 
 
@@ -43,8 +44,8 @@ def margin(posture: tuple[float, float]) -> None:
 
 def _one(job: tuple[int, tuple[float, float], float, dict[str, Any]]) -> dict[str, Any]:
     index, posture, duration, config = job
-    cfg = mc.MonteCarloConfig(samples=1000, duration=duration, **config)
-    d = mc.draw_sample(cfg, index, 3)
+    cfg = draws.MonteCarloConfig(samples=1000, duration=duration, **config)
+    d = draws.draw_sample(cfg, index, 3)
     d = dataclasses.replace(d, joint_offset=tuple(np.add(d.joint_offset, posture)))
     r = mc.run_sample("identified", cfg, index, {"posture": posture}, draw=d)
     return {"i": index, "ok": r.success, "fell": r.fell_at, "reason": r.reason}

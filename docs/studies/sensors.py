@@ -39,6 +39,7 @@ from typing import Any
 import near_fstar  # noqa: F401  (registers the study controller ``near``)
 from bands import LABELS, band
 
+from bioloid.studies import draws
 from bioloid.studies import montecarlo as mc
 
 HERE = Path(__file__).parent / "data"
@@ -47,7 +48,7 @@ HERE = Path(__file__).parent / "data"
 def _one(job: tuple[str, int, dict[str, Any], float, float]) -> dict[str, Any]:
     name, index, opts, gyro_deg_s, encoder_deg = job
     encoder = math.radians(encoder_deg)
-    cfg = mc.MonteCarloConfig(
+    cfg = draws.MonteCarloConfig(
         samples=1000,
         duration=30.0,
         encoder_resolution=encoder,

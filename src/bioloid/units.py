@@ -12,13 +12,21 @@ Conventions (ROBOTIS e-manual, AX-12A; pypot and dynamixel-workbench agree):
 * voltage: 0.1 V a unit; temperature: 1 °C a unit.
 
 Sign convention: counter-clockwise (increasing ticks) is positive.
+
+:data:`FloatArray`, the array type of those SI values, is defined here once for the package.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numpy.typing import NDArray
+
 from bioloid.errors import InputError
+
+FloatArray = NDArray[np.float64]
+"""A NumPy array of float64 (the SI values the package computes with)."""
 
 POSITION_RANGE_DEG = 300.0
 POSITION_MAX_TICK = 1023

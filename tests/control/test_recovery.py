@@ -17,7 +17,7 @@ from bioloid.control.uncertainty import hand_friction, uncontrollable_friction
 from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
-from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample
+from bioloid.studies.draws import MonteCarloConfig, draw_sample
 from bioloid.studies.recovery import recovery_excursions, sample_recovery
 
 

@@ -20,8 +20,9 @@ from bioloid.identification.experiments import (
     servo_id_experiment,
     torque_speed_experiment,
 )
-from bioloid.servo.ax12 import TABLE_3_1, AX12Model, PendulumLoadedAX12, load_parameters
+from bioloid.servo.ax12 import AX12Model, PendulumLoadedAX12
 from bioloid.servo.interface import ServoModel
+from bioloid.servo.parameters import TABLE_3_1, load_parameters
 
 TS = 0.01
 

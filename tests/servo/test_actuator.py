@@ -7,13 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from bioloid.errors import InputError
-from bioloid.servo.ax12 import (
-    TABLE_3_1,
-    JointActuator,
-    TorqueSpeedFit,
-    fit_torque_speed,
-    load_parameters,
-)
+from bioloid.servo.ax12 import JointActuator
+from bioloid.servo.parameters import TABLE_3_1, TorqueSpeedFit, fit_torque_speed, load_parameters
 
 
 def test_fit_within_one_percent_of_eq_3_3() -> None:

@@ -11,8 +11,9 @@ from numpy.testing import assert_allclose
 
 from bioloid.errors import InputError
 from bioloid.servo import ServoModel
-from bioloid.servo.ax12 import AX12Model, _EigenZOH, load_parameters, position_model_continuous
+from bioloid.servo.ax12 import AX12Model, _EigenZOH, position_model_continuous
 from bioloid.servo.interface import ServoCommand
+from bioloid.servo.parameters import load_parameters
 from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
 
 TS = 0.01

@@ -9,9 +9,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from bioloid.errors import InputError
-from bioloid.servo.ax12 import AX12Model, load_parameters, position_model_continuous
+from bioloid.servo.ax12 import AX12Model, position_model_continuous
 from bioloid.servo.bank import AX12Bank, gear_friction, motor_damping, reflected_inertia
 from bioloid.servo.interface import ServoCommand
+from bioloid.servo.parameters import load_parameters
 from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
 
 P = load_parameters()

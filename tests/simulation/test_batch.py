@@ -23,13 +23,9 @@ from bioloid.simulation.batch import simulate_batch, simulate_compiled
 from bioloid.simulation.loop import SimResult, simulate
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant, make_plant
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.studies.draws import MonteCarloConfig
 from bioloid.studies.hangtest import plant_controller
-from bioloid.studies.montecarlo import (
-    MonteCarloConfig,
-    SampleSetup,
-    build_sample,
-    run_montecarlo,
-)
+from bioloid.studies.montecarlo import SampleSetup, build_sample, run_montecarlo
 from bioloid.studies.scenarios import get_scenario
 
 #: the Monte Carlo's draws (every non-ideality: the DLQR falls on all of them) and gentler

@@ -12,7 +12,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from bioloid.studies.montecarlo import MonteCarloConfig, run_montecarlo
+from bioloid.studies.draws import MonteCarloConfig
+from bioloid.studies.montecarlo import run_montecarlo
 from bioloid.studies.report import compare, report_markdown, run_suite
 
 DATA = Path(__file__).parent / "data" / "golden.json"

@@ -18,8 +18,8 @@ from bioloid.servo.ax12 import JointActuator
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.simulation.plants import make_plant
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.studies.draws import MonteCarloConfig, draw_sample, perturbed_robot
 from bioloid.studies.hangtest import HangingExperiment, plant_controller, run_hanging_experiment
-from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample, perturbed_robot
 
 
 def _normalised_error(estimate: np.ndarray, true: np.ndarray) -> float:

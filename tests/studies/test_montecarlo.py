@@ -15,15 +15,9 @@ from bioloid.cli.main import main
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 from bioloid.studies.basin import basin_radius, basin_sweeps
-from bioloid.studies.montecarlo import (
-    MonteCarloConfig,
-    draw_sample,
-    local_cluster,
-    perturbed_robot,
-    run_montecarlo,
-    run_sample,
-    upright_q1,
-)
+from bioloid.studies.draws import MonteCarloConfig, draw_sample, perturbed_robot, upright_q1
+from bioloid.studies.engine import local_cluster
+from bioloid.studies.montecarlo import run_montecarlo, run_sample
 
 SMALL = MonteCarloConfig(samples=6, seed=3, duration=0.6)
 

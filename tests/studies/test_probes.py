@@ -89,7 +89,8 @@ def _estimate_errors(index: int, duration: float, **options: object) -> tuple[fl
     Monte Carlo draw ``index`` (seed 0, the issue's quantised sensors and the draw's dead
     zone, planar plant) for ``duration`` s; return the rms errors of its estimated q₁ (rad)
     and q̇₁ (rad/s) against the simulated truth."""
-    from bioloid.studies.montecarlo import MonteCarloConfig, build_sample
+    from bioloid.studies.draws import MonteCarloConfig
+    from bioloid.studies.montecarlo import build_sample
 
     setup = build_sample("identified-probed", MonteCarloConfig(samples=1), index, dict(options))
     ctrl = setup.controller

@@ -21,15 +21,15 @@ from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.base import Measurement
 from bioloid.control.lqr import LQRResult, dlqr, lqr
 from bioloid.dynamics import PlanarChain, linearize
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 CompensationName = Literal["none", "hands", "table"]
 Compensation = CompensationName | Sequence[float]
 

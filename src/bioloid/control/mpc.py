@@ -36,11 +36,10 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError, check_nonnegative
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @contextmanager

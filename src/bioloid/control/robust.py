@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.base import Measurement
 from bioloid.control.controllers import Compensation, compensation_angles
@@ -55,9 +55,7 @@ from bioloid.dynamics import PlanarChain, linearize
 from bioloid.errors import InputError, check_nonnegative
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.servo.ax12 import JointActuator
-from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT, FloatArray
 
 #: Isotropic Kalman process noise of :class:`RobustBalance` (rad/s per sample).
 PROCESS_NOISE = 0.5

@@ -24,16 +24,14 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.base import Controller, Measurement, controller_name
 from bioloid.control.lqr import dlqr
-from bioloid.dynamics import PlanarChain, linearize
-from bioloid.dynamics.statics import upright_equilibrium
+from bioloid.dynamics import PlanarChain, linearize, statics
 from bioloid.errors import InputError, SimulationError
 from bioloid.robots import ChainRobot, load_chain_robot
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: Torque bounds of the homotopy (N·m per joint), before the final ``u_max``.
 HOMOTOPY = (3.0, 2.5, 2.0)
@@ -205,7 +203,7 @@ def _plan(
     n = chain.n
     l_in = chain.T.shape[1]
     f = _casadi_dynamics(chain)
-    q_goal = upright_equilibrium(chain)
+    q_goal = statics.upright_equilibrium(chain)
     x_goal = np.concatenate([q_goal, np.zeros(n)])
     x_start = np.zeros(2 * n)
     x_start[0] = -math.pi / 2

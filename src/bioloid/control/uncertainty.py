@@ -9,13 +9,12 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.dynamics import ChainParameters, ChainView, PlanarChain, linearize
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 def hand_friction(params: ChainParameters, friction: float) -> FloatArray:

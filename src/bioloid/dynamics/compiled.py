@@ -28,8 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.dynamics.chain import PlanarChain
 from bioloid.errors import InputError
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
@@ -229,29 +229,28 @@ def rk4_steps(
 
 
 @jit
+def _rk4_sample(
+    i: int, x: FloatArray, tau: FloatArray, h: float, steps: int, coef: Any, scratch: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """:func:`rk4_steps` of sample ``i`` of a batch; ``coef`` is ``(p, q, inertia, hh, vv,
+    damping, s_inv_t)``, the first six with one row a sample."""
+    p, q, inertia, hh, vv, damping, s_inv_t = coef
+    rk4_steps(
+        x[i], tau[i], h, steps, p[i], q[i], inertia[i], hh[i], vv[i], damping[i], s_inv_t,
+        scratch,
+    )  # fmt: skip
+
+
+@jit
 def rk4_steps_serial(
-    x: FloatArray,
-    tau: FloatArray,
-    h: float,
-    steps: int,
-    active: NDArray[np.bool_],
-    p: FloatArray,
-    q: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
+    x: FloatArray, tau: FloatArray, h: float, steps: int, active: NDArray[np.bool_], *coef: Any
 ) -> None:  # pragma: no cover - compiled
     """:func:`rk4_steps_batch` on this thread (small batches: no thread start-up)."""
     n = tau.shape[1]
     scratch = np.empty(2 * n * n + 22 * n)
     for i in range(x.shape[0]):
         if active[i]:
-            rk4_steps(
-                x[i], tau[i], h, steps, p[i], q[i], inertia[i], hh[i], vv[i], damping[i],
-                s_inv_t, scratch,
-            )  # fmt: skip
+            _rk4_sample(i, x, tau, h, steps, coef, scratch)
 
 
 #: Batches at least this large run on Numba's threads (:func:`rk4_steps_batch`).
@@ -265,42 +264,18 @@ def scratch_size(n: int) -> int:
 
 @jit_parallel
 def rk4_steps_batch(
-    x: FloatArray,
-    tau: FloatArray,
-    h: float,
-    steps: int,
-    active: NDArray[np.bool_],
-    p: FloatArray,
-    q: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
+    x: FloatArray, tau: FloatArray, h: float, steps: int, active: NDArray[np.bool_], *coef: Any
 ) -> None:  # pragma: no cover - compiled
     """``steps`` RK4 steps of every active state of the batch ``x`` (N, 2n), in place,
-    sample i under ``tau[i]`` (N, n) with its own coefficients ``p[i]`` … ``damping[i]``;
-    the samples run in parallel (``numba.prange``)."""
+    sample i under ``tau[i]`` (N, n) with its own coefficients ``coef`` = ``(p, q, inertia,
+    hh, vv, damping, s_inv_t)`` (rows ``p[i]`` … ``damping[i]``, ``s_inv_t`` shared); the
+    samples run in parallel (``numba.prange``)."""
     nb = x.shape[0]
     n = tau.shape[1]
     size = 2 * n * n + 22 * n
     for i in numba.prange(nb):
         if active[i]:
-            scratch = np.empty(size)
-            rk4_steps(
-                x[i],
-                tau[i],
-                h,
-                steps,
-                p[i],
-                q[i],
-                inertia[i],
-                hh[i],
-                vv[i],
-                damping[i],
-                s_inv_t,
-                scratch,
-            )
+            _rk4_sample(i, x, tau, h, steps, coef, np.empty(size))
 
 
 # --------------------------------------------------------------------------- Python API

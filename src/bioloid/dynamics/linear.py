@@ -12,12 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.dynamics.chain import PlanarChain
 from bioloid.errors import InputError, ModelError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 def _check_ts(ts: float) -> float:

@@ -14,8 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bioloid.errors import ModelError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: Which chain a robot generates: the controller's model, or the simulator's "real" one.
 ChainView = Literal["controller", "real"]

@@ -5,11 +5,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.dynamics.chain import PlanarChain
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 def upright_equilibrium(chain: PlanarChain, posture: ArrayLike | None = None) -> FloatArray:

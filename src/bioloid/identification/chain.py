@@ -26,12 +26,11 @@ from typing import Any
 
 import numpy as np
 import scipy.signal
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.dynamics import ChainParameters, PlanarChain
 from bioloid.errors import InputError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: The ``format`` field of a saved :class:`ChainIdentification` (``bioloid run hangtest``).
 IDENTIFICATION_FORMAT = "bioloid-chain-identification/1"

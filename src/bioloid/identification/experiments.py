@@ -23,16 +23,15 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid import units
 from bioloid.bus import Bus
 from bioloid.errors import BioloidError, InputError, RunFailed
 from bioloid.identification.signals import make_signal
 from bioloid.identification.velocity import OnlineVelocityFilter, difference_velocity
-from bioloid.servo.ax12 import TorqueSpeedFit, fit_torque_speed, load_parameters
+from bioloid.servo.parameters import TorqueSpeedFit, fit_torque_speed, load_parameters
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 Pacer = Callable[[int], None]
 """``pace(k)`` returns when sample ``k`` is due (blocks until ``t0 + k·Ts`` on the wall clock)."""
 

@@ -33,8 +33,8 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 Structure = Literal["arx", "armax", "oe", "bj"]
 STRUCTURES: tuple[Structure, ...] = ("arx", "armax", "oe", "bj")
 

@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import scipy.signal
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 __all__ = ["SIGNALS", "chirp", "make_signal", "prbs", "steps"]
 

@@ -8,12 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.stats
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
 from bioloid.identification.pem import Orders, PolynomialModel, estimate
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 __all__ = [
     "CRITERIA",

@@ -29,15 +29,13 @@ from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.mjcf import FRAME_QUAT, _f, _full_inertia, _header, _to_xml, _visual_assets
 from bioloid.servo.bank import GEAR_FRICTION, reflected_inertia
-from bioloid.units import RAD_PER_TICK
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import RAD_PER_TICK, FloatArray
 
 BLOCK_FRICTION = 0.6
 """Coulomb friction of the blocks' plastic (our estimate)."""

@@ -17,13 +17,12 @@ import xml.etree.ElementTree as ET
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import InputError
 from bioloid.robots.humanoid import HumanoidRobot
 from bioloid.robots.model import ChainRobot, load_chain_robot
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 ComPlacement = Literal["real", "axis"]
 
 #: Stall torque of one AX-12 used by the models (N·m); §6.4: "maximum allowed torque 1.0 N·m".
@@ -71,40 +70,28 @@ def _header(model: str, timestep: float, integrator: str) -> ET.Element:
     return root
 
 
+#: The scene's textures and materials, in the order they are written (tag, attributes).
+_ASSETS: tuple[tuple[str, dict[str, str]], ...] = (
+    ("texture", {"name": "grid", "type": "2d", "builtin": "checker", "width": "512",
+                 "height": "512", "rgb1": "0.85 0.87 0.9", "rgb2": "0.72 0.75 0.8"}),
+    ("material", {"name": "grid", "texture": "grid", "texrepeat": "8 8", "reflectance": "0.1"}),
+    ("texture", {"name": "sky", "type": "skybox", "builtin": "gradient",
+                 "rgb1": "0.95 0.96 0.98", "rgb2": "0.6 0.7 0.8", "width": "256",
+                 "height": "256"}),
+    ("material", {"name": "servo", "rgba": "0.15 0.15 0.17 1"}),
+    ("material", {"name": "body", "rgba": "0.85 0.55 0.15 1"}),
+    ("material", {"name": "bar", "rgba": "0.7 0.7 0.72 1", "reflectance": "0.3"}),
+    ("material", {"name": "com", "rgba": "0.1 0.4 0.9 1"}),
+)  # fmt: skip
+
+
 def _visual_assets(root: ET.Element) -> None:
     vis = ET.SubElement(root, "visual")
     ET.SubElement(vis, "headlight", ambient="0.4 0.4 0.4", diffuse="0.6 0.6 0.6")
     ET.SubElement(vis, "global", offwidth="1280", offheight="720")
     asset = ET.SubElement(root, "asset")
-    ET.SubElement(
-        asset,
-        "texture",
-        name="grid",
-        type="2d",
-        builtin="checker",
-        width="512",
-        height="512",
-        rgb1="0.85 0.87 0.9",
-        rgb2="0.72 0.75 0.8",
-    )
-    ET.SubElement(
-        asset, "material", name="grid", texture="grid", texrepeat="8 8", reflectance="0.1"
-    )
-    ET.SubElement(
-        asset,
-        "texture",
-        name="sky",
-        type="skybox",
-        builtin="gradient",
-        rgb1="0.95 0.96 0.98",
-        rgb2="0.6 0.7 0.8",
-        width="256",
-        height="256",
-    )
-    ET.SubElement(asset, "material", name="servo", rgba="0.15 0.15 0.17 1")
-    ET.SubElement(asset, "material", name="body", rgba="0.85 0.55 0.15 1")
-    ET.SubElement(asset, "material", name="bar", rgba="0.7 0.7 0.72 1", reflectance="0.3")
-    ET.SubElement(asset, "material", name="com", rgba="0.1 0.4 0.9 1")
+    for tag, attrs in _ASSETS:
+        ET.SubElement(asset, tag, attrs)
 
 
 def _look_at(

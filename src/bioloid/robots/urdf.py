@@ -17,12 +17,11 @@ from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.mjcf import (
     AX12_MAX_TORQUE,
     ComPlacement,
-    FloatArray,
     _com_offsets,
     link_inertia,
 )
 from bioloid.robots.model import ChainRobot, load_chain_robot
-from bioloid.units import RAD_PER_TICK
+from bioloid.units import RAD_PER_TICK, FloatArray
 
 #: Joint velocity limit written to URDF (rad/s): AX-12 no-load speed ≈ 114 rpm.
 AX12_MAX_SPEED = 114 * 2 * math.pi / 60

@@ -37,7 +37,7 @@ from types import FrameType
 from typing import Any, Literal, TextIO
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid import units
 from bioloid.bus import Bus, LoopReport, loop_statistics, sleep_until
@@ -49,10 +49,9 @@ from bioloid.io import atomic_path, check_writable
 from bioloid.protocol.table import register
 from bioloid.robots import ChainRobot
 from bioloid.servo.ax12 import JointActuator
-from bioloid.simulation.loop import FALL_ANGLE
+from bioloid.simulation.task import FALL_ANGLE
 from bioloid.studies.scenarios import DEFAULT_X0
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 try:  # a vanished pseudo-terminal raises termios.error from pyserial's buffer flush
     import termios

@@ -30,16 +30,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
-from bioloid.servo.ax12 import AX12Parameters, load_parameters, position_model_continuous
+from bioloid.servo.ax12 import position_model_continuous
 from bioloid.servo.interface import ServoCommand
+from bioloid.servo.parameters import AX12Parameters, load_parameters
 from bioloid.units import (
     POSITION_CENTER_TICK,
     POSITION_MAX_TICK,
     RAD_PER_TICK,
     RADS_PER_SPEED_UNIT,
+    FloatArray,
 )
-
-FloatArray = NDArray[np.float64]
 
 __all__ = ["AX12Bank", "gear_friction", "motor_damping", "reflected_inertia"]
 

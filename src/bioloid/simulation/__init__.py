@@ -5,10 +5,10 @@ sampled-data closed loop and trajectories: what any robot's closed loop needs. T
 from __future__ import annotations
 
 from bioloid.simulation.actuators import Actuator, IdealActuator, ServoActuator
-from bioloid.simulation.loop import FALL_ANGLE, Outcome, SimResult, simulate
+from bioloid.simulation.loop import Outcome, SimResult, simulate
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant, Plant, make_plant
 from bioloid.simulation.sensors import SensorConfig, Sensors
-from bioloid.simulation.task import Handstand, HandstandRun, Task, TaskRun
+from bioloid.simulation.task import FALL_ANGLE, Handstand, HandstandRun, Task, TaskRun
 from bioloid.simulation.trajectory import Trajectory
 
 __all__ = [

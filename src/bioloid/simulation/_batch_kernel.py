@@ -10,14 +10,15 @@ so that it is compiled again.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from bioloid.dynamics.compiled import jit, jit_parallel, rk4_steps
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
@@ -315,100 +316,15 @@ def run_sample(
 
 
 @jit_parallel
-def closed_loop(
-    x0: FloatArray,
-    n_samples: int,
-    k_sub: int,
-    dt: float,
-    h: float,
-    cp: FloatArray,
-    cq: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
-    tmat: FloatArray,
-    tlim: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: BoolArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    neg_k: FloatArray,
-    x_ref: FloatArray,
-    servo: FloatArray,
-    status: IntArray,
-    last: IntArray,
-    phi_end: FloatArray,
-    saturated: IntArray,
-    x_end: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    x_log: FloatArray,
-    u_log: FloatArray,
-    uc_log: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    """Every sample's closed loop (:func:`run_sample`), the samples on Numba's threads."""
+def closed_loop(x0: FloatArray, *rest: Any) -> None:  # pragma: no cover - compiled
+    """Every sample's closed loop (:func:`run_sample`, whose arguments after ``i`` these are),
+    the samples on Numba's threads."""
     for i in numba.prange(x0.shape[0]):
-        run_sample(
-            i, x0, n_samples, k_sub, dt, h, cp, cq, inertia, hh, vv, damping, s_inv_t, tmat, tlim,
-            cog, fall_angle, check_limits, act, lower, upper, sens, gyro_link, noise, neg_k, x_ref,
-            servo, status, last, phi_end, saturated, x_end, peak, sumsq, record, x_log, u_log,
-            uc_log,
-        )  # fmt: skip
+        run_sample(i, x0, *rest)
 
 
 @jit
-def closed_loop_serial(
-    x0: FloatArray,
-    n_samples: int,
-    k_sub: int,
-    dt: float,
-    h: float,
-    cp: FloatArray,
-    cq: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
-    tmat: FloatArray,
-    tlim: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: BoolArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    neg_k: FloatArray,
-    x_ref: FloatArray,
-    servo: FloatArray,
-    status: IntArray,
-    last: IntArray,
-    phi_end: FloatArray,
-    saturated: IntArray,
-    x_end: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    x_log: FloatArray,
-    u_log: FloatArray,
-    uc_log: FloatArray,
-) -> None:  # pragma: no cover - compiled
+def closed_loop_serial(x0: FloatArray, *rest: Any) -> None:  # pragma: no cover - compiled
     """Every sample's closed loop (:func:`run_sample`), one after the other on this thread."""
     for i in range(x0.shape[0]):
-        run_sample(
-            i, x0, n_samples, k_sub, dt, h, cp, cq, inertia, hh, vv, damping, s_inv_t, tmat, tlim,
-            cog, fall_angle, check_limits, act, lower, upper, sens, gyro_link, noise, neg_k, x_ref,
-            servo, status, last, phi_end, saturated, x_end, peak, sumsq, record, x_log, u_log,
-            uc_log,
-        )  # fmt: skip
+        run_sample(i, x0, *rest)

@@ -11,13 +11,12 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot
 from bioloid.servo.ax12 import JointActuator
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @runtime_checkable

@@ -31,7 +31,7 @@ from typing import Any
 
 import numba
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.controllers import StateFeedback
 from bioloid.dynamics import ChainView, PlanarChain
@@ -39,12 +39,12 @@ from bioloid.dynamics.compiled import ChainCoefficients
 from bioloid.errors import InputError
 from bioloid.simulation import _batch_kernel as _k
 from bioloid.simulation.actuators import IdealActuator, ServoActuator
-from bioloid.simulation.loop import FALL_ANGLE, Outcome, SimResult
+from bioloid.simulation.loop import Outcome, SimResult
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.simulation.task import FALL_ANGLE
 from bioloid.simulation.trajectory import Trajectory
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)

@@ -49,9 +49,8 @@ from bioloid.robots.humanoid_mjcf import hinge_order, humanoid_mjcf, placement
 from bioloid.servo.bank import AX12Bank
 from bioloid.servo.interface import ServoCommand
 from bioloid.simulation.humanoid_sensors import IMUReading, TorsoSensors
-from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK
+from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK, FloatArray
 
-FloatArray = NDArray[np.float64]
 Start = Literal["standing", "prone", "supine"]
 
 __all__ = ["HumanoidPlant"]

@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.robots.humanoid import HumanoidRobot
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _INDEX = {"x": 0, "y": 1, "z": 2}

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.base import Controller, controller_name
 from bioloid.errors import InputError
@@ -27,8 +27,6 @@ from bioloid.simulation.sensors import SensorConfig, Sensors
 from bioloid.simulation.task import FALL_ANGLE as FALL_ANGLE
 from bioloid.simulation.task import Handstand, Task
 from bioloid.simulation.trajectory import Trajectory
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

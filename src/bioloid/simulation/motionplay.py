@@ -23,14 +23,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import InputError
 from bioloid.motions.mtn import MotionFile
 from bioloid.motions.playback import BOARD_TICK, MotionPlayer, chain
-from bioloid.units import RAD_PER_TICK
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import RAD_PER_TICK, FloatArray
 
 FALL_TILT = math.radians(60.0)
 """A torso tilt over this (from upright) after being upright is a fall."""

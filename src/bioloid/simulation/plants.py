@@ -14,13 +14,13 @@ from itertools import accumulate
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.dynamics import ChainView, PlanarChain
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
+from bioloid.units import FloatArray
 
-FloatArray = NDArray[np.float64]
 PlantKind = Literal["planar", "mujoco"]
 
 

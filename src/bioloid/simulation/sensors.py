@@ -22,9 +22,7 @@ from numpy.typing import NDArray
 
 from bioloid.control.base import Measurement
 from bioloid.errors import InputError
-from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT, FloatArray
 
 
 def quantize(x: FloatArray | float, step: float) -> FloatArray:

@@ -23,8 +23,7 @@ from bioloid.control.base import Controller, HasSetPoint
 from bioloid.dynamics import ChainView, PlanarChain
 from bioloid.errors import InputError
 from bioloid.simulation.plants import Plant
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: Default fall criterion: CoG angle from the vertical through the bar (rad).
 FALL_ANGLE = math.radians(30.0)

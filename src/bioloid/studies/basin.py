@@ -15,8 +15,7 @@ from bioloid.robots import load_chain_robot
 from bioloid.studies.draws import MonteCarloConfig, nominal_draw
 from bioloid.studies.engine import Engine, check_engine, map_jobs
 from bioloid.studies.montecarlo import run_sample
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)

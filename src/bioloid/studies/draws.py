@@ -22,14 +22,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.dynamics import PlanarChain, upright_equilibrium
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
-from bioloid.units import RAD_PER_TICK
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import RAD_PER_TICK, FloatArray
 
 
 @functools.lru_cache(maxsize=16)

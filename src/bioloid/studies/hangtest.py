@@ -29,8 +29,7 @@ from bioloid.simulation.actuators import Actuator
 from bioloid.simulation.loop import simulate
 from bioloid.simulation.plants import Plant
 from bioloid.simulation.sensors import SensorConfig
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.base import Measurement
 from bioloid.control.estimators import CellKalmanFilter
@@ -24,9 +24,7 @@ from bioloid.control.robust import RobustBalance, RobustOptions, identified_opti
 from bioloid.dynamics import PlanarChain
 from bioloid.errors import InputError, check_nonnegative
 from bioloid.robots import ChainRobot, load_chain_robot
-from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT, FloatArray
 
 
 @dataclass(frozen=True)

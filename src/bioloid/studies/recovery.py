@@ -6,7 +6,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.control.recovery import recovery_excursion
 from bioloid.dynamics import PlanarChain
@@ -14,8 +13,7 @@ from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.studies.draws import MonteCarloConfig, draw_sample, perturbed_robot, start_state
 from bioloid.studies.engine import Engine, check_pool, chunks, map_jobs
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: Horizon (s) of :func:`sample_recovery`: four e-foldings of the slow unstable mode
 #: (λ ≈ 5.3 rad/s about f*).

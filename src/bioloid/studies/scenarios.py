@@ -32,9 +32,10 @@ from bioloid.control.controllers import Compensation
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
-from bioloid.simulation.loop import FALL_ANGLE, SimResult, simulate
+from bioloid.simulation.loop import SimResult, simulate
 from bioloid.simulation.plants import make_plant
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.simulation.task import FALL_ANGLE
 from bioloid.studies.hangtest import plant_controller
 
 #: The state x0 = [q1 − π/2, q2, q3, q̇1, q̇2, q̇3] every scenario starts from.

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from bioloid.errors import InputError
 from bioloid.io import atomic_write_text, check_writable
+from bioloid.units import FloatArray
 from bioloid.viz.figure import check_format
 
 if TYPE_CHECKING:
@@ -32,7 +33,6 @@ if TYPE_CHECKING:
 
 __all__ = ["chain_geometry", "check_html_path", "figure", "write_html"]
 
-FloatArray = NDArray[np.float64]
 
 _LINK_COLOURS = ("#d62728", "#ff7f0e", "#1f77b4", "#2ca02c", "#9467bd", "#8c564b")
 _JOINT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")

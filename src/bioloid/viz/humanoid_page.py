@@ -14,23 +14,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import InputError
 from bioloid.io import atomic_write_text
+from bioloid.units import FloatArray
 from bioloid.viz.html import check_html_path
 
-FloatArray = NDArray[np.float64]
 
-
-def _segments(model: Any, data: Any) -> tuple[list[float | None], ...]:
-    """x, y, z of the parent → child segments of every body (None between segments)."""
+def _polylines(lines: Sequence[Sequence[Any]]) -> tuple[list[float | None], ...]:
+    """x, y, z of the points of each polyline, a None between two polylines (plotly's gap)."""
     xs: list[float | None] = []
     ys: list[float | None] = []
     zs: list[float | None] = []
-    for b in range(2, model.nbody):  # 0 is the world, 1 the torso (the free body)
-        parent = int(model.body_parentid[b])
-        for p in (data.xpos[parent], data.xpos[b]):
+    for line in lines:
+        for p in line:
             xs.append(float(p[0]))
             ys.append(float(p[1]))
             zs.append(float(p[2]))
@@ -40,12 +37,18 @@ def _segments(model: Any, data: Any) -> tuple[list[float | None], ...]:
     return xs, ys, zs
 
 
+def _segments(model: Any, data: Any) -> tuple[list[float | None], ...]:
+    """x, y, z of the parent → child segments of every body (None between segments)."""
+    # 0 is the world, 1 the torso (the free body)
+    return _polylines(
+        [(data.xpos[int(model.body_parentid[b])], data.xpos[b]) for b in range(2, model.nbody)]
+    )
+
+
 def _soles(model: Any, data: Any) -> tuple[list[float | None], ...]:
     import mujoco
 
-    xs: list[float | None] = []
-    ys: list[float | None] = []
-    zs: list[float | None] = []
+    soles = []
     for g in range(model.ngeom):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
         if not name.endswith("_sole"):
@@ -54,15 +57,8 @@ def _soles(model: Any, data: Any) -> tuple[list[float | None], ...]:
         r = data.geom_xmat[g].reshape(3, 3)
         sx, _, sz = model.geom_size[g]
         corners = [(-sx, -sz), (sx, -sz), (sx, sz), (-sx, sz), (-sx, -sz)]
-        for a, b in corners:
-            p = c + r @ np.array([a, -model.geom_size[g][1], b])
-            xs.append(float(p[0]))
-            ys.append(float(p[1]))
-            zs.append(float(p[2]))
-        xs.append(None)
-        ys.append(None)
-        zs.append(None)
-    return xs, ys, zs
+        soles.append([c + r @ np.array([a, -model.geom_size[g][1], b]) for a, b in corners])
+    return _polylines(soles)
 
 
 def humanoid_figure(

@@ -25,10 +25,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
 from bioloid.studies.basin import basin_radius
+from bioloid.units import FloatArray
 from bioloid.viz.figure import FIGURE_FORMATS, new_figure, save_figure
 from bioloid.viz.trajectory_plot import plot_trajectory  # the simulator's plot, re-exported
 
@@ -55,7 +56,6 @@ __all__ = [
     "success_rate",
 ]
 
-FloatArray = NDArray[np.float64]
 
 # axis labels (with units) of the outcome names the simulator and the Monte Carlo use
 _LABELS = {
