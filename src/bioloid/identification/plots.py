@@ -36,6 +36,10 @@ def check_plot_path(path: str | Path) -> Path:
 
 
 def _save(fig: Figure, path: str | Path) -> None:
+    """Grid every axis, lay the figure out and write it (atomically) in the path's format."""
+    for ax in fig.axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
     suffix = Path(path).suffix.lstrip(".") or "png"
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format=suffix, dpi=120)
@@ -66,8 +70,6 @@ def plot_compare(
     ax.set_ylabel(f"{output_name} ({unit})" if unit else output_name)
     ax.set_title("Measured vs model output (thesis Fig. 3.16)")
     ax.legend(loc="upper right")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
     _save(fig, path)
 
 
@@ -84,9 +86,6 @@ def plot_servo_id(data: ExperimentData, path: str | Path) -> None:
     a2.plot(data.t, data.position, lw=0.8)
     a2.set_ylabel("position (rad)")
     a2.set_xlabel("time (s)")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-    fig.tight_layout()
     _save(fig, path)
 
 
@@ -106,8 +105,6 @@ def plot_deadzone(result: DeadzoneResult, path: str | Path) -> None:
     ax.set_ylabel("present speed (rad/s)")
     ax.set_title("Stiction dead zone (thesis Fig. 3.11)")
     ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
     _save(fig, path)
 
 
@@ -128,6 +125,4 @@ def plot_torque_speed(result: TorqueSpeedResult, path: str | Path) -> None:
     ax.set_ylabel("load torque (N·m)")
     ax.set_title("Speed to torque relation (thesis Table 3.1, Fig. 3.14)")
     ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
     _save(fig, path)

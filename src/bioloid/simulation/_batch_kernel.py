@@ -176,29 +176,12 @@ def mujoco_instant(
     ctrl: FloatArray,
     x: FloatArray,
     x_log: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: BoolArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    neg_k: FloatArray,
-    x_ref: FloatArray,
-    servo: FloatArray,
-    qm: FloatArray,
-    ucmd: FloatArray,
-    u: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    u_log: FloatArray,
-    uc_log: FloatArray,
+    *rest: Any,
 ) -> tuple[int, float, bool]:  # pragma: no cover - compiled
     """:func:`instant` on MuJoCo's state: ``x`` ← (``qpos``, ``qvel``) (MuJoCo's own arrays,
-    the first n entries), logged if ``record``; on ``BALANCED`` the torques go to ``ctrl``."""
+    the first n entries), logged if ``record``; on ``BALANCED`` the torques go to ``ctrl``.
+    ``rest`` are :func:`instant`'s arguments after ``x`` (``cog`` … ``uc_log``)."""
+    record, u = rest[-3], rest[-6]
     n = x.shape[0] // 2
     for j in range(n):
         x[j] = qpos[j]
@@ -206,10 +189,7 @@ def mujoco_instant(
     if record:
         for j in range(2 * n):
             x_log[k, j] = x[j]
-    st, detail, over = instant(
-        k, x, cog, fall_angle, check_limits, act, lower, upper, sens, gyro_link, noise, neg_k,
-        x_ref, servo, qm, ucmd, u, peak, sumsq, record, u_log, uc_log,
-    )  # fmt: skip
+    st, detail, over = instant(k, x, *rest)
     if st == BALANCED:
         for r in range(u.shape[0]):
             ctrl[r] = u[r]

@@ -39,7 +39,7 @@ from bioloid.dynamics.compiled import ChainCoefficients
 from bioloid.errors import InputError
 from bioloid.simulation import _batch_kernel as _k
 from bioloid.simulation.actuators import IdealActuator, ServoActuator
-from bioloid.simulation.loop import Outcome, SimResult
+from bioloid.simulation.loop import Outcome, SimResult, control_substeps
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.task import FALL_ANGLE
@@ -87,15 +87,6 @@ def _each(value: Any, n: int, name: str) -> list[Any]:
             raise InputError(f"{name}: give one per sample ({n}), got {len(value)}")
         return list(value)
     return [value] * n
-
-
-def _k_sub(ts: float, h: float) -> int:
-    k = round(ts / h)
-    if k < 1 or abs(k * h - ts) > 1e-9 * max(ts, 1.0):
-        raise InputError(
-            f"controller ts = {ts!r} s must be a whole multiple of the plant step h = {h!r} s"
-        )
-    return int(k)
 
 
 def _servo_rows(actuator: Any, nl: int, robot_limit: FloatArray) -> FloatArray:
@@ -202,7 +193,7 @@ def simulate_batch(
     ts = float(ctrls[0].ts)
     if any(float(c.ts) != ts for c in ctrls):
         raise InputError("every controller of a batch must have the same ts")
-    k_sub = _k_sub(ts, h)
+    k_sub = control_substeps(ts, h)
     n_samples = math.floor(duration / ts + 1e-9)
     if n_samples < 1:
         raise InputError(f"duration {duration!r} s is shorter than the sample time {ts!r} s")

@@ -89,7 +89,9 @@ class SimResult:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
-def _steps(ts: float, h: float) -> int:
+def control_substeps(ts: float, h: float) -> int:
+    """Plant steps of ``h`` in one control period ``ts``; an error unless ``ts`` is a whole
+    multiple of ``h``."""
     k = round(ts / h)
     if k < 1 or abs(k * h - ts) > 1e-9 * max(ts, 1.0):
         raise InputError(
@@ -154,7 +156,7 @@ def simulate(
     robot = plant.robot
     n = robot.n
     ts = float(controller.ts)
-    k_sub = _steps(ts, plant.h)
+    k_sub = control_substeps(ts, plant.h)
     n_samples = math.floor(duration / ts + 1e-9)
     if n_samples < 1:
         raise InputError(f"duration {duration!r} s is shorter than the sample time {ts!r} s")
