@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid import units
 from bioloid.bus.virtual import DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
@@ -43,8 +43,7 @@ from bioloid.protocol.errors import ErrorBit
 from bioloid.protocol.packet import BROADCAST_ID, Instruction, InstructionPacket, StatusPacket
 from bioloid.protocol.table import default_image
 from bioloid.servo.interface import ServoCommand, ServoState
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 BOARD_ID = 100
 """The sensor board's default id (our choice: clear of the humanoid's servo ids 1-18)."""

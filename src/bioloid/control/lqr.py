@@ -11,8 +11,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)

@@ -13,13 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.dynamics.chain import PlanarChain
 from bioloid.errors import InputError, ModelError
-
-FloatArray = NDArray[np.float64]
-
+from bioloid.units import FloatArray
 
 MAX_CONDITION = 1e13
 """The largest condition number of the mass matrix :func:`linearize` inverts (the gymnast's

@@ -32,7 +32,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.control.base import Measurement
 from bioloid.dynamics import PlanarChain
@@ -45,8 +44,7 @@ from bioloid.simulation.plants import Plant, make_plant
 from bioloid.simulation.sensors import Sensors
 from bioloid.simulation.task import Handstand, HandstandRun
 from bioloid.studies.draws import SampleDraw, perturbed_robot, start_state
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: Bound of the rates in the observation (rad/s); larger readings are clipped.
 RATE_BOUND = 60.0

@@ -50,12 +50,11 @@ from bioloid.errors import InputError
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.simulation.humanoid_sensors import TorsoSensors
 from bioloid.simulation.motionplay import FALL_TILT, UPRIGHT_HEIGHT, UPRIGHT_TILT
-from bioloid.units import POSITION_MAX_TICK, RAD_PER_TICK
+from bioloid.units import POSITION_MAX_TICK, RAD_PER_TICK, FloatArray
 
 if TYPE_CHECKING:
     from bioloid.simulation.humanoid import HumanoidPlant
 
-FloatArray = NDArray[np.float64]
 Range = tuple[float, float]
 
 #: The AX-12's factory compliance slope (32 ticks), rad.

@@ -25,8 +25,7 @@ from numpy.typing import NDArray
 
 from bioloid.errors import InputError, SimulationError
 from bioloid.robots import ChainRobot
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 def has_display() -> bool:

@@ -37,8 +37,7 @@ from bioloid.dynamics.compiled import ChainCoefficients, rk4_steps_serial
 from bioloid.envs.gymnast import GymnastEnv, HandstandEnv, SwingupEnv
 from bioloid.errors import InputError
 from bioloid.simulation.plants import PlanarPlant, Plant
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: ``kernel(x, u, plants, dt) -> x_next``: the batch plant step.
 Kernel = Callable[[FloatArray, FloatArray, Sequence[Plant], float], FloatArray]

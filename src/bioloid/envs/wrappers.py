@@ -21,13 +21,12 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.base import Controller, Measurement
 from bioloid.envs.gymnast import measurement, observation
 from bioloid.errors import InputError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 #: Torque of action 1.0 on each joint (N·m): two AX-12 at 1 N·m.
 TORQUE_SCALE = (2.0, 2.0)

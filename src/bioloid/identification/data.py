@@ -8,11 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import InputError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 __all__ = ["IOData", "read_csv_columns", "read_io_data"]
 

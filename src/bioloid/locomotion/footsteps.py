@@ -31,13 +31,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import InputError
 from bioloid.locomotion.kinematics import Side
 from bioloid.locomotion.params import GaitParams
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)

@@ -31,13 +31,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError, ModelError
 from bioloid.robots.humanoid import HumanoidBlock, HumanoidRobot, load_humanoid
-from bioloid.units import RAD_PER_TICK
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import RAD_PER_TICK, FloatArray
 
 Side = Literal["left", "right"]
 Knee = Literal["forward", "backward"]

@@ -42,9 +42,10 @@ class GaitParams:
         0.160, the ready pose's 0.1645 lowered 4.5 mm so that the stance leg keeps its knee
         bent at the longest step (its straight-leg 0.183 less 23 mm).
     com_height
-        The LIPM's constant CoM height above the ground z_c (m): 0.1615, ``hip_height`` plus
-        the 1.5 mm by which the 19 blocks' CoM sits above the hip origin in this stance (the
-        torso upright, the arms as in the ready pose; a test computes it from the data).
+        The LIPM's constant CoM height above the ground z_c (m): 0.158, ``hip_height`` less
+        the 2 mm by which the 19 blocks' CoM sits below the hip origin in this stance (the
+        torso upright, the arms as in the ready pose, the kit's 67.5 mm upper arms of
+        docs/robot-data.md; a test computes it from the data).
     foot_lift
         Swing apex above the ground (m): 0.015, NAO's 18 mm × 0.76 rounded.
     max_step_forward, max_step_backward
@@ -79,7 +80,7 @@ class GaitParams:
     double_support_ratio: float = 0.2
     foot_separation: float = 0.072
     hip_height: float = 0.160
-    com_height: float = 0.1615
+    com_height: float = 0.158
     foot_lift: float = 0.015
     max_step_forward: float = 0.06
     max_step_backward: float = 0.03

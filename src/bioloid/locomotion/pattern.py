@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import InputError
 from bioloid.locomotion.footsteps import FootstepPlan, VelocityCommand, plan_footsteps
@@ -35,8 +34,7 @@ from bioloid.locomotion.preview import CoMTrajectory, plan_com
 from bioloid.locomotion.swing import swing_state
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.humanoid_mjcf import forward_kinematics
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 _DATA_TO_BODY = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 _MAX_COM_ITERATIONS = 20

@@ -27,13 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
 from bioloid.locomotion.footsteps import FootstepPlan
 from bioloid.locomotion.params import GaitParams
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 def cart_table(

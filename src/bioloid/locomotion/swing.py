@@ -16,11 +16,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)

@@ -30,16 +30,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import InputError, MotionFileError
 from bioloid.motions.mtn import SLOTS, SPEED_ONE, MotionFile, Page
-from bioloid.units import POSITION_CENTER_TICK, RAD_PER_TICK
+from bioloid.units import POSITION_CENTER_TICK, RAD_PER_TICK, FloatArray
 
 if TYPE_CHECKING:
     from bioloid.robots.humanoid import HumanoidRobot
 
-FloatArray = NDArray[np.float64]
 
 BOARD_TICK = 0.008
 """The board's interpolation period (s)."""

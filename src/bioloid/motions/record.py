@@ -39,8 +39,7 @@ from bioloid.motions.mtn import (
     Step,
 )
 from bioloid.motions.stock import READY
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)

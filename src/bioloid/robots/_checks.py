@@ -7,11 +7,9 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.errors import ModelError
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 def _positive(where: str, name: str, value: Any) -> float:

@@ -20,14 +20,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError, ModelError
 from bioloid.robots._checks import _inertia, _number, _positive
 from bioloid.robots.model import _BUILTIN_HUMANOIDS, _builtin_text, _read_toml
-from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK, FloatArray
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 

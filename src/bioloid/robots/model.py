@@ -15,13 +15,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.dynamics.parameters import ChainParameters, ChainView
 from bioloid.errors import ConfigError, ModelError
 from bioloid.robots._checks import _inertia, _nonnegative, _number, _positive, _table, _vector3
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 _BUILTIN_CHAINS = ("gymnast",)
 _BUILTIN_HUMANOIDS = ("humanoid",)

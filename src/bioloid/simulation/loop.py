@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bioloid.control.base import Controller, controller_name
 from bioloid.errors import InputError
@@ -27,8 +27,6 @@ from bioloid.simulation.sensors import SensorConfig, Sensors
 from bioloid.simulation.task import FALL_ANGLE as FALL_ANGLE
 from bioloid.simulation.task import Handstand, Task
 from bioloid.simulation.trajectory import Trajectory
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -91,7 +89,9 @@ class SimResult:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
-def _steps(ts: float, h: float) -> int:
+def control_substeps(ts: float, h: float) -> int:
+    """Plant steps of ``h`` in one control period ``ts``; an error unless ``ts`` is a whole
+    multiple of ``h``."""
     k = round(ts / h)
     if k < 1 or abs(k * h - ts) > 1e-9 * max(ts, 1.0):
         raise InputError(
@@ -189,7 +189,7 @@ def simulate(
     robot = plant.robot
     n = robot.n
     ts = float(controller.ts)
-    k_sub = _steps(ts, plant.h)
+    k_sub = control_substeps(ts, plant.h)
     if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
         raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     n_samples = math.floor(duration / ts + 1e-9)

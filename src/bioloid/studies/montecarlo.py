@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bioloid.control.base import Controller
 from bioloid.control.registry import check_controller
@@ -47,8 +46,7 @@ from bioloid.studies.engine import (
     map_jobs,
 )
 from bioloid.studies.hangtest import plant_controller
-
-FloatArray = NDArray[np.float64]
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)
