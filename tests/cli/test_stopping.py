@@ -2,8 +2,9 @@
 
 ``bioloid robustness --workers 2`` and ``bioloid recovery --workers 2`` end within 2 s of
 SIGINT or SIGTERM with no process of their group left; the finished samples are on disk and
-``--resume`` goes on from them; a parent killed with SIGKILL takes its workers with it
-(``bioloid.simulation.workers``). These time the wall clock: serial.
+``--resume`` goes on from them (for ``recovery``, to the clean run's file and result); a
+parent killed with SIGKILL takes its workers with it (``bioloid.simulation.workers``).
+These time the wall clock: serial.
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ ROBUSTNESS = [
     "--workers",
     "2",
 ]
+
+# 120 draws with a short horizon (~0.03 s each): 12 chunks of 10, about 2 s on 2 workers
+RECOVERY = ["recovery", "--samples", "120", "--horizon", "0.2"]
 
 
 def group(pgid: int) -> list[int]:
@@ -142,17 +146,68 @@ def test_robustness_stops_keeps_the_finished_and_resumes(
     assert not partial.exists()
 
 
+def cli(argv: list[str]) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "bioloid.cli.main", *argv],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "CI": "1"},
+        timeout=300,
+    )
+
+
+@pytest.fixture(scope="module")
+def clean_recovery(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[dict[str, str]], str]:
+    """The uninterrupted run's rows and JSON, on one worker (in-process: the other path)."""
+    out = tmp_path_factory.mktemp("clean") / "r.csv"
+    r = cli([*RECOVERY, "--workers", "1", "--samples-csv", str(out), "--json"])
+    assert r.returncode == 0, r.stderr
+    return rows(out), r.stdout
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
-def test_recovery_stops_within_two_seconds(tmp_path: Path, sig: int) -> None:
+def test_recovery_stops_keeps_the_finished_and_resumes_to_the_clean_result(
+    tmp_path: Path, sig: int, clean_recovery: tuple[list[dict[str, str]], str]
+) -> None:
+    clean_rows, clean_json = clean_recovery
+    assert [int(x["index"]) for x in clean_rows] == list(range(120))
     out = tmp_path / "r.csv"
-    proc = start(["recovery", "--samples", "400", "--workers", "2", "--samples-csv", str(out)])
-    wait_for(lambda: len(group(proc.pid)) >= 3)  # the parent and its two workers
-    time.sleep(0.5)  # the workers are inside their first jobs
+    partial = tmp_path / "r.csv.partial"
+    proc = start([*RECOVERY, "--workers", "2", "--samples-csv", str(out)])
+    wait_for(partial.exists)  # a first chunk of 10 finished and checkpointed
     took, err = stop(proc, [sig])
     assert took < STOP_WITHIN + MARGIN, (took, err)
     assert proc.returncode == 128 + sig and "Traceback" not in err, err
+    assert "the same command with --resume goes on" in err
     time.sleep(0.1)
     assert group(proc.pid) == [] and not out.exists()
+    kept = rows(partial)
+    assert 0 < len(kept) < 120
+    assert f"interrupted: {len(kept)} excursions kept in {partial}" in err
+    by_index = {x["index"]: x for x in clean_rows}
+    assert all(by_index[x["index"]] == x for x in kept)  # finished rows: the clean run's
+    # the rerun computes only the rest and ends where the clean run ends, row for row
+    r = cli([*RECOVERY, "--workers", "2", "--samples-csv", str(out), "--resume", "--json"])
+    assert r.returncode == 0, r.stderr
+    assert f"--resume: {len(kept)} excursions from {partial}" in r.stderr
+    assert rows(out) == clean_rows
+    assert r.stdout == clean_json
+    assert not partial.exists()
+
+
+def test_recovery_resume_refuses_another_runs_rows(tmp_path: Path) -> None:
+    out = tmp_path / "r.csv"
+    partial = tmp_path / "r.csv.partial"
+    partial.write_text("index,recovery_excursion,seed,horizon\n0,0.1,0,0.2\n")
+    r = cli([*RECOVERY, "--samples-csv", str(out)])  # a stopped run, and no --resume
+    assert r.returncode == 2 and "add --resume to go on with it" in r.stderr
+    r = cli([*RECOVERY[:-1], "0.3", "--samples-csv", str(out), "--resume"])
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip() == (
+        f"error: {partial}, row 1: horizon is 0.2, but this run has horizon = 0.3: "
+        "the file comes from another run"
+    )
+    assert not out.exists() and partial.read_text().count("\n") == 2  # nothing touched
 
 
 def test_a_killed_parent_takes_its_workers() -> None:

@@ -9,15 +9,19 @@ Exit code 0 when the sweep completed (the rates are data); 2 for bad input.
 from __future__ import annotations
 
 import sys
-from contextlib import nullcontext
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import typer
 
 from bioloid.cli.common import check_controller_name, console, emit_json, new_table
 from bioloid.errors import InputError
 from bioloid.io import check_writable
+
+if TYPE_CHECKING:
+    from bioloid.studies.draws import MonteCarloConfig
 
 #: Recovery excursions (rad) the ``recovery`` table counts the draws above.
 RECOVERY_THRESHOLDS = (0.1, 0.2, 0.3, 0.4, 0.6, 1.0)
@@ -29,6 +33,107 @@ CHECKPOINT_SAMPLES = 10
 
 #: The initial leans (rad) of the basin sweep.
 BASIN_LEANS = (-0.06, -0.05, -0.04, -0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)
+
+_T = TypeVar("_T")
+
+
+class Checkpoint(Generic[_T]):
+    """A per-sample CSV file ``FILE`` that a stopped run does not lose (issue 29).
+
+    While the run goes, every finished chunk's items join the kept ones and all of them
+    are written, atomically, to ``FILE.partial`` (:attr:`on_chunk`); at the end ``FILE``
+    is written and the ``.partial`` removed (:meth:`finish`), so an earlier ``FILE`` is
+    never touched by a run that does not finish. ``--resume`` reads ``FILE.partial`` (or
+    ``FILE``) back (:meth:`load`). Without a ``FILE`` (``path`` ``None``) it does nothing.
+
+    Parameters
+    ----------
+    path
+        The ``--samples-csv`` file, or ``None``.
+    resume
+        ``--resume``: go on from ``FILE.partial`` or ``FILE``.
+    noun
+        What a row holds, for the messages (``"outcomes"``).
+    rows_of
+        The CSV rows of the kept items.
+    key
+        The order of the rows.
+
+    Raises
+    ------
+    InputError
+        ``--resume`` without a file, or a ``FILE.partial`` (a stopped run) without
+        ``--resume``.
+    """
+
+    def __init__(
+        self,
+        path: str | None,
+        resume: bool,
+        *,
+        noun: str,
+        rows_of: Callable[[list[_T]], list[dict[str, Any]]],
+        key: Callable[[_T], Any],
+    ) -> None:
+        if resume and path is None:
+            raise InputError("--resume needs --samples-csv FILE: the run to go on with")
+        self.path, self.resume, self.noun = path, resume, noun
+        self.partial = f"{path}.partial"
+        if path is not None and not resume and Path(self.partial).exists():
+            raise InputError(
+                f"{self.partial} holds a stopped run: add --resume to go on with it, "
+                "or remove it to start again"
+            )
+        self._rows_of, self._key = rows_of, key
+        self.kept: list[_T] = []
+
+    def load(self, total: int, parse: Callable[[list[dict[str, str]], str], list[_T]]) -> list[_T]:
+        """With ``--resume``, the items of ``FILE.partial`` (else ``FILE``), read by
+        ``parse(rows, source)`` (which refuses another run's rows); else none."""
+        if not self.resume or self.path is None:
+            return []
+        source = next((p for p in (self.partial, self.path) if Path(p).is_file()), None)
+        if source is None:
+            print(
+                f"--resume: neither {self.partial} nor {self.path} exists; "
+                f"running all {total} samples",
+                file=sys.stderr,
+            )
+            return []
+        done = parse(_read_rows(source), source)
+        print(f"--resume: {len(done)} {self.noun} from {source}", file=sys.stderr)
+        self.kept = list(done)
+        return done
+
+    @property
+    def on_chunk(self) -> Callable[[list[_T]], None] | None:
+        """The ``on_chunk`` hook of the run: ``None`` without a file."""
+        return None if self.path is None else self._checkpoint
+
+    def _checkpoint(self, items: list[_T]) -> None:
+        self.kept.extend(items)
+        self.kept.sort(key=self._key)
+        _write_csv(self.partial, self._rows_of(self.kept))
+
+    @contextmanager
+    def stopping(self) -> Iterator[None]:
+        """Around the run: a stop says how many items ``FILE.partial`` keeps."""
+        try:
+            yield
+        except KeyboardInterrupt:
+            if self.path is not None and Path(self.partial).is_file():
+                print(
+                    f"interrupted: {len(self.kept)} {self.noun} kept in {self.partial}; "
+                    "the same command with --resume goes on",
+                    file=sys.stderr,
+                )
+            raise
+
+    def finish(self, rows: list[dict[str, Any]]) -> None:
+        """Write ``FILE`` (atomically) and remove ``FILE.partial``."""
+        if self.path is not None:
+            _write_csv(self.path, rows)
+            Path(self.partial).unlink(missing_ok=True)
 
 
 def _check_engine(engine: str, scheduler: str | None) -> None:
@@ -106,8 +211,6 @@ def register(app: typer.Typer) -> None:
         for path in (plot, samples_csv):
             if path is not None:
                 check_writable(path)
-        if resume and samples_csv is None:
-            raise InputError("--resume needs --samples-csv FILE: the run to go on with")
         names = (controller,) if baseline == controller else (controller, baseline)
         cfg = MonteCarloConfig(
             samples=samples,
@@ -116,35 +219,24 @@ def register(app: typer.Typer) -> None:
             encoders=not ideal_encoders,
             gyro=not ideal_gyro,
         )
-        partial = f"{samples_csv}.partial"
-        if samples_csv is not None and not resume and Path(partial).exists():
-            raise InputError(
-                f"{partial} holds a stopped run: add --resume to go on with it, "
-                "or remove it to start again"
-            )
-        done: list[SampleResult] = []
-        if resume and samples_csv is not None:
-            source = next((p for p in (partial, samples_csv) if Path(p).is_file()), None)
-            if source is None:
-                print(
-                    f"--resume: neither {partial} nor {samples_csv} exists; "
-                    f"running all {samples} samples",
-                    file=sys.stderr,
-                )
-            else:
-                done = results_from_rows(cfg, _read_rows(source), source)
-                check_done(names, cfg, done, source)
-                print(f"--resume: {len(done)} outcomes from {source}", file=sys.stderr)
-        kept = list(done)
 
-        def checkpoint(rs: list[SampleResult]) -> None:
-            kept.extend(rs)
-            kept.sort(key=lambda r: (names.index(r.controller), r.index))
-            _write_csv(partial, sample_rows(cfg, kept))
+        def parse(rows: list[dict[str, str]], source: str) -> list[SampleResult]:
+            got = results_from_rows(cfg, rows, source)
+            check_done(names, cfg, got, source)
+            return got
+
+        ckpt: Checkpoint[SampleResult] = Checkpoint(
+            samples_csv,
+            resume,
+            noun="outcomes",
+            rows_of=lambda rs: sample_rows(cfg, rs),
+            key=lambda r: (names.index(r.controller), r.index),
+        )
+        done = ckpt.load(samples, parse)
 
         # one Dask client (and LocalCluster) for the samples and the basin sweep
         with dask_client(workers, scheduler) if engine == "dask" else nullcontext() as client:
-            try:
+            with ckpt.stopping():
                 mc = run_montecarlo(
                     names,
                     cfg,
@@ -153,19 +245,9 @@ def register(app: typer.Typer) -> None:
                     client=client,
                     chunk_size=CHECKPOINT_SAMPLES,
                     done=done,
-                    on_chunk=checkpoint if samples_csv is not None else None,
+                    on_chunk=ckpt.on_chunk,
                 )
-            except KeyboardInterrupt:
-                if samples_csv is not None and Path(partial).is_file():
-                    print(
-                        f"interrupted: {len(kept)} outcomes kept in {partial}; "
-                        "the same command with --resume goes on",
-                        file=sys.stderr,
-                    )
-                raise
-            if samples_csv is not None:
-                _write_csv(samples_csv, mc.rows())
-                Path(partial).unlink(missing_ok=True)
+            ckpt.finish(mc.rows())
             basins = {}
             if basin:  # 13 leans per controller, on the same engine as the samples
                 basins = basin_sweeps(
@@ -241,7 +323,15 @@ def register(app: typer.Typer) -> None:
             "identified", "--controller", help="Whose outcomes to read from --outcomes."
         ),
         samples_csv: str | None = typer.Option(
-            None, "--samples-csv", help="Write every sample's excursion to this CSV file."
+            None,
+            "--samples-csv",
+            help="Write every sample's excursion to this CSV file (FILE.partial while it runs).",
+        ),
+        resume: bool = typer.Option(
+            False,
+            "--resume",
+            help="Keep the excursions --samples-csv's FILE.partial (or FILE) already holds; "
+            "compute the rest.",
         ),
         json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
     ) -> None:
@@ -252,6 +342,10 @@ def register(app: typer.Typer) -> None:
         peak swing of shoulders and hips with which 2 N·m servos can cancel its unstable modes
         within --horizon, with perfect knowledge. With --outcomes, the draws above each
         threshold are set beside how many of them the controller balanced.
+
+        With ``--samples-csv FILE`` the excursions so far are written to ``FILE.partial``
+        (atomically) as each chunk of draws finishes, and ``FILE`` replaces it at the end;
+        ``--resume`` with the same options goes on from there.
 
         Example: bioloid recovery --samples 1000 --workers 2 --outcomes samples.csv
         """
@@ -271,20 +365,30 @@ def register(app: typer.Typer) -> None:
         ok = read_outcomes(outcomes, controller, samples, seed) if outcomes else None
         if samples_csv is not None:
             check_writable(samples_csv)
-        exc = recovery_excursions(
-            cfg,
-            workers=workers,
-            duration=horizon,
-            engine=engine,  # type: ignore[arg-type]
-            client=scheduler,
-        )
-        if samples_csv is not None:
-            rows = [
-                {"index": i, "recovery_excursion": float(v)}
+
+        def rows_of(pairs: list[tuple[int, float]]) -> list[dict[str, Any]]:
+            return [
+                {"index": i, "recovery_excursion": float(v), "seed": seed, "horizon": horizon}
                 | ({"success": ok[i]} if ok is not None else {})
-                for i, v in enumerate(exc)
+                for i, v in pairs
             ]
-            _write_csv(samples_csv, rows)
+
+        ckpt: Checkpoint[tuple[int, float]] = Checkpoint(
+            samples_csv, resume, noun="excursions", rows_of=rows_of, key=lambda p: p[0]
+        )
+        done = ckpt.load(samples, lambda rows, src: excursions_from_rows(rows, src, cfg, horizon))
+        with ckpt.stopping():
+            exc = recovery_excursions(
+                cfg,
+                workers=workers,
+                duration=horizon,
+                engine=engine,  # type: ignore[arg-type]
+                client=scheduler,
+                chunk_size=CHECKPOINT_SAMPLES,
+                done=dict(done),
+                on_chunk=ckpt.on_chunk,
+            )
+        ckpt.finish(rows_of(list(enumerate(exc))))
         table = []
         for th in RECOVERY_THRESHOLDS:  # unsolved draws (nan) are in neither column
             above, below = exc > th, exc <= th
@@ -356,6 +460,44 @@ def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[b
                 f"but seed {seed} draws {f!r}: the file comes from another run"
             )
     return [rows[i]["success"] == "True" for i in range(samples)]
+
+
+def excursions_from_rows(
+    rows: list[dict[str, str]], source: str, config: MonteCarloConfig, horizon: float
+) -> list[tuple[int, float]]:
+    """The ``(index, excursion)`` pairs of a ``recovery --samples-csv`` file, for ``--resume``.
+
+    Raises
+    ------
+    InputError
+        Naming ``source`` and the row: a missing column, a value that does not parse, an
+        index outside ``0 … samples − 1`` or given twice, or a seed or horizon that is not
+        this run's.
+    """
+    out: dict[int, float] = {}
+    for k, row in enumerate(rows):
+        where = f"{source}, row {k + 1}"
+        try:
+            i, v = int(row["index"]), float(row["recovery_excursion"])
+            got = {"seed": int(row["seed"]), "horizon": float(row["horizon"])}
+        except KeyError as e:
+            raise InputError(
+                f"{where}: no column {e.args[0]!r} (a recovery --samples-csv file)"
+            ) from None
+        except (TypeError, ValueError) as e:
+            raise InputError(f"{where}: {e}") from None
+        for name, want in (("seed", config.seed), ("horizon", horizon)):
+            if got[name] != want:
+                raise InputError(
+                    f"{where}: {name} is {got[name]!r}, but this run has {name} = {want!r}: "
+                    "the file comes from another run"
+                )
+        if not 0 <= i < config.samples:
+            raise InputError(f"{where}: sample {i} is outside this run's 0…{config.samples - 1}")
+        if i in out:
+            raise InputError(f"{where}: sample {i} appears twice")
+        out[i] = v
+    return sorted(out.items())
 
 
 def _read_rows(path: str) -> list[dict[str, str]]:

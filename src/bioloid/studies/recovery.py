@@ -3,6 +3,7 @@ least, to cancel its unstable modes (:func:`bioloid.control.recovery.recovery_ex
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,7 @@ from numpy.typing import NDArray
 
 from bioloid.control.recovery import recovery_excursion
 from bioloid.dynamics import PlanarChain
+from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.studies.draws import MonteCarloConfig, draw_sample, perturbed_robot, start_state
@@ -67,6 +69,9 @@ def recovery_excursions(
     duration: float = RECOVERY_HORIZON,
     engine: Engine = "local",
     client: Any = None,
+    chunk_size: int | None = None,
+    done: Mapping[int, float] | None = None,
+    on_chunk: Callable[[list[tuple[int, float]]], None] | None = None,
 ) -> FloatArray:
     """:func:`sample_recovery` of every sample of ``config``, in index order.
 
@@ -83,11 +88,30 @@ def recovery_excursions(
     client
         For ``"dask"``: a ``distributed.Client``, a scheduler address or ``None``
         (:func:`dask_client`).
+    chunk_size
+        At most this many samples per work unit: the grain of ``on_chunk``.
+    done
+        Excursions of an earlier, stopped run of the same draws and ``duration``, by sample
+        index: not computed again, returned in their places.
+    on_chunk
+        Called in this process with each finished work unit's ``(index, excursion)`` pairs,
+        as they finish (in any order): the hook for writing a checkpoint.
     """
     check_pool(workers, engine)
-    jobs = [(config, idx, duration) for idx in chunks(range(config.samples), workers * 4)]
+    if chunk_size is not None and not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise InputError(f"chunk_size must be a positive integer or None, got {chunk_size!r}")
+    have = dict(done or {})
+    bad = [i for i in have if not 0 <= i < config.samples]
+    if bad:
+        raise InputError(f"done: sample {bad[0]} is outside 0…{config.samples - 1}")
+    todo = [i for i in range(config.samples) if i not in have]
+    jobs = (
+        [(config, idx, duration) for idx in chunks(todo, workers * 4, chunk_size)] if todo else []
+    )
     out = np.empty(config.samples)
-    for pairs in map_jobs(_recovery_chunk, jobs, workers, engine, client):
+    for i, v in have.items():
+        out[i] = v
+    for pairs in map_jobs(_recovery_chunk, jobs, workers, engine, client, on_chunk):
         for i, v in pairs:
             out[i] = v
     return out
