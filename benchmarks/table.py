@@ -4,9 +4,9 @@ Usage: ``python -m benchmarks.table [.benchmarks/bench.json]`` (``make bench`` r
 
 A benchmark states its figures in ``extra_info``. Either explicitly, ``figure`` (words),
 ``value``, ``baseline`` and ``ratio`` (benchmarks/test_bench_batch.py), or by the older
-convention of the other benchmark files: the first float entry is the figure and each
-``ratio_*`` entry compares it with the float entry just before that ratio (its baseline), or
-with nothing when that entry is the figure itself.
+convention of the other benchmark files: the first float entry is the figure, and each
+``ratio_*`` entry is one row, named by its own key (which says what it compares: the keys
+are not ordered figure/baseline pairs, so no baseline value is guessed for it).
 """
 
 from __future__ import annotations
@@ -51,11 +51,8 @@ def rows(data: dict[str, Any]) -> list[Row]:
         ratios = [k for k, _ in floats if k.startswith("ratio")]
         if not ratios:
             out.append((name, fig, val, "", None, None))
-        keys = [k for k, _ in floats]
         for r in ratios:
-            before = keys[keys.index(r) - 1] if keys.index(r) > 0 else fig
-            base = None if before == fig else float(info[before])
-            out.append((name, fig, val, "" if base is None else before, base, float(info[r])))
+            out.append((name, fig, val, r, None, float(info[r])))
     return out
 
 

@@ -38,12 +38,12 @@ DATA = {
 }
 
 
-def test_rows_pair_each_ratio_with_its_baseline() -> None:
+def test_rows_give_each_ratio_its_own_row() -> None:
     got = rows(DATA)
     assert got[0] == ("test_rtf", "rtf", 1000.0, "baseline", 9.0, 111.1)
-    assert got[1] == ("test_sdk", "transactions_per_s", 6000.0, "sdk_baseline_per_s", 3000.0, 2.0)
-    assert got[2][3:] == ("memory_baseline_per_s", 12000.0, 0.5)
-    assert got[3] == ("test_fd", "seconds_per_state", 1e-5, "", None, 4.0)
+    assert got[1] == ("test_sdk", "transactions_per_s", 6000.0, "ratio_to_sdk", None, 2.0)
+    assert got[2][3:] == ("ratio_to_memory", None, 0.5)
+    assert got[3] == ("test_fd", "seconds_per_state", 1e-5, "ratio_vs_solve", None, 4.0)
     assert got[4] == ("test_plain", "mean time (s)", 0.25, "", None, None)
 
 
