@@ -102,7 +102,8 @@ def test_through_a_lockstep_bus_the_humanoid_moves_as_in_the_direct_simulation()
     bit for bit."""
     import numpy as np
 
-    from bioloid.run.humanoid import HumanoidEndpoint, HumanoidWorld
+    from bioloid.bus.physics import PhysicsEndpoint
+    from bioloid.run.humanoid import HumanoidWorld
     from bioloid.simulation.humanoid import HumanoidPlant
     from bioloid.simulation.motionplay import play_on_humanoid
 
@@ -110,7 +111,7 @@ def test_through_a_lockstep_bus_the_humanoid_moves_as_in_the_direct_simulation()
     world = HumanoidWorld(HumanoidPlant())
     servos = VirtualBus(world.devices(), clock="lockstep")
     out = play_on_bus(
-        Bus(MemoryTransport(HumanoidEndpoint(servos, world, BOARD_TICK))),
+        Bus(MemoryTransport(PhysicsEndpoint(servos, world, BOARD_TICK))),
         motion,
         "Bow",
         realtime=False,

@@ -408,11 +408,19 @@ class GymnastWorld:
         return [*self.servos, self.board]
 
 
+class World(Protocol):
+    """What :class:`PhysicsEndpoint` needs of the world behind the bus (the gymnast's
+    :class:`GymnastWorld`, or the humanoid's of :mod:`bioloid.run.humanoid`)."""
+
+    def release(self) -> None:
+        """Let the world go (it is held until the first SYNC WRITE)."""
+
+
 class PhysicsEndpoint(DynamixelEndpoint):
     """A Dynamixel endpoint that lets the world go on the first SYNC WRITE and, in lockstep,
     advances the bus by ``period`` after every valid SYNC WRITE instruction."""
 
-    def __init__(self, bus: VirtualBus, world: GymnastWorld, period: float) -> None:
+    def __init__(self, bus: VirtualBus, world: World, period: float) -> None:
         if not (math.isfinite(period) and period > 0):
             raise InputError(
                 f"lockstep period must be a positive number of seconds, got {period!r}"

@@ -14,9 +14,10 @@ Protocol 1.0 devices, as :class:`bioloid.bus.physics.GymnastWorld` does for the 
 Time as in the gymnast's world: each device keeps the time it was brought up to, the world
 integrates the plant in whole steps up to the latest; the world is *held* (standing, or lying,
 as started: a person holding it) until the first SYNC WRITE, and with a lockstep bus the
-:class:`HumanoidEndpoint` advances the bus by one ``period`` after each valid SYNC WRITE, so
-cycle k of a controller sees the state at k·period, as a direct simulation that writes the
-same registers and steps ``period`` does (tests/run/test_humanoid_bus.py: equal to 1e-12).
+:class:`~bioloid.bus.physics.PhysicsEndpoint` advances the bus by one ``period`` after each
+valid SYNC WRITE, so cycle k of a controller sees the state at k·period, as a direct
+simulation that writes the same registers and steps ``period`` does
+(tests/run/test_humanoid_bus.py: equal to 1e-12).
 """
 
 from __future__ import annotations
@@ -27,10 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from bioloid import units
-from bioloid.bus.physics import BOARD_ID, SensorBoard
-from bioloid.bus.virtual import DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
+from bioloid.bus.physics import BOARD_ID, PhysicsEndpoint, SensorBoard
+from bioloid.bus.virtual import VirtualAX12, VirtualBus
 from bioloid.errors import InputError
-from bioloid.protocol.packet import BROADCAST_ID, Instruction
 from bioloid.servo.interface import ServoCommand, ServoState
 from bioloid.simulation.humanoid import HumanoidPlant, Start
 
@@ -48,7 +48,6 @@ HUMANOID_BOARD_TABLE: tuple[tuple[int, int, str, str], ...] = (
 __all__ = [
     "HUMANOID_BOARD_TABLE",
     "HumanoidBoard",
-    "HumanoidEndpoint",
     "HumanoidWorld",
     "humanoid_bus",
     "humanoid_csv",
@@ -164,31 +163,6 @@ class HumanoidWorld:
         self.plant.step(n * self.h)
 
 
-class HumanoidEndpoint(DynamixelEndpoint):
-    """A Dynamixel endpoint that lets the humanoid go on the first SYNC WRITE and, in
-    lockstep, advances the bus by ``period`` after every valid SYNC WRITE."""
-
-    def __init__(self, bus: VirtualBus, world: HumanoidWorld, period: float) -> None:
-        if not (math.isfinite(period) and period > 0):
-            raise InputError(
-                f"lockstep period must be a positive number of seconds, got {period!r}"
-            )
-        super().__init__(bus)
-        self.world = world
-        self.period = float(period)
-
-    def feed(self, data: bytes) -> list[Reply]:
-        """Bytes from the controller; answers out; SYNC WRITE releases / steps the world."""
-        out: list[Reply] = []
-        for frame in self.parser.feed(data):
-            out += self.bus.handle_frame(frame)
-            if frame.valid and frame.code == Instruction.SYNC_WRITE and frame.id == BROADCAST_ID:
-                self.world.release()
-                if self.bus.clock == "lockstep":
-                    self.bus.advance(self.period)
-        return out
-
-
 def humanoid_csv(world: HumanoidWorld) -> str:
     """The state at each SYNC WRITE as CSV: t, qpos (7 + 18), qvel (6 + 18), round-trip floats."""
     m = world.plant.model
@@ -227,7 +201,7 @@ def humanoid_bus(
     bus = VirtualBus(world.devices(), clock="lockstep" if clock == "lockstep" else "wall")
 
     def make() -> Any:
-        return HumanoidEndpoint(bus, world, period)
+        return PhysicsEndpoint(bus, world, period)
 
     def on_stop() -> None:
         if record is not None:

@@ -67,16 +67,6 @@ def run_batched(
         threads=1,
     )
     return [
-        SampleResult(
-            index=i,
-            controller=controller,
-            success=bool(o.balanced),
-            fell_at=o.fell_at,
-            peak_torque=tuple(o.peak_torque),
-            reason=o.reason,
-            lean=d.lean,
-            friction=d.friction,
-            deadzone=d.deadzone,
-        )
+        SampleResult.of(i, controller, o, d)
         for i, d, o in zip(indices, draws, res.outcomes, strict=True)
     ]

@@ -26,7 +26,7 @@ from bioloid.control.registry import check_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
-from bioloid.simulation.loop import FALL_ANGLE, SimResult, simulate
+from bioloid.simulation.loop import FALL_ANGLE, Outcome, SimResult, simulate
 from bioloid.simulation.plants import Plant, make_plant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.studies.draws import (
@@ -62,6 +62,21 @@ class SampleResult:
     lean: float
     friction: float
     deadzone: float
+
+    @classmethod
+    def of(cls, index: int, controller: str, outcome: Outcome, draw: SampleDraw) -> SampleResult:
+        """The result of ``controller`` on sample ``index``: its ``outcome`` and its ``draw``."""
+        return cls(
+            index=index,
+            controller=controller,
+            success=bool(outcome.balanced),
+            fell_at=outcome.fell_at,
+            peak_torque=tuple(outcome.peak_torque),
+            reason=outcome.reason,
+            lean=draw.lean,
+            friction=draw.friction,
+            deadzone=draw.deadzone,
+        )
 
 
 @dataclass(frozen=True)
@@ -339,19 +354,7 @@ def run_sample(
     """Run ``controller`` (a registry name) on sample ``index`` of ``config``
     (:func:`build_sample`, then ``config.duration`` s of the loop)."""
     setup = build_sample(controller, config, index, options, robot, draw)
-    out = setup.simulate(config.duration).outcome
-    d = setup.draw
-    return SampleResult(
-        index=index,
-        controller=controller,
-        success=bool(out.balanced),
-        fell_at=out.fell_at,
-        peak_torque=tuple(out.peak_torque),
-        reason=out.reason,
-        lean=d.lean,
-        friction=d.friction,
-        deadzone=d.deadzone,
-    )
+    return SampleResult.of(index, controller, setup.simulate(config.duration).outcome, setup.draw)
 
 
 def _run_chunk(
