@@ -76,22 +76,6 @@ def observation(meas: Measurement) -> FloatArray:
     return obs
 
 
-class _Policy:
-    """The policy's place in the task (:meth:`Handstand.start` takes the run's controller for
-    its set point): a learner has none of its own, so the set point is the straight
-    handstand. The environment never calls it; the policy acts through ``step``."""
-
-    def __init__(self, ts: float) -> None:
-        self.ts = ts
-
-    def reset(self) -> None:
-        """Nothing to reset."""
-
-    def compute(self, t: float, meas: Measurement) -> FloatArray:
-        """Refused: the policy's actions come through ``step``."""
-        raise InputError("an environment's policy acts through env.step(), not compute()")
-
-
 def measurement(obs: FloatArray, t: float) -> Measurement:
     """The :class:`~bioloid.control.base.Measurement` an observation stands for, at ``t``."""
     o = np.asarray(obs, dtype=np.float64).reshape(-1)
@@ -202,7 +186,7 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
             self.plant = make_plant(o.plant, self.real, com="real", friction=True, h=o.plant_step)
             self._cog = PlanarChain(self.real.view("real", friction=False))
             self._key = key
-            self._runs = [t.start(self.plant, _Policy(o.ts)) for t in self._tasks()]
+            self._runs = [t.start(self.plant, None) for t in self._tasks()]
         self.actuator = ServoActuator(self.real, deadzone=draw.deadzone, max_torque=o.max_torque)
         self.limit = self.actuator.limit
 

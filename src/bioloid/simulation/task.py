@@ -53,8 +53,9 @@ class TaskRun(Protocol):
 class Task(Protocol):
     """What a closed-loop run is for (the handstand, a walk, …)."""
 
-    def start(self, plant: Plant, controller: Controller) -> TaskRun:
-        """The task on ``plant`` run by ``controller``, before the first sample."""
+    def start(self, plant: Plant, controller: Controller | None) -> TaskRun:
+        """The task on ``plant`` run by ``controller`` (``None``: a policy acting from
+        outside the loop, e.g. an environment's), before the first sample."""
         ...
 
 
@@ -82,8 +83,9 @@ class Handstand:
         if not (math.isfinite(self.fall_angle) and 0 < self.fall_angle <= math.pi):
             raise InputError(f"fall_angle must be in (0, π] rad, got {self.fall_angle!r}")
 
-    def start(self, plant: Plant, controller: Controller) -> HandstandRun:
-        """The handstand on ``plant`` (its CoG model) with ``controller``'s set point."""
+    def start(self, plant: Plant, controller: Controller | None = None) -> HandstandRun:
+        """The handstand on ``plant`` (its CoG model) with ``controller``'s set point (the
+        straight handstand without one, or for a controller without a set point)."""
         robot = plant.robot
         view: ChainView = "real" if plant.com == "real" else "controller"
         if isinstance(controller, HasSetPoint):
