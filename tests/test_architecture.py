@@ -29,7 +29,7 @@ LAYERS: list[set[str]] = [
     {"motions", "locomotion"},
     {"simulation"},
     {"studies"},
-    {"run", "envs"},
+    {"run", "envs", "_gymnasium_hook"},
     {"viz"},
     {"cli"},
 ]

@@ -1,8 +1,9 @@
 """bioloid: the digital twin of the ROBOTIS Bioloid humanoid.
 
-Layers, bottom-up: ``protocol`` (bytes) → ``bus`` → ``servo`` → ``robots`` (body data and
-model generators) → ``dynamics`` (n-link chain) → ``control`` → ``identification`` →
-``simulation`` → ``viz`` → ``cli``. A layer imports only the layers below it.
+Layers, bottom-up (docs/architecture.md): ``protocol`` (bytes) → ``bus`` → ``servo`` →
+``dynamics`` (the n-link chain) → ``robots`` (body data and model generators) → ``control`` →
+``identification`` → ``motions``, ``locomotion`` → ``simulation`` → ``studies`` → ``run``,
+``envs`` → ``viz`` → ``cli``. A layer imports only the layers below it.
 """
 
 from __future__ import annotations

@@ -3,24 +3,42 @@ the humanoid standing.
 
 Importing this package registers ``bioloid/Handstand-v0``, ``bioloid/Swingup-v0`` and
 ``bioloid/HumanoidStand-v0``
-(:func:`~bioloid.envs.registration.register_envs`); ``gymnasium.make("bioloid.envs:
-bioloid/Handstand-v0")`` imports it itself. See docs/envs.md.
+(:func:`~bioloid.envs.registration.register_envs`), and so does ``import gymnasium`` once
+bioloid is installed (the plugin hook, :mod:`bioloid._gymnasium_hook`). The classes are
+imported on first use. See docs/envs.md.
 """
 
 from __future__ import annotations
 
-from bioloid.envs.gymnast import (
-    GymnastEnv,
-    HandstandEnv,
-    SwingupEnv,
-    measurement,
-    observation,
-)
-from bioloid.envs.humanoid import HumanoidStandEnv
-from bioloid.envs.options import GymnastOptions, resolve_options
+from importlib import import_module
+from typing import Any
+
 from bioloid.envs.registration import ENVS, register_envs
-from bioloid.envs.vector import GymnastVectorEnv, HandstandVectorEnv, SwingupVectorEnv
-from bioloid.envs.wrappers import ControllerPolicy, PolicyController
+
+#: Where each public name lives; imported on first use (PEP 562), so that the registration,
+#: which Gymnasium's import runs through the plugin hook, imports no environment module.
+_LAZY = {
+    "GymnastEnv": "gymnast",
+    "HandstandEnv": "gymnast",
+    "SwingupEnv": "gymnast",
+    "measurement": "gymnast",
+    "observation": "gymnast",
+    "HumanoidStandEnv": "humanoid",
+    "GymnastOptions": "options",
+    "resolve_options": "options",
+    "GymnastVectorEnv": "vector",
+    "HandstandVectorEnv": "vector",
+    "SwingupVectorEnv": "vector",
+    "ControllerPolicy": "wrappers",
+    "PolicyController": "wrappers",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(import_module(f"bioloid.envs.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'bioloid.envs' has no attribute {name!r}")
+
 
 __all__ = [
     "ENVS",
