@@ -117,9 +117,12 @@ def test_sdk_sync_write_and_18_reads_after_25_minutes_idle(
         srv.jump()
         second = {i: 700 - 10 * i for i in ids}
         sync_write(30, second, 2)  # after 25 minutes idle
-        moving = positions()  # the next 18 reads: all answered
-        assert moving != at_rest
+        moving = positions()  # the next 18 reads: all answered (positions() asserts it)
+        assert len(moving) == len(ids)
+        # and the servos went to the new goals (the reads above may all come before the
+        # first simulated step of the move, so it is the arrival that shows they moved)
         assert wait_for(lambda: arrived(second))
+        assert positions() != at_rest
     finally:
         port.closePort()
 
