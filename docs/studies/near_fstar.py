@@ -15,7 +15,7 @@ Usage::
 ``dither``: :mod:`bioloid.studies.probes`) or ``near``; ``OPTS`` a JSON object of the
 factory's options
 (for ``near``: ``{"near": {"Q": [100, 1000, 1000, 100, 100, 100]}}``); ``CONFIG`` a JSON
-object of :class:`~bioloid.studies.montecarlo.MonteCarloConfig` fields
+object of :class:`~bioloid.studies.draws.MonteCarloConfig` fields
 (``{"gyro": false}`` gives the gyroscope the true rate).
 """
 

@@ -11,7 +11,7 @@ Usage::
     python docs/studies/posture.py run IDX.json "[0.3, 1.2]" DUR OUT.json [CONFIG]
 
 ``IDX.json`` is a JSON list of sample indices; ``CONFIG`` a JSON object of
-:class:`~bioloid.studies.montecarlo.MonteCarloConfig` fields (``{"encoders": false,
+:class:`~bioloid.studies.draws.MonteCarloConfig` fields (``{"encoders": false,
 "gyro": false}`` gives both sensors the true values).
 """
 

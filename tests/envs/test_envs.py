@@ -14,7 +14,7 @@ import bioloid.envs
 from bioloid.envs import HandstandEnv, SwingupEnv
 from bioloid.envs.gymnast import REACH_ANGLE, REACH_RATE
 from bioloid.errors import InputError
-from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample
+from bioloid.studies.draws import MonteCarloConfig, draw_sample
 from bioloid.studies.scenarios import get_scenario
 from bioloid.units import RAD_PER_TICK
 

@@ -77,7 +77,8 @@ def test_the_same_on_the_mujoco_plant() -> None:
 def test_a_replayed_monte_carlo_sample_is_the_monte_carlos_run() -> None:
     # the environment's draw is the Monte Carlo's: sample i replayed through the env with the
     # DLQR ends as run_sample's (perturbed body, friction, dead zone, start)
-    from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample, run_sample
+    from bioloid.studies.draws import MonteCarloConfig, draw_sample
+    from bioloid.studies.montecarlo import run_sample
 
     cfg = MonteCarloConfig(samples=3, duration=1.0, seed=2)
     env = HandstandEnv(randomize=True, plant_step=cfg.plant_step, duration=cfg.duration)

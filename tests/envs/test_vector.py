@@ -11,7 +11,7 @@ from bioloid.envs.vector import compiled_rk4, numpy_rk4, sequential
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 from bioloid.simulation.plants import PlanarPlant
-from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample, perturbed_robot
+from bioloid.studies.draws import MonteCarloConfig, draw_sample, perturbed_robot
 
 
 def test_the_numpy_kernel_integrates_each_plants_equations() -> None:

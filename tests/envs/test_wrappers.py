@@ -9,7 +9,8 @@ from bioloid.control.base import Controller
 from bioloid.control.registry import ControllerSpec, make_controller, register_controller
 from bioloid.envs import ControllerPolicy, HandstandEnv, PolicyController
 from bioloid.errors import InputError
-from bioloid.studies.montecarlo import MonteCarloConfig, run_sample
+from bioloid.studies.draws import MonteCarloConfig
+from bioloid.studies.montecarlo import run_sample
 from bioloid.studies.scenarios import get_scenario, run_scenario
 
 

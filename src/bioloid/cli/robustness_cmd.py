@@ -193,11 +193,11 @@ def register(app: typer.Typer) -> None:
         Example: bioloid robustness --controller identified --samples 200 --workers 2 --json
         """
         from bioloid.studies.basin import basin_sweeps
+        from bioloid.studies.draws import MonteCarloConfig
+        from bioloid.studies.engine import dask_client
         from bioloid.studies.montecarlo import (
-            MonteCarloConfig,
             SampleResult,
             check_done,
-            dask_client,
             results_from_rows,
             run_montecarlo,
             sample_rows,
@@ -353,7 +353,7 @@ def register(app: typer.Typer) -> None:
 
         import numpy as np
 
-        from bioloid.studies.montecarlo import MonteCarloConfig
+        from bioloid.studies.draws import MonteCarloConfig
         from bioloid.studies.recovery import recovery_excursions
 
         if workers < 1:
@@ -433,7 +433,7 @@ def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[b
     Each row's friction is checked against the draw of the same index (``seed``), so a file
     from another seed or configuration is refused rather than joined to the wrong draws.
     """
-    from bioloid.studies.montecarlo import MonteCarloConfig, draw_sample
+    from bioloid.studies.draws import MonteCarloConfig, draw_sample
 
     if not Path(path).is_file():
         raise InputError(f"--outcomes {path!r}: no such file (write one with --samples-csv)")

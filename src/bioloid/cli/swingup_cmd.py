@@ -53,9 +53,10 @@ def run_swingup(
     from bioloid.control.swingup import swingup_controller
     from bioloid.robots import load_chain_robot
     from bioloid.simulation.actuators import ServoActuator
-    from bioloid.simulation.loop import FALL_ANGLE, simulate
+    from bioloid.simulation.loop import simulate
     from bioloid.simulation.plants import make_plant
     from bioloid.simulation.sensors import SensorConfig
+    from bioloid.simulation.task import FALL_ANGLE
     from bioloid.studies.hangtest import plant_controller
 
     if plant not in ("planar", "mujoco"):

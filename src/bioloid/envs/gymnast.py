@@ -112,7 +112,7 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
     Notes
     -----
     ``reset(options=...)`` takes ``"draw"`` (a Monte Carlo
-    :class:`~bioloid.studies.montecarlo.SampleDraw` to use instead of a new one) and
+    :class:`~bioloid.studies.draws.SampleDraw` to use instead of a new one) and
     ``"x0"`` (a start for this episode). ``info`` carries the true state (``q``, ``qd``),
     the time ``t``, the torques requested (``u_cmd``) and delivered (``u``), the CoG angle,
     and, when the episode ends, ``reason``, ``fell_at`` and ``is_success``.

@@ -3,11 +3,11 @@
 Every non-ideality of the simulator and every parameter the Monte Carlo draws is an option.
 A value fixes the quantity; a ``(low, high)`` pair draws it uniformly at each reset from the
 environment's seeded generator; ``randomize=True`` makes every option left unset a draw over
-the Monte Carlo's range (:class:`bioloid.studies.montecarlo.MonteCarloConfig`). Options
+the Monte Carlo's range (:class:`bioloid.studies.draws.MonteCarloConfig`). Options
 left unset otherwise take the chapter-6 scenario's value (``scenario``, default
 ``all-nonidealities``: the robot as it is).
 
-The draw of a reset is the Monte Carlo's own (:func:`~bioloid.studies.montecarlo.draw_sample`
+The draw of a reset is the Monte Carlo's own (:func:`~bioloid.studies.draws.draw_sample`
 with a seed taken from the environment's generator), so a reset can also replay sample ``i``
 of a Monte Carlo run exactly (``env.reset(options={"draw": draw_sample(config, i)})``).
 """
@@ -22,8 +22,8 @@ import numpy as np
 
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot
-from bioloid.simulation.loop import FALL_ANGLE
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.simulation.task import FALL_ANGLE
 from bioloid.studies.draws import MonteCarloConfig, SampleDraw, draw_sample
 from bioloid.studies.scenarios import Scenario, get_scenario
 

@@ -24,8 +24,7 @@ from bioloid.errors import InputError
 from bioloid.simulation.actuators import Actuator, IdealActuator
 from bioloid.simulation.plants import Plant
 from bioloid.simulation.sensors import SensorConfig, Sensors
-from bioloid.simulation.task import FALL_ANGLE as FALL_ANGLE
-from bioloid.simulation.task import Handstand, Task
+from bioloid.simulation.task import FALL_ANGLE, Handstand, Task
 from bioloid.simulation.trajectory import Trajectory
 
 

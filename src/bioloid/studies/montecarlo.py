@@ -26,23 +26,21 @@ from bioloid.control.registry import check_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
-from bioloid.simulation.loop import FALL_ANGLE, Outcome, SimResult, simulate
+from bioloid.simulation.loop import Outcome, SimResult, simulate
 from bioloid.simulation.plants import Plant, make_plant
 from bioloid.simulation.sensors import SensorConfig
+from bioloid.simulation.task import FALL_ANGLE
 from bioloid.studies.draws import (
     MonteCarloConfig,
     SampleDraw,
     draw_sample,
     perturbed_robot,
     start_state,
-    upright_q1,
 )
 from bioloid.studies.engine import (
     Engine,
     check_pool,
     chunks,
-    dask_client,
-    local_cluster,
     map_jobs,
 )
 from bioloid.studies.hangtest import plant_controller
@@ -560,23 +558,14 @@ def _batchable(controllers: tuple[str, ...], config: MonteCarloConfig) -> tuple[
 __all__ = [
     "ROW_CONFIG",
     "ControllerSummary",
-    "Engine",
-    "MonteCarloConfig",
     "MonteCarloResult",
-    "SampleDraw",
     "SampleResult",
     "SampleSetup",
     "build_sample",
     "check_done",
-    "dask_client",
-    "draw_sample",
-    "local_cluster",
     "peak_columns",
-    "perturbed_robot",
     "results_from_rows",
     "run_montecarlo",
     "run_sample",
     "sample_rows",
-    "start_state",
-    "upright_q1",
 ]
