@@ -35,6 +35,7 @@ import numpy as np
 
 from bioloid.control.base import Measurement
 from bioloid.dynamics import PlanarChain
+from bioloid.envs._checks import checked_action
 from bioloid.envs.options import DEFAULT_SCENARIO, GymnastOptions, resolve_options
 from bioloid.envs.render import Viewer
 from bioloid.errors import InputError
@@ -262,11 +263,7 @@ class GymnastEnv(gym.Env[FloatArray, FloatArray]):
         """The torque request (N·m) of ``action``, checked."""
         if self._done:
             raise InputError("the episode has ended: call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.size != self.torque_scale.size:
-            raise InputError(f"action must have {self.torque_scale.size} entries, got {a.size}")
-        if not np.all(np.isfinite(a)):
-            raise InputError(f"action must be finite, got {a.tolist()}")
+        a = checked_action(action, self.torque_scale.size, "entries")
         u_cmd: FloatArray = a * self.torque_scale
         return u_cmd
 

@@ -43,9 +43,9 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
-from numpy.typing import NDArray
 
-from bioloid.envs.render import has_display, mujoco_module, offscreen_renderer
+from bioloid.envs._checks import Range, checked_action, value_range
+from bioloid.envs.render import Frames, check_frame_size, mujoco_module
 from bioloid.errors import InputError
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.simulation.humanoid_sensors import TorsoSensors
@@ -55,7 +55,6 @@ from bioloid.units import POSITION_MAX_TICK, RAD_PER_TICK, FloatArray
 if TYPE_CHECKING:
     from bioloid.simulation.humanoid import HumanoidPlant
 
-Range = tuple[float, float]
 
 #: The AX-12's factory compliance slope (32 ticks), rad.
 DEFAULT_SLOPE = 32 * RAD_PER_TICK
@@ -65,19 +64,6 @@ DEFAULT_SLOPE = 32 * RAD_PER_TICK
 RANDOM_SPREAD = 0.10
 RANDOM_FRICTION = 0.25
 RANDOM_SLOPE = (16 * RAD_PER_TICK, 64 * RAD_PER_TICK)
-
-
-def _range(name: str, value: Any, low: float, high: float) -> Range:
-    """A value or a (low, high) pair as a range within [low, high]."""
-    if isinstance(value, bool) or value is None:
-        raise InputError(f"{name} must be a number or a (low, high) pair, got {value!r}")
-    try:
-        lo, hi = (float(value), float(value)) if np.ndim(value) == 0 else map(float, value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number or a (low, high) pair, got {value!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and low <= lo <= hi <= high):
-        raise InputError(f"{name} must satisfy {low:g} <= low <= high <= {high:g}, got {value!r}")
-    return (lo, hi)
 
 
 def _number(name: str, value: Any, low: float, high: float = math.inf) -> float:
@@ -198,11 +184,11 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
                 (mu * (1 - RANDOM_FRICTION), mu * (1 + RANDOM_FRICTION)) if rnd else (mu, mu)
             )
         else:
-            self.friction = _range("friction", friction, 0.0, 10.0)
+            self.friction = value_range("friction", friction, 0.0, 10.0, closed=True)
         if slope is None:
             self.slope = RANDOM_SLOPE if rnd else (DEFAULT_SLOPE, DEFAULT_SLOPE)
         else:
-            self.slope = _range("slope", slope, 0.0, math.pi)
+            self.slope = value_range("slope", slope, 0.0, math.pi, closed=True)
         self.margin = _number("margin", margin, 0.0, math.pi)
         self.punch = _number("punch", punch, 0.0, 1.0)
         self.torque_limit = _number("torque_limit", torque_limit, 0.0, 1.0)
@@ -215,20 +201,10 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
-        for name, v in (("width", width), ("height", height)):
-            if isinstance(v, bool) or not isinstance(v, int) or not 16 <= v <= 4096:
-                raise InputError(
-                    f"render {name} must be a whole number of pixels in 16…4096, got {v!r}"
-                )
-        if render_mode == "human" and not has_display():
-            raise InputError(
-                "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is "
-                "set); use render_mode='rgb_array' for frames"
-            )
+        check_frame_size(width, height)
         self.render_mode = render_mode
         self.width, self.height = width, height
-        self._window: Any = None
-        self._renderer: Any = None
+        self._frames = Frames(render_mode, width, height) if render_mode else None
 
         r = self.nominal
         n = len(r.servo_ids)
@@ -305,11 +281,7 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
         """Write the 18 goals (whole ticks) and run the servos and physics for ``ts``."""
         if self._done or self.plant is None:
             raise InputError("the episode has ended: call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.size != self.q_low.size:
-            raise InputError(f"action must have {self.q_low.size} goal angles, got {a.size}")
-        if not np.all(np.isfinite(a)):
-            raise InputError(f"action must be finite, got {a.tolist()}")
+        a = checked_action(action, self.q_low.size, "goal angles")
         p = self.plant
         ticks = np.clip(np.rint(self.real.q_to_ticks(a)), 0, POSITION_MAX_TICK).astype(int)
         p.set_goal_ticks(ticks.tolist())
@@ -384,30 +356,15 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
     def render(self) -> Any:
         """An RGB frame of the robot (``rgb_array``; the model's ``front`` camera), or the
         viewer window updated (``human``)."""
-        if self.render_mode is None:
+        if self._frames is None:
             return None
         if self.plant is None:
             raise InputError("call reset() before render()")
-        if self.render_mode == "human":
-            if self._window is None:
-                from mujoco import viewer
-
-                self._window = viewer.launch_passive(self.plant.model, self.plant.data)
-            self._window.sync()
-            return None
-        if self._renderer is None:
-            self._renderer = offscreen_renderer(self.plant.model, self.width, self.height)
-        self._renderer.update_scene(self.plant.data, camera="front")
-        frame: NDArray[np.uint8] = np.asarray(self._renderer.render(), dtype=np.uint8)
-        return frame.copy()
+        return self._frames.draw(self.plant.model, self.plant.data, "front")
 
     def _close_renderer(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        if self._frames is not None:
+            self._frames.close()
 
     def close(self) -> None:
         """Release the renderer or close the viewer."""

@@ -20,14 +20,13 @@ from typing import Any, Literal
 
 import numpy as np
 
+from bioloid.envs._checks import Range, value_range
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.task import FALL_ANGLE
 from bioloid.studies.draws import MonteCarloConfig, SampleDraw, draw_sample
 from bioloid.studies.scenarios import Scenario, get_scenario
-
-Range = tuple[float, float]
 
 #: The scenario whose non-idealities the environments default to: encoders, gyroscope,
 #: 10 % servo dead zone, hand–bar friction, 10 ms control period, planar plant.
@@ -38,15 +37,7 @@ _MC = MonteCarloConfig()
 
 def _range(name: str, value: Any, low: float = 0.0, high: float = math.inf) -> Range:
     """A fixed value or a (low, high) pair as a range, checked to lie in [low, high)."""
-    if isinstance(value, bool) or value is None:
-        raise InputError(f"{name} must be a number or a (low, high) pair, got {value!r}")
-    try:
-        lo, hi = (float(value), float(value)) if np.ndim(value) == 0 else map(float, value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number or a (low, high) pair, got {value!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and low <= lo <= hi < high):
-        raise InputError(f"{name} must satisfy {low:g} <= low <= high < {high:g}, got {value!r}")
-    return (lo, hi)
+    return value_range(name, value, low, high, closed=False)
 
 
 def _flag(name: str, value: Any) -> bool:

@@ -61,7 +61,70 @@ def offscreen_renderer(model: Any, width: int, height: int) -> Any:
         ) from None
 
 
-class Viewer:
+def check_frame_size(width: Any, height: Any) -> None:
+    """Refuse a frame size that is not a whole number of pixels in 16…4096."""
+    for name, v in (("width", width), ("height", height)):
+        if isinstance(v, bool) or not isinstance(v, int) or not 16 <= v <= 4096:
+            raise InputError(
+                f"render {name} must be a whole number of pixels in 16…4096, got {v!r}"
+            )
+
+
+class Frames:
+    """Frames of a MuJoCo model's data: an offscreen renderer, or a passive viewer window.
+
+    Parameters
+    ----------
+    mode
+        ``"rgb_array"`` or ``"human"``.
+    width, height
+        Frame size (pixels), for ``rgb_array``.
+
+    Raises
+    ------
+    InputError
+        A bad frame size, or ``human`` without a display.
+    """
+
+    def __init__(self, mode: str, width: int = 480, height: int = 360) -> None:
+        check_frame_size(width, height)
+        if mode == "human" and not has_display():
+            raise InputError(
+                "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is "
+                "set); use render_mode='rgb_array' for frames"
+            )
+        self.mode = mode
+        self.width, self.height = width, height
+        self._renderer: Any = None
+        self._window: Any = None
+
+    def draw(self, model: Any, data: Any, camera: str) -> NDArray[np.uint8] | None:
+        """The frame of ``data`` from ``camera`` (``rgb_array``), or the window updated and
+        ``None`` (``human``); the renderer or the window opens on the first call."""
+        if self.mode == "human":
+            if self._window is None:
+                from mujoco import viewer
+
+                self._window = viewer.launch_passive(model, data)
+            self._window.sync()
+            return None
+        if self._renderer is None:
+            self._renderer = offscreen_renderer(model, self.width, self.height)
+        self._renderer.update_scene(data, camera=camera)
+        frame: NDArray[np.uint8] = np.asarray(self._renderer.render(), dtype=np.uint8)
+        return frame.copy()
+
+    def close(self) -> None:
+        """Release the renderer or close the window (safe to call twice)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+
+class Viewer(Frames):
     """Shows a chain robot's posture: offscreen frames or a live viewer window.
 
     Parameters
@@ -78,23 +141,10 @@ class Viewer:
     """
 
     def __init__(self, mode: str, width: int = 480, height: int = 360) -> None:
-        if mode == "human" and not has_display():
-            raise InputError(
-                "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is "
-                "set); use render_mode='rgb_array' for frames"
-            )
-        for name, v in (("width", width), ("height", height)):
-            if isinstance(v, bool) or not isinstance(v, int) or not 16 <= v <= 4096:
-                raise InputError(
-                    f"render {name} must be a whole number of pixels in 16…4096, got {v!r}"
-                )
-        self.mode = mode
-        self.width, self.height = width, height
+        super().__init__(mode, width, height)
         self._robot: ChainRobot | None = None
         self._model: Any = None
         self._data: Any = None
-        self._renderer: Any = None
-        self._window: Any = None
 
     def _load(self, robot: ChainRobot) -> None:
         from bioloid.robots.mjcf import gymnast_mjcf
@@ -104,12 +154,6 @@ class Viewer:
         model = mujoco.MjModel.from_xml_string(gymnast_mjcf(robot))
         self._model, self._data = model, mujoco.MjData(model)
         self._robot = robot
-        if self.mode == "rgb_array":
-            self._renderer = offscreen_renderer(model, self.width, self.height)
-        else:
-            from mujoco import viewer
-
-            self._window = viewer.launch_passive(model, self._data)
 
     def show(self, robot: ChainRobot, q: FloatArray, t: float) -> NDArray[np.uint8] | None:
         """Pose ``robot`` at ``q``: the frame (``rgb_array``) or ``None`` (``human``)."""
@@ -120,20 +164,9 @@ class Viewer:
         self._data.qpos[: q_arr.size] = np.nan_to_num(q_arr)
         self._data.time = t
         mujoco.mj_forward(self._model, self._data)
-        if self._renderer is not None:
-            self._renderer.update_scene(self._data, camera="side")
-            frame: NDArray[np.uint8] = np.asarray(self._renderer.render(), dtype=np.uint8)
-            return frame.copy()
-        if self._window is not None:
-            self._window.sync()
-        return None
+        return self.draw(self._model, self._data, "side")
 
     def close(self) -> None:
         """Release the renderer or close the window (safe to call twice)."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        super().close()
         self._robot = None

@@ -26,7 +26,7 @@ Gymnasium's default ``NEXT_STEP`` mode: the step after an episode ends resets th
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -52,14 +52,10 @@ def sequential(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: float)
     return out
 
 
-class _Coefficients:
-    """The plants' equations, stacked (one row per gymnast)."""
+class _Stack:
+    """What every batched kernel takes from the plants, stacked (one row per gymnast)."""
 
     def __init__(self, plants: Sequence[PlanarPlant]) -> None:
-        cols = list(zip(*(p._coef for p in plants), strict=True))
-        self.P, self.Q, self.inertia, self.hh, self.vv, self.damping, self.s_inv_t = (
-            np.array(c, dtype=float) for c in cols
-        )
         self.T = np.array([p._T for p in plants])
         self.limit = np.array([p.torque_limit for p in plants])
         hs = {p.h for p in plants}
@@ -72,6 +68,42 @@ class _Coefficients:
         """Whether these are the plants the coefficients were stacked from."""
         return len(plants) == len(self.plants) and all(
             a is b for a, b in zip(plants, self.plants, strict=True)
+        )
+
+    def substeps(self, dt: float) -> int:
+        """The number of plant steps ``h`` in a period ``dt`` (a whole multiple of ``h``)."""
+        h = self.h
+        k = round(dt / h)
+        if k < 1 or abs(k * h - dt) > 1e-9 * max(dt, 1.0):
+            raise InputError(
+                f"dt = {dt!r} s must be a whole multiple of the plant step h = {h!r} s"
+            )
+        return k
+
+
+_S = TypeVar("_S", bound=_Stack)
+
+
+def _stacked(cache: list[_S], make: type[_S], plants: Sequence[Plant], kernel: str) -> _S:
+    """The stacking of ``plants`` from ``cache`` (the last few, newest first), or a new one."""
+    c = next((c for c in cache if c.same(plants)), None)
+    if c is None:
+        if not all(isinstance(p, PlanarPlant) for p in plants):
+            raise InputError(f"the {kernel} kernel steps planar plants only (plant='planar')")
+        c = make(plants)  # type: ignore[arg-type]
+        cache.insert(0, c)
+        del cache[4:]
+    return c
+
+
+class _Coefficients(_Stack):
+    """The plants' equations, stacked (one row per gymnast)."""
+
+    def __init__(self, plants: Sequence[PlanarPlant]) -> None:
+        super().__init__(plants)
+        cols = list(zip(*(p._coef for p in plants), strict=True))
+        self.P, self.Q, self.inertia, self.hh, self.vv, self.damping, self.s_inv_t = (
+            np.array(c, dtype=float) for c in cols
         )
 
 
@@ -99,17 +131,8 @@ _CACHE: list[_Coefficients] = []  # the last few stackings, newest first
 
 def numpy_rk4(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: float) -> FloatArray:
     """RK4 of every planar plant's equations at once (see the module)."""
-    c = next((c for c in _CACHE if c.same(plants)), None)
-    if c is None:
-        if not all(isinstance(p, PlanarPlant) for p in plants):
-            raise InputError("the numpy_rk4 kernel steps planar plants only (plant='planar')")
-        c = _Coefficients(plants)  # type: ignore[arg-type]
-        _CACHE.insert(0, c)
-        del _CACHE[4:]
-    h = c.h
-    k = round(dt / h)
-    if k < 1 or abs(k * h - dt) > 1e-9 * max(dt, 1.0):
-        raise InputError(f"dt = {dt!r} s must be a whole multiple of the plant step h = {h!r} s")
+    c = _stacked(_CACHE, _Coefficients, plants, "numpy_rk4")
+    h, k = c.h, c.substeps(dt)
     ua = np.clip(u, -c.limit, c.limit)
     tau = np.einsum("bij,bj->bi", c.T, ua)
     h2, h6 = 0.5 * h, h / 6.0
@@ -122,24 +145,12 @@ def numpy_rk4(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: float) 
     return x
 
 
-class _Compiled:
+class _Compiled(_Stack):
     """The plants' chains stacked for the compiled kernel (one row per gymnast)."""
 
     def __init__(self, plants: Sequence[PlanarPlant]) -> None:
+        super().__init__(plants)
         self.coef = ChainCoefficients.from_chains([p.chain for p in plants])
-        self.T = np.array([p._T for p in plants])
-        self.limit = np.array([p.torque_limit for p in plants])
-        hs = {p.h for p in plants}
-        if len(hs) != 1:
-            raise InputError(f"the plants must share one step h, got {sorted(hs)}")
-        self.h = hs.pop()
-        self.plants = tuple(plants)  # held, so that no other plant can take their ids
-
-    def same(self, plants: Sequence[Plant]) -> bool:
-        """Whether these are the plants the coefficients were stacked from."""
-        return len(plants) == len(self.plants) and all(
-            a is b for a, b in zip(plants, self.plants, strict=True)
-        )
 
 
 _COMPILED: list[_Compiled] = []  # the last few stackings, newest first
@@ -154,17 +165,8 @@ def compiled_rk4(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: floa
     the calling thread: one control period of 64 gymnasts is about a millisecond, less than
     what starting Numba's threads cost on a shared machine (docs/envs.md).
     """
-    c = next((c for c in _COMPILED if c.same(plants)), None)
-    if c is None:
-        if not all(isinstance(p, PlanarPlant) for p in plants):
-            raise InputError("the compiled kernel steps planar plants only (plant='planar')")
-        c = _Compiled(plants)  # type: ignore[arg-type]
-        _COMPILED.insert(0, c)
-        del _COMPILED[4:]
-    h = c.h
-    k = round(dt / h)
-    if k < 1 or abs(k * h - dt) > 1e-9 * max(dt, 1.0):
-        raise InputError(f"dt = {dt!r} s must be a whole multiple of the plant step h = {h!r} s")
+    c = _stacked(_COMPILED, _Compiled, plants, "compiled")
+    h, k = c.h, c.substeps(dt)
     ua = np.clip(u, -c.limit, c.limit)
     tau = np.ascontiguousarray(np.matmul(c.T, ua[:, :, None])[:, :, 0])
     xs = np.array(x, dtype=np.float64, order="C")
