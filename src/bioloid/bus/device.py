@@ -69,7 +69,24 @@ OVERLOAD_TIME = 1.0
 """Seconds of saturated torque at standstill before the overload bit is set (our choice)."""
 
 
-class VirtualAX12:
+class RegisterDevice:
+    """A Protocol 1.0 device's register image ``mem``, with the id (address 3) and the
+    Return Delay Time (address 5) that every Dynamixel device keeps at the same places."""
+
+    mem: bytearray
+
+    @property
+    def id(self) -> int:
+        """The current ID register."""
+        return self.mem[3]
+
+    @property
+    def return_delay(self) -> float:
+        """Return Delay Time in seconds (2 µs a unit)."""
+        return units.return_delay_s(self.mem[5])
+
+
+class VirtualAX12(RegisterDevice):
     """A virtual AX-12: the full control table with the manual's semantics.
 
     Parameters
@@ -151,16 +168,6 @@ class VirtualAX12:
     def _set(self, name: str, value: int) -> None:
         r = _REG[name]
         self.mem[r.address : r.address + r.size] = int(value).to_bytes(r.size, "little")
-
-    @property
-    def id(self) -> int:
-        """The current ID register."""
-        return self.mem[3]
-
-    @property
-    def return_delay(self) -> float:
-        """Return Delay Time in seconds (2 µs a unit)."""
-        return units.return_delay_s(self.mem[5])
 
     @property
     def wheel_mode(self) -> bool:

@@ -31,12 +31,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from bioloid import units
+from bioloid.bus.device import RegisterDevice
 from bioloid.bus.virtual import DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
 from bioloid.errors import InputError
 from bioloid.protocol.errors import ErrorBit
@@ -109,27 +110,76 @@ class WorldSample:
     tau: tuple[float, ...]
 
 
-class JointServoModel:
-    """The :class:`~bioloid.servo.interface.ServoModel` of a servo that moves a world's joint.
+class DeviceClocks:
+    """The clocks of a world's devices: each device's own time, and how many whole plant
+    steps ``h`` the latest of them has reached.
 
-    Its state is the joint's (times ``direction``); stepping it only tells the world how far
-    this servo's clock has gone.
+    Parameters
+    ----------
+    h
+        The plant's step (s).
     """
 
-    def __init__(self, world: GymnastWorld, joint: int, direction: int = 1) -> None:
+    def __init__(self, h: float) -> None:
+        self.h = float(h)
+        self.steps = 0
+        self._clock: dict[int, float] = {}
+
+    def due(self, device: object, dt: float) -> int:
+        """Move ``device``'s clock on by ``dt``: the whole steps now due (0 or more) beyond
+        :attr:`steps`, which the world adds to :attr:`steps` once it has taken them."""
+        key = id(device)
+        self._clock[key] = self._clock.get(key, 0.0) + dt
+        target = math.floor(max(self._clock.values()) / self.h + 1e-6)
+        return max(0, target - self.steps)
+
+
+class ClockedWorld(Protocol):
+    """A world that its devices' clocks drive (:meth:`catch_up`)."""
+
+    def catch_up(self, device: object, dt: float) -> None:
+        """``device``'s clock moved by ``dt``: integrate up to the latest clock."""
+
+
+_W = TypeVar("_W", bound=ClockedWorld)
+
+
+class WorldServoModel(Generic[_W]):
+    """The :class:`~bioloid.servo.interface.ServoModel` of a servo on a world's body.
+
+    The world integrates the body; stepping the servo only tells the world how far this
+    servo's clock has gone. A subclass says what the servo senses (:attr:`state`).
+    """
+
+    def __init__(self, world: _W) -> None:
         self.world = world
-        self.joint = joint
-        self.direction = direction
-        self.servo: VirtualAX12 | None = None
-        self.load = 0.0
 
     def reset(self, position: float = 0.0) -> None:
         """The world holds the posture: nothing to reset here."""
 
     def step(self, dt: float, command: ServoCommand, external_torque: float = 0.0) -> ServoState:
-        """Bring the world up to this servo's clock; return the joint's state."""
+        """Bring the world up to this servo's clock; return the servo's state."""
         self.world.catch_up(self, dt)
         return self.state
+
+    @property
+    def state(self) -> ServoState:
+        """What the servo senses of the body now."""
+        raise NotImplementedError
+
+
+class JointServoModel(WorldServoModel["GymnastWorld"]):
+    """The servo model of a servo that moves a gymnast world's joint.
+
+    Its state is the joint's (times ``direction``).
+    """
+
+    def __init__(self, world: GymnastWorld, joint: int, direction: int = 1) -> None:
+        super().__init__(world)
+        self.joint = joint
+        self.direction = direction
+        self.servo: VirtualAX12 | None = None
+        self.load = 0.0
 
     @property
     def state(self) -> ServoState:
@@ -145,7 +195,7 @@ class JointServoModel:
         )
 
 
-class SensorBoard:
+class SensorBoard(RegisterDevice):
     """The sensor board with the Kondo KRG3 gyroscope, as a Protocol 1.0 device.
 
     It answers PING, READ and WRITE (id, return delay, status return level) like a servo;
@@ -175,16 +225,6 @@ class SensorBoard:
         self.mem[4] = 1
         self.mem[5] = default_image()[5]
         self.mem[16] = 2
-
-    @property
-    def id(self) -> int:
-        """The current id register."""
-        return self.mem[3]
-
-    @property
-    def return_delay(self) -> float:
-        """Return Delay Time (s)."""
-        return units.return_delay_s(self.mem[5])
 
     def rate_counts(self) -> int:
         """The gyro's output now: the torso rate in counts, saturated at ±278."""
@@ -309,8 +349,7 @@ class GymnastWorld:
         self._q = np.asarray(plant.q, dtype=float)
         self._qd = np.asarray(plant.qd, dtype=float)
         self._rate = float(plant.torso_rate())
-        self._clock: dict[int, float] = {}
-        self._steps = 0
+        self.clocks = DeviceClocks(self.h)
         self._base = 0
         self.held = True
         self.diverged = False
@@ -339,7 +378,7 @@ class GymnastWorld:
     @property
     def t(self) -> float:
         """Simulated time since release (s)."""
-        return (self._steps - self._base) * self.h
+        return (self.clocks.steps - self._base) * self.h
 
     def joint_state(self, j: int) -> tuple[float, float]:
         """Angle (rad) and rate (rad/s) of joint ``j`` now."""
@@ -385,18 +424,15 @@ class GymnastWorld:
 
     def catch_up(self, device: object, dt: float) -> None:
         """``device``'s clock moved by ``dt``: integrate the plant to the latest clock."""
-        key = id(device)
-        self._clock[key] = self._clock.get(key, 0.0) + dt
-        target = math.floor(max(self._clock.values()) / self.h + 1e-6)
-        n = target - self._steps
-        if n <= 0:
+        n = self.clocks.due(device, dt)
+        if n == 0:
             return
         if self.held or self.diverged:
-            self._steps += n
+            self.clocks.steps += n
             self._base += n if self.held else 0
             return
         self.plant.step(self.torques(), n * self.h)
-        self._steps += n
+        self.clocks.steps += n
         q, qd = np.asarray(self.plant.q, dtype=float), np.asarray(self.plant.qd, dtype=float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             self.diverged = True  # keep the last finite state on the registers
@@ -457,11 +493,14 @@ __all__ = [
     "BOARD_ID",
     "BOARD_MODEL_NUMBER",
     "BOARD_TABLE",
+    "ClockedWorld",
+    "DeviceClocks",
     "GymnastWorld",
     "JointPlant",
     "JointServoModel",
     "PhysicsEndpoint",
     "SensorBoard",
     "WorldSample",
+    "WorldServoModel",
     "world_csv",
 ]

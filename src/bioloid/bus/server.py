@@ -23,18 +23,17 @@ import heapq
 import os
 import resource
 import select
-import signal
 import socket
 import sys
 import time
 import tty
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any, Protocol
 
 from bioloid import units
+from bioloid.bus.loop import handled_signals
 from bioloid.bus.state import STATE_FORMAT, EepromStore
 from bioloid.bus.virtual import Reply
 from bioloid.errors import InputError
@@ -206,18 +205,6 @@ class BusServer:
     def clients(self) -> int:
         """Connections served now (the pty counts as one)."""
         return len(self._conns)
-
-    @contextlib.contextmanager
-    def _signals(self) -> Iterator[None]:
-        def handler(signum: int, frame: FrameType | None) -> None:
-            self.stop()
-
-        old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
-        try:
-            yield
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
 
     # ----------------------------------------------------------------- connections
     def _add(self, fd: int, sock: socket.socket | None, name: str) -> _Conn:
@@ -464,7 +451,7 @@ class BusServer:
         os.symlink(name, tmp)
         os.replace(tmp, link)
         try:
-            with self._signals():
+            with handled_signals(self.stop):
                 self._add(master, None, name)
                 if ready is not None:
                     ready(name)
@@ -498,7 +485,7 @@ class BusServer:
         srv.setblocking(False)
         self._listener = srv
         try:
-            with self._signals():
+            with handled_signals(self.stop):
                 self._ep.register(srv.fileno(), select.EPOLLIN)
                 if ready is not None:
                     h, p = srv.getsockname()[:2]

@@ -28,10 +28,16 @@ from pathlib import Path
 from typing import Any
 
 from bioloid import units
-from bioloid.bus.physics import BOARD_ID, PhysicsEndpoint, SensorBoard
+from bioloid.bus.physics import (
+    BOARD_ID,
+    DeviceClocks,
+    PhysicsEndpoint,
+    SensorBoard,
+    WorldServoModel,
+)
 from bioloid.bus.virtual import VirtualAX12, VirtualBus
 from bioloid.errors import InputError
-from bioloid.servo.interface import ServoCommand, ServoState
+from bioloid.servo.interface import ServoState
 from bioloid.simulation.humanoid import HumanoidPlant, Start
 
 ROLL_RATE, ACCEL_X, ACCEL_Y, ACCEL_Z, PITCH_RATE = 32, 26, 28, 30, 38
@@ -54,20 +60,12 @@ __all__ = [
 ]
 
 
-class _ServoOnBody:
+class _ServoOnBody(WorldServoModel["HumanoidWorld"]):
     """The :class:`~bioloid.servo.interface.ServoModel` of one servo of the world's body."""
 
     def __init__(self, world: HumanoidWorld, k: int) -> None:
-        self.world = world
+        super().__init__(world)
         self.k = k
-
-    def reset(self, position: float = 0.0) -> None:
-        """The body holds its start pose: nothing to reset here."""
-
-    def step(self, dt: float, command: ServoCommand, external_torque: float = 0.0) -> ServoState:
-        """Bring the world up to this servo's clock; return the shaft's state."""
-        self.world.catch_up(self, dt)
-        return self.state
 
     @property
     def state(self) -> ServoState:
@@ -127,8 +125,7 @@ class HumanoidWorld:
         if board_id in self.plant.ids:
             raise InputError(f"board id {board_id} must differ from the servo ids 1-18")
         self.h = self.plant.h
-        self._clock: dict[int, float] = {}
-        self._steps = 0
+        self.clocks = DeviceClocks(self.h)
         self.held = True
         self.samples: list[tuple[float, ...]] = []
         self.servos = [
@@ -149,13 +146,10 @@ class HumanoidWorld:
 
     def catch_up(self, device: object, dt: float) -> None:
         """``device``'s clock moved by ``dt``: integrate the plant up to the latest clock."""
-        key = id(device)
-        self._clock[key] = self._clock.get(key, 0.0) + dt
-        target = math.floor(max(self._clock.values()) / self.h + 1e-6)
-        n = target - self._steps
-        if n <= 0:
+        n = self.clocks.due(device, dt)
+        if n == 0:
             return
-        self._steps += n
+        self.clocks.steps += n
         if self.held:
             return
         for s in self.servos:

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from bioloid import units
-from bioloid.bus import Bus, LoopReport, loop_statistics, sleep_until
+from bioloid.bus import Bus, LoopReport, handled_signals, loop_statistics, sleep_until
 from bioloid.bus.physics import BOARD_ID, PRESENT_ANGLE
 from bioloid.control.base import Controller, Measurement
 from bioloid.dynamics import PlanarChain
@@ -148,12 +148,8 @@ def _signals(flag: dict[str, str]) -> Iterator[None]:
     def handler(signum: int, frame: FrameType | None) -> None:
         flag["signal"] = "sigint" if signum == signal.SIGINT else "sigterm"
 
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with handled_signals(handler):
         yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def palindrome_order(joint_ids: Sequence[Sequence[int]], board_id: int) -> list[int]:
