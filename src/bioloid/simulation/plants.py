@@ -91,7 +91,38 @@ def _check_h(h: float) -> float:
     return float(h)
 
 
-class PlanarPlant:
+class _GymnastPlant:
+    """What the gymnast's two plants share: the robot, the CoG placement, friction, the step,
+    the gyro's link and the check of a start state."""
+
+    def __init__(
+        self, robot: ChainRobot | None, com: Literal["real", "axis"], friction: bool, h: float
+    ) -> None:
+        self.robot = robot if robot is not None else load_chain_robot("gymnast")
+        if com not in ("real", "axis"):
+            raise InputError(f"com must be 'real' or 'axis', got {com!r}")
+        self.com = com
+        self.friction = friction
+        self.h = _check_h(h)
+        self._gyro = self.robot.gyro_link
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.robot.n
+
+    def _start(self, q: ArrayLike, qd: ArrayLike | None) -> tuple[FloatArray, FloatArray]:
+        """``q`` and ``qd`` (default rest) as arrays of n entries each, checked."""
+        q_arr = np.asarray(q, dtype=float).reshape(-1)
+        qd_arr = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float).reshape(-1)
+        if q_arr.size != self.n or qd_arr.size != self.n:
+            raise InputError(
+                f"q and qd must have n = {self.n} entries, got {q_arr.size} and {qd_arr.size}"
+            )
+        return q_arr, qd_arr
+
+
+class PlanarPlant(_GymnastPlant):
     """The planar n-link chain (:class:`bioloid.dynamics.PlanarChain`) with fixed-step RK4.
 
     Parameters
@@ -118,12 +149,7 @@ class PlanarPlant:
         h: float = 1e-3,
         torque_limit: ArrayLike | None = None,
     ) -> None:
-        self.robot = robot if robot is not None else load_chain_robot("gymnast")
-        if com not in ("real", "axis"):
-            raise InputError(f"com must be 'real' or 'axis', got {com!r}")
-        self.com = com
-        self.friction = friction
-        self.h = _check_h(h)
+        super().__init__(robot, com, friction, h)
         view: ChainView = "real" if com == "real" else "controller"
         self.chain = PlanarChain(self.robot.view(view, friction=friction))
         act = [j for j in self.robot.joints if j.actuated]
@@ -144,14 +170,8 @@ class PlanarPlant:
             np.asarray(ch.params.friction, dtype=float).tolist(),
             np.linalg.inv(ch.S.T).tolist(),
         )
-        self._gyro = self.robot.gyro_link
         self._x = np.zeros(2 * self.n)
         self._t = 0.0
-
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return self.robot.n
 
     @property
     def q(self) -> FloatArray:
@@ -170,13 +190,7 @@ class PlanarPlant:
 
     def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         """Put the robot at ``q``, ``qd`` (default rest), time 0."""
-        q_arr = np.asarray(q, dtype=float).reshape(-1)
-        qd_arr = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float).reshape(-1)
-        if q_arr.size != self.n or qd_arr.size != self.n:
-            raise InputError(
-                f"q and qd must have n = {self.n} entries, got {q_arr.size} and {qd_arr.size}"
-            )
-        self._x = np.concatenate([q_arr, qd_arr])
+        self._x = np.concatenate(self._start(q, qd))
         self._t = 0.0
 
     def _f(self, x: list[float], tau: list[float]) -> list[float]:
@@ -250,7 +264,7 @@ class PlanarPlant:
         return float(self._x[self.n : self.n + self._gyro + 1].sum())
 
 
-class MujocoPlant:
+class MujocoPlant(_GymnastPlant):
     """The gymnast in MuJoCo (:func:`bioloid.robots.mjcf.gymnast_mjcf`), steppable per period.
 
     Parameters
@@ -282,20 +296,11 @@ class MujocoPlant:
         from bioloid.robots.mjcf import gymnast_mjcf
 
         self._mj = mujoco
-        self.robot = robot if robot is not None else load_chain_robot("gymnast")
-        self.h = _check_h(h)
-        self.com = com
-        self.friction = friction
+        super().__init__(robot, com, friction, h)
         xml = gymnast_mjcf(self.robot, com=com, friction=friction, limits=limits, timestep=self.h)
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
-        self._gyro = self.robot.gyro_link
         self._act = np.array([j.actuated for j in self.robot.joints])
-
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return self.robot.n
 
     @property
     def q(self) -> FloatArray:
@@ -319,12 +324,7 @@ class MujocoPlant:
 
     def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         """Put the robot at ``q``, ``qd`` (default rest), time 0."""
-        q_arr = np.asarray(q, dtype=float).reshape(-1)
-        qd_arr = np.zeros(self.n) if qd is None else np.asarray(qd, dtype=float).reshape(-1)
-        if q_arr.size != self.n or qd_arr.size != self.n:
-            raise InputError(
-                f"q and qd must have n = {self.n} entries, got {q_arr.size} and {qd_arr.size}"
-            )
+        q_arr, qd_arr = self._start(q, qd)
         self._mj.mj_resetData(self.model, self.data)
         self.data.qpos[: self.n] = q_arr
         self.data.qvel[: self.n] = qd_arr

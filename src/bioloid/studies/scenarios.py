@@ -167,106 +167,109 @@ class Scenario:
 
 _T61 = "Table 6.1 compensation (hands 0.04, shoulders 0.05, hips −0.05 rad)"
 
+
+def _variant(
+    base: Scenario, name: str, figure: str, title: str, outcome: str, **changes: Any
+) -> Scenario:
+    """``base`` with ``changes``: the scenario the thesis describes as "as ``base``, …"."""
+    return dataclasses.replace(
+        base, name=name, figure=figure, title=title, thesis_outcome=outcome, **changes
+    )
+
+
+_LQR = Scenario(
+    "lqr-uncompensated",
+    "6.2a",
+    "continuous LQR (eq. 6.5), no angle compensation",
+    controller="lqr",
+    ts=1e-3,
+    compensation="none",
+    thesis_balanced=False,
+    thesis_outcome="cannot be stabilised: the model ignores the real CoG positions",
+)
+_DLQR = Scenario(
+    "dlqr-10ms",
+    "6.4a",
+    "DLQR Ts = 0.01 s (eq. 6.8), hands compensated",
+    thesis_outcome="balances; torque below 2 N·m, angles within the limits",
+)
+_TABLE = Scenario(
+    "compensated-all",
+    "6.5a",
+    f"DLQR 10 ms, {_T61}",
+    compensation="table",
+    thesis_outcome="balances with smaller torques and a straighter final posture",
+)
+_ENCODER = _variant(
+    _TABLE,
+    "encoder-quantized",
+    "6.5b",
+    "as compensated-all, encoders quantised at 0.293°",
+    "some chattering, still balances",
+    encoder=True,
+)
+_GYRO = _variant(
+    _ENCODER,
+    "gyro-quantized",
+    "6.6c",
+    "as encoder-quantized, gyro quantised at 10 °/s",
+    "larger control actions, still balances",
+    gyro=True,
+)
+
 SCENARIOS: Mapping[str, Scenario] = {
     s.name: s
     for s in (
-        Scenario(
-            "lqr-uncompensated",
-            "6.2a",
-            "continuous LQR (eq. 6.5), no angle compensation",
-            controller="lqr",
-            ts=1e-3,
-            compensation="none",
-            thesis_balanced=False,
-            thesis_outcome="cannot be stabilised: the model ignores the real CoG positions",
-        ),
-        Scenario(
+        _LQR,
+        _variant(
+            _LQR,
             "lqr-compensated",
             "6.2b",
             "continuous LQR, hands compensated by the CoG angle α",
-            controller="lqr",
-            ts=1e-3,
+            "stabilised once q1 is compensated by α (Fig. 6.1)",
             compensation="hands",
             thesis_balanced=True,
-            thesis_outcome="stabilised once q1 is compensated by α (Fig. 6.1)",
         ),
-        Scenario(
-            "dlqr-10ms",
-            "6.4a",
-            "DLQR Ts = 0.01 s (eq. 6.8), hands compensated",
-            ts=0.01,
-            thesis_balanced=True,
-            thesis_outcome="balances; torque below 2 N·m, angles within the limits",
-        ),
-        Scenario(
+        _DLQR,
+        _variant(
+            _DLQR,
             "dlqr-20ms",
             "6.4b",
             "DLQR Ts = 0.02 s (eq. 6.9), hands compensated",
+            _DLQR.thesis_outcome,
             ts=0.02,
-            thesis_balanced=True,
-            thesis_outcome="balances; torque below 2 N·m, angles within the limits",
         ),
-        Scenario(
-            "compensated-all",
-            "6.5a",
-            f"DLQR 10 ms, {_T61}",
-            compensation="table",
-            thesis_balanced=True,
-            thesis_outcome="balances with smaller torques and a straighter final posture",
-        ),
-        Scenario(
-            "encoder-quantized",
-            "6.5b",
-            "as compensated-all, encoders quantised at 0.293°",
-            compensation="table",
-            encoder=True,
-            thesis_balanced=True,
-            thesis_outcome="some chattering, still balances",
-        ),
-        Scenario(
-            "gyro-quantized",
-            "6.6c",
-            "as encoder-quantized, gyro quantised at 10 °/s",
-            compensation="table",
-            encoder=True,
-            gyro=True,
-            thesis_balanced=True,
-            thesis_outcome="larger control actions, still balances",
-        ),
-        Scenario(
+        _TABLE,
+        _ENCODER,
+        _GYRO,
+        _variant(
+            _GYRO,
             "deadzone",
             "6.6d",
             "as gyro-quantized, servo dead zone 10 % of the speed range",
-            compensation="table",
-            encoder=True,
-            gyro=True,
+            "not stabilised; the torques saturate at 2 N·m",
             deadzone=0.10,
             thesis_balanced=False,
-            thesis_outcome="not stabilised; the torques saturate at 2 N·m",
         ),
-        Scenario(
+        _variant(
+            _GYRO,
             "bar-friction",
             "6.7",
             "as gyro-quantized, hand-bar friction 0.3 N·m·s/rad",
-            compensation="table",
-            encoder=True,
-            gyro=True,
+            "destabilises completely in less than 6 s",
             friction=True,
             thesis_balanced=False,
-            thesis_outcome="destabilises completely in less than 6 s",
         ),
-        Scenario(
+        _variant(
+            _GYRO,
             "all-nonidealities",
             "-",
             "every non-ideality at once: encoders, gyro, 10 % dead zone, friction (issue 7)",
-            compensation="table",
-            encoder=True,
-            gyro=True,
+            "not run in the thesis; its DLQR fails each part (Figs. 6.6d, 6.7)",
             deadzone=0.10,
             friction=True,
             duration=30.0,
             thesis_balanced=False,
-            thesis_outcome="not run in the thesis; its DLQR fails each part (Figs. 6.6d, 6.7)",
         ),
     )
 }
