@@ -88,23 +88,27 @@ class Sole:
 
 
 @dataclass(frozen=True)
-class GyroData:
-    """The torso's gyroscopes (KRG-3): axes of the torso frame, step (rad/s), steps, noise."""
+class TorsoSensorData:
+    """A sensor on the torso that reads in counts: its axes of the torso frame, the value of
+    one count, and the noise std (in the sensor's unit)."""
 
     axes: tuple[str, ...]
     resolution: float
-    steps: int
     noise: float
 
 
 @dataclass(frozen=True)
-class AccelData:
-    """The torso's accelerometer: axes, range (m/s²), count (m/s²), noise std (m/s²)."""
+class GyroData(TorsoSensorData):
+    """The torso's gyroscopes (KRG-3): a count in rad/s, the number of steps of the output."""
 
-    axes: tuple[str, ...]
+    steps: int
+
+
+@dataclass(frozen=True)
+class AccelData(TorsoSensorData):
+    """The torso's accelerometer: a count and the noise in m/s², the range ± ``range`` m/s²."""
+
     range: float
-    resolution: float
-    noise: float
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,19 @@ def _f(*values: float) -> str:
     return " ".join(f"{v:.15g}" for v in values)
 
 
+def _z_cylinder(parent: ET.Element, name: str, half: float, size: str, material: str) -> None:
+    """A cylinder geom of radius ``size`` along the body's z axis, from −``half`` to ``half``."""
+    ET.SubElement(
+        parent,
+        "geom",
+        name=name,
+        type="cylinder",
+        fromto=_f(0, 0, -half, 0, 0, half),
+        size=size,
+        material=material,
+    )
+
+
 def _full_inertia(t: FloatArray) -> str:
     return _f(t[0, 0], t[1, 1], t[2, 2], t[0, 1], t[0, 2], t[1, 2])
 
@@ -179,15 +192,7 @@ def gymnast_mjcf(
     ET.SubElement(world, "camera", name="side", attrib=_look_at(0.0, 3.0 * reach + 0.1))
     frame = ET.SubElement(world, "body", name="bar_frame", pos=_f(0, 0, 0), quat=_f(*FRAME_QUAT))
     half = 0.18
-    ET.SubElement(
-        frame,
-        "geom",
-        name="bar",
-        type="cylinder",
-        fromto=_f(0, 0, -half, 0, 0, half),
-        size=_f(robot.bar_radius),
-        material="bar",
-    )
+    _z_cylinder(frame, "bar", half, _f(robot.bar_radius), "bar")
     for side in (-1.0, 1.0):
         ET.SubElement(
             frame,
@@ -225,15 +230,7 @@ def gymnast_mjcf(
             fullinertia=_full_inertia(link_inertia(robot, i)),
         )
         if i == 0:
-            ET.SubElement(
-                body,
-                "geom",
-                name="hands_grip",
-                type="cylinder",
-                fromto=_f(0, 0, -width, 0, 0, width),
-                size="0.012",
-                material="servo",
-            )
+            _z_cylinder(body, "hands_grip", width, "0.012", "servo")
         ET.SubElement(
             body,
             "geom",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -198,32 +198,31 @@ class ChainRobot:
             "name": self.name,
             "description": self.description,
             "gravity": {"value": self.gravity, "unit": "m/s^2"},
-            "links": [
-                {
-                    "name": lk.name,
-                    "joint": lk.joint,
-                    "length": {"value": lk.length, "unit": "m"},
-                    "com_distance": {"value": lk.com_distance, "unit": "m"},
-                    "gamma": {"value": lk.gamma, "unit": "rad"},
-                    "epsilon": {"value": lk.epsilon, "unit": "rad"},
-                    "mass": {"value": lk.mass, "unit": "kg"},
-                    "inertia": {"value": lk.inertia.tolist(), "unit": "kg*m^2"},
-                }
-                for lk in self.links
-            ],
-            "joints": [
-                {
-                    "name": j.name,
-                    "actuated": j.actuated,
-                    "lower": {"value": j.lower, "unit": "rad"},
-                    "upper": {"value": j.upper, "unit": "rad"},
-                    "friction": {"value": j.friction, "unit": "N*m*s/rad"},
-                    "servos": j.servos,
-                    "servo_ids": list(j.servo_ids),
-                }
-                for j in self.joints
-            ],
+            "links": [_with_units(lk, _LINK_UNITS) for lk in self.links],
+            "joints": [_with_units(j, _JOINT_UNITS) for j in self.joints],
         }
+
+
+#: The unit of each dimensioned field of a link and of a joint, as ``to_dict`` writes them.
+_LINK_UNITS = {
+    "length": "m",
+    "com_distance": "m",
+    "gamma": "rad",
+    "epsilon": "rad",
+    "mass": "kg",
+    "inertia": "kg*m^2",
+}
+_JOINT_UNITS = {"lower": "rad", "upper": "rad", "friction": "N*m*s/rad"}
+
+
+def _with_units(data: LinkData | JointData, units: dict[str, str]) -> dict[str, Any]:
+    """``data``'s fields as JSON values, in field order; a dimensioned one as value and unit."""
+    out: dict[str, Any] = {}
+    for f in fields(data):
+        v = getattr(data, f.name)
+        v = v.tolist() if isinstance(v, np.ndarray) else list(v) if isinstance(v, tuple) else v
+        out[f.name] = {"value": v, "unit": units[f.name]} if f.name in units else v
+    return out
 
 
 def _parse_chain(data: dict[str, Any], label: str) -> ChainRobot:
