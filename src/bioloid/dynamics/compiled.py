@@ -117,24 +117,15 @@ class ChainCoefficients:
 
 @jit
 def chain_derivative(
-    x: FloatArray,
-    tau: FloatArray,
-    p: FloatArray,
-    q: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
-    m: FloatArray,
-    work: FloatArray,
-    out: FloatArray,
+    x: FloatArray, tau: FloatArray, coef: Any, m: FloatArray, work: FloatArray, out: FloatArray
 ) -> None:  # pragma: no cover - compiled (coverage does not see inside Numba)
     """ẋ for one state ``x`` (2n) and joint torques ``tau`` (n), written into ``out``.
 
-    ``m`` (n, n) and ``work`` (6n) are scratch space. The operations and their order are
-    ``PlanarPlant._f``'s.
+    ``coef`` is one chain's ``(p, q, inertia, hh, vv, damping, s_inv_t)`` (the fields of
+    :class:`ChainCoefficients` for one sample); ``m`` (n, n) and ``work`` (6n) are scratch
+    space. The operations and their order are ``PlanarPlant._f``'s.
     """
+    p, q, inertia, hh, vv, damping, s_inv_t = coef
     n = tau.shape[0]
     th = work[0:n]
     thd2 = work[n : 2 * n]
@@ -213,17 +204,18 @@ def rk4_steps(
     xt = scratch[base + 4 * nx : base + 5 * nx]
     h2 = 0.5 * h
     h6 = h / 6.0
+    coef = (p, q, inertia, hh, vv, damping, s_inv_t)
     for _ in range(steps):
-        chain_derivative(x, tau, p, q, inertia, hh, vv, damping, s_inv_t, m, work, k1)
+        chain_derivative(x, tau, coef, m, work, k1)
         for i in range(nx):
             xt[i] = x[i] + h2 * k1[i]
-        chain_derivative(xt, tau, p, q, inertia, hh, vv, damping, s_inv_t, m, work, k2)
+        chain_derivative(xt, tau, coef, m, work, k2)
         for i in range(nx):
             xt[i] = x[i] + h2 * k2[i]
-        chain_derivative(xt, tau, p, q, inertia, hh, vv, damping, s_inv_t, m, work, k3)
+        chain_derivative(xt, tau, coef, m, work, k3)
         for i in range(nx):
             xt[i] = x[i] + h * k3[i]
-        chain_derivative(xt, tau, p, q, inertia, hh, vv, damping, s_inv_t, m, work, k4)
+        chain_derivative(xt, tau, coef, m, work, k4)
         for i in range(nx):
             x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -365,18 +357,6 @@ def derivative(coef: ChainCoefficients, x: ArrayLike, tau: ArrayLike) -> FloatAr
     m = np.empty((n, n))
     work = np.empty(6 * n)
     for i in range(nb):
-        chain_derivative(
-            xs[i],
-            t[i],
-            coef.P[i],
-            coef.Q[i],
-            coef.inertia[i],
-            coef.h[i],
-            coef.v[i],
-            coef.friction[i],
-            coef.s_inv_t,
-            m,
-            work,
-            out[i],
-        )
+        rows = (coef.P[i], coef.Q[i], coef.inertia[i], coef.h[i], coef.v[i], coef.friction[i])
+        chain_derivative(xs[i], t[i], (*rows, coef.s_inv_t), m, work, out[i])
     return out
