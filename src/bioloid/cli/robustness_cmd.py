@@ -36,6 +36,35 @@ BASIN_LEANS = (-0.06, -0.05, -0.04, -0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03, 
 
 _T = TypeVar("_T")
 
+# the options both commands take, declared once
+SAMPLES = typer.Option(100, "--samples", help="Monte Carlo samples.")
+SEED = typer.Option(0, "--seed", help="Seed of the draws.")
+WORKERS = typer.Option(1, "--workers", help="Worker processes.")
+ENGINE = typer.Option("local", "--engine", help="local (processes) or dask.")
+SCHEDULER = typer.Option(
+    None, "--scheduler", help="Dask scheduler address (default: a LocalCluster)."
+)
+JSON_OUT = typer.Option(False, "--json", help="Print the results as JSON.")
+
+
+def _samples_csv_option(each: str) -> Any:
+    """``--samples-csv``, writing every sample's ``each``."""
+    return typer.Option(
+        None,
+        "--samples-csv",
+        help=f"Write every sample's {each} to this CSV file (FILE.partial while it runs).",
+    )
+
+
+def _resume_option(kept: str, rest: str) -> Any:
+    """``--resume``, keeping the ``kept`` the file holds and doing (``rest``) the others."""
+    return typer.Option(
+        False,
+        "--resume",
+        help=f"Keep the {kept} --samples-csv's FILE.partial (or FILE) already holds; "
+        f"{rest} the rest.",
+    )
+
 
 class Checkpoint(Generic[_T]):
     """A per-sample CSV file ``FILE`` that a stopped run does not lose (issue 29).
@@ -150,29 +179,18 @@ def register(app: typer.Typer) -> None:
     @app.command("robustness")
     def robustness(
         controller: str = typer.Option("identified", "--controller", help="Controller to test."),
-        samples: int = typer.Option(100, "--samples", help="Monte Carlo samples."),
-        workers: int = typer.Option(1, "--workers", help="Worker processes."),
-        engine: str = typer.Option("local", "--engine", help="local (processes) or dask."),
-        scheduler: str | None = typer.Option(
-            None, "--scheduler", help="Dask scheduler address (default: a LocalCluster)."
-        ),
+        samples: int = SAMPLES,
+        workers: int = WORKERS,
+        engine: str = ENGINE,
+        scheduler: str | None = SCHEDULER,
         duration: float = typer.Option(5.0, "--duration", help="Simulated seconds per sample."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the draws."),
+        seed: int = SEED,
         baseline: str = typer.Option("dlqr", "--baseline", help="Baseline run beside it."),
         basin: bool = typer.Option(True, "--basin/--no-basin", help="Sweep the initial lean."),
         plot: str | None = typer.Option(None, "--plot", help="Write the basin plot (.png/.svg)."),
-        json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
-        samples_csv: str | None = typer.Option(
-            None,
-            "--samples-csv",
-            help="Write every sample's outcome to this CSV file (FILE.partial while it runs).",
-        ),
-        resume: bool = typer.Option(
-            False,
-            "--resume",
-            help="Keep the samples --samples-csv's FILE.partial (or FILE) already holds; "
-            "run the rest.",
-        ),
+        json_out: bool = JSON_OUT,
+        samples_csv: str | None = _samples_csv_option("outcome"),
+        resume: bool = _resume_option("samples", "run"),
         ideal_gyro: bool = typer.Option(
             False, "--ideal-gyro", help="Give the gyroscope the true rate (no 10 °/s steps)."
         ),
@@ -306,13 +324,11 @@ def register(app: typer.Typer) -> None:
 
     @app.command("recovery")
     def recovery(
-        samples: int = typer.Option(100, "--samples", help="Monte Carlo samples."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the draws."),
-        workers: int = typer.Option(1, "--workers", help="Worker processes."),
-        engine: str = typer.Option("local", "--engine", help="local (processes) or dask."),
-        scheduler: str | None = typer.Option(
-            None, "--scheduler", help="Dask scheduler address (default: a LocalCluster)."
-        ),
+        samples: int = SAMPLES,
+        seed: int = SEED,
+        workers: int = WORKERS,
+        engine: str = ENGINE,
+        scheduler: str | None = SCHEDULER,
         horizon: float = typer.Option(
             0.8, "--horizon", help="Seconds within which the unstable modes must be cancelled."
         ),
@@ -322,18 +338,9 @@ def register(app: typer.Typer) -> None:
         controller: str = typer.Option(
             "identified", "--controller", help="Whose outcomes to read from --outcomes."
         ),
-        samples_csv: str | None = typer.Option(
-            None,
-            "--samples-csv",
-            help="Write every sample's excursion to this CSV file (FILE.partial while it runs).",
-        ),
-        resume: bool = typer.Option(
-            False,
-            "--resume",
-            help="Keep the excursions --samples-csv's FILE.partial (or FILE) already holds; "
-            "compute the rest.",
-        ),
-        json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
+        samples_csv: str | None = _samples_csv_option("excursion"),
+        resume: bool = _resume_option("excursions", "compute"),
+        json_out: bool = JSON_OUT,
     ) -> None:
         """How far each Monte Carlo draw's joints must swing, at least, to be saved.
 

@@ -125,20 +125,8 @@ class Frames:
 
 
 class Viewer(Frames):
-    """Shows a chain robot's posture: offscreen frames or a live viewer window.
-
-    Parameters
-    ----------
-    mode
-        ``"rgb_array"`` or ``"human"``.
-    width, height
-        Frame size (pixels), for ``rgb_array``.
-
-    Raises
-    ------
-    InputError
-        ``human`` without a display, or a bad frame size.
-    """
+    """Shows a chain robot's posture: offscreen frames or a live viewer window (the
+    parameters are :class:`Frames`'s), from the MJCF of the robot it is shown."""
 
     def __init__(self, mode: str, width: int = 480, height: int = 360) -> None:
         super().__init__(mode, width, height)

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError, ModelError
 from bioloid.robots._checks import _inertia, _number, _positive
-from bioloid.robots.model import _BUILTIN_HUMANOIDS, _builtin_text, _read_toml
+from bioloid.robots.model import _BUILTIN_HUMANOIDS, RobotData, _builtin_text, _read_toml
 from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK, FloatArray
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -112,12 +112,9 @@ class AccelData(TorsoSensorData):
 
 
 @dataclass(frozen=True)
-class HumanoidRobot:
+class HumanoidRobot(RobotData):
     """The walking humanoid: blocks in parent-before-child order (Fig. 4.6), feet, sensors."""
 
-    name: str
-    description: str
-    gravity: float
     blocks: tuple[HumanoidBlock, ...]
     sole: Sole
     gyro: GyroData

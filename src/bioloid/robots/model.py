@@ -112,12 +112,18 @@ class JointData:
 
 
 @dataclass(frozen=True)
-class ChainRobot:
-    """A planar chain robot (the gymnast, or a user's chain from a TOML file)."""
+class RobotData:
+    """What every robot file states first: its name, a description, and gravity (m/s²)."""
 
     name: str
     description: str
     gravity: float
+
+
+@dataclass(frozen=True)
+class ChainRobot(RobotData):
+    """A planar chain robot (the gymnast, or a user's chain from a TOML file)."""
+
     links: tuple[LinkData, ...]
     joints: tuple[JointData, ...]
     bar_position: FloatArray = field(default_factory=lambda: np.zeros(3))
