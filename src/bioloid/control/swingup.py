@@ -293,12 +293,16 @@ class TrackingGains:
     K: FloatArray
 
 
+#: The tracking cost's state weights (angles, then rates) of :func:`tvlqr`.
+TRACKING_Q = (10.0, 10.0, 10.0, 1.0, 1.0, 1.0)
+
+
 def tvlqr(
     plan: SwingupPlan,
     robot: ChainRobot | None = None,
     *,
     ts: float = 0.01,
-    Q: ArrayLike = (10.0, 10.0, 10.0, 1.0, 1.0, 1.0),
+    Q: ArrayLike = TRACKING_Q,
     R: float = 1.0,
     substeps: int = 10,
 ) -> TrackingGains:
@@ -416,7 +420,7 @@ def swingup_controller(
     robot: ChainRobot | None = None,
     *,
     u_max: float = 1.8,
-    Q: ArrayLike = (10.0, 10.0, 10.0, 1.0, 1.0, 1.0),
+    Q: ArrayLike = TRACKING_Q,
     R: float = 1.0,
 ) -> tuple[SwingupController, SwingupPlan]:
     """Plan, design the tracking gains and wrap ``balance``; returns the controller and plan."""

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from bioloid.dynamics.compiled import ChainCoefficients, rk4_steps_serial
 from bioloid.envs.gymnast import GymnastEnv, HandstandEnv, SwingupEnv
 from bioloid.errors import InputError
-from bioloid.simulation.plants import PlanarPlant, Plant
+from bioloid.simulation.plants import PlanarPlant, Plant, plant_substeps
 from bioloid.units import FloatArray
 
 #: ``kernel(x, u, plants, dt) -> x_next``: the batch plant step.
@@ -69,16 +69,6 @@ class _Stack:
         return len(plants) == len(self.plants) and all(
             a is b for a, b in zip(plants, self.plants, strict=True)
         )
-
-    def substeps(self, dt: float) -> int:
-        """The number of plant steps ``h`` in a period ``dt`` (a whole multiple of ``h``)."""
-        h = self.h
-        k = round(dt / h)
-        if k < 1 or abs(k * h - dt) > 1e-9 * max(dt, 1.0):
-            raise InputError(
-                f"dt = {dt!r} s must be a whole multiple of the plant step h = {h!r} s"
-            )
-        return k
 
 
 _S = TypeVar("_S", bound=_Stack)
@@ -132,7 +122,7 @@ _CACHE: list[_Coefficients] = []  # the last few stackings, newest first
 def numpy_rk4(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: float) -> FloatArray:
     """RK4 of every planar plant's equations at once (see the module)."""
     c = _stacked(_CACHE, _Coefficients, plants, "numpy_rk4")
-    h, k = c.h, c.substeps(dt)
+    h, k = c.h, plant_substeps(dt, c.h)
     ua = np.clip(u, -c.limit, c.limit)
     tau = np.einsum("bij,bj->bi", c.T, ua)
     h2, h6 = 0.5 * h, h / 6.0
@@ -166,7 +156,7 @@ def compiled_rk4(x: FloatArray, u: FloatArray, plants: Sequence[Plant], dt: floa
     what starting Numba's threads cost on a shared machine (docs/envs.md).
     """
     c = _stacked(_COMPILED, _Compiled, plants, "compiled")
-    h, k = c.h, c.substeps(dt)
+    h, k = c.h, plant_substeps(dt, c.h)
     ua = np.clip(u, -c.limit, c.limit)
     tau = np.ascontiguousarray(np.matmul(c.T, ua[:, :, None])[:, :, 0])
     xs = np.array(x, dtype=np.float64, order="C")

@@ -76,7 +76,8 @@ class Plant(Protocol):
         ...
 
 
-def _substeps(dt: float, h: float) -> int:
+def plant_substeps(dt: float, h: float) -> int:
+    """The number of plant steps ``h`` in ``dt`` (s), which must be a whole multiple of it."""
     if not (math.isfinite(dt) and dt > 0):
         raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
     k = round(dt / h)
@@ -247,7 +248,7 @@ class PlanarPlant(_GymnastPlant):
         h2, h6 = 0.5 * h, h / 6.0
         x = self._x.tolist()
         f = self._f
-        for _ in range(_substeps(dt, h)):
+        for _ in range(plant_substeps(dt, h)):
             k1 = f(x, tau)
             k2 = f([a + h2 * b for a, b in zip(x, k1, strict=True)], tau)
             k3 = f([a + h2 * b for a, b in zip(x, k2, strict=True)], tau)
@@ -336,7 +337,7 @@ class MujocoPlant(_GymnastPlant):
         if u_arr.size != self.model.nu:
             raise InputError(f"u must have {self.model.nu} entries, got {u_arr.size}")
         self.data.ctrl[:] = u_arr
-        self._mj.mj_step(self.model, self.data, nstep=_substeps(dt, self.h))
+        self._mj.mj_step(self.model, self.data, nstep=plant_substeps(dt, self.h))
 
     def torso_rate(self) -> float:
         """Absolute rate of the gyro's link (rad/s)."""
