@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError, ModelError
 from bioloid.robots._checks import _inertia, _number, _positive
-from bioloid.robots.model import _BUILTIN_HUMANOIDS, _builtin_text, _read_toml
+from bioloid.robots.model import _BUILTIN_HUMANOIDS, RobotData, _builtin_text, _read_toml
 from bioloid.units import POSITION_CENTER_TICK, POSITION_MAX_TICK, RAD_PER_TICK, FloatArray
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -88,32 +88,33 @@ class Sole:
 
 
 @dataclass(frozen=True)
-class GyroData:
-    """The torso's gyroscopes (KRG-3): axes of the torso frame, step (rad/s), steps, noise."""
+class TorsoSensorData:
+    """A sensor on the torso that reads in counts: its axes of the torso frame, the value of
+    one count, and the noise std (in the sensor's unit)."""
 
     axes: tuple[str, ...]
     resolution: float
+    noise: float
+
+
+@dataclass(frozen=True)
+class GyroData(TorsoSensorData):
+    """The torso's gyroscopes (KRG-3): a count in rad/s, the number of steps of the output."""
+
     steps: int
-    noise: float
 
 
 @dataclass(frozen=True)
-class AccelData:
-    """The torso's accelerometer: axes, range (m/s²), count (m/s²), noise std (m/s²)."""
+class AccelData(TorsoSensorData):
+    """The torso's accelerometer: a count and the noise in m/s², the range ± ``range`` m/s²."""
 
-    axes: tuple[str, ...]
     range: float
-    resolution: float
-    noise: float
 
 
 @dataclass(frozen=True)
-class HumanoidRobot:
+class HumanoidRobot(RobotData):
     """The walking humanoid: blocks in parent-before-child order (Fig. 4.6), feet, sensors."""
 
-    name: str
-    description: str
-    gravity: float
     blocks: tuple[HumanoidBlock, ...]
     sole: Sole
     gyro: GyroData
