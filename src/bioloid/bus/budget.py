@@ -1,7 +1,11 @@
 """How fast a bus can loop: bytes per cycle at 10 bits a byte (8N1), plus return delays.
 
 Reproduces the thesis's eq. 2.1: the CM-5 relay answers ``(19 + 1) × 2`` bytes per cycle, so
-at 57600 baud the loop can run at ``57600 / (20 × 2 × 10) = 144 Hz``.
+at 57600 baud the loop can run at ``57600 / (20 × 2 × 10) = 144 Hz``. The humanoid's two
+whole-body exchanges are counted the same way: ``pose`` (the PC on the 1 Mbps bus: a SYNC
+WRITE of the goals, a READ of every position and of the sensor board's IMU block) and
+``cm5-pose`` (:mod:`bioloid.bus.cm5pose`: one request of every goal, one answer of every
+position and the IMU).
 """
 
 from __future__ import annotations
@@ -11,10 +15,11 @@ from typing import Literal
 
 from bioloid import units
 from bioloid.bus.cm5 import reply_size
+from bioloid.bus.cm5pose import IMU_LENGTH, pose_reply_size, pose_request_size
 from bioloid.errors import InputError
 
-Exchange = Literal["cm5", "cm5-telemetry", "sync-write-read", "read"]
-EXCHANGES: tuple[str, ...] = ("cm5", "cm5-telemetry", "sync-write-read", "read")
+Exchange = Literal["cm5", "cm5-telemetry", "cm5-pose", "sync-write-read", "read", "pose"]
+EXCHANGES: tuple[str, ...] = ("cm5", "cm5-telemetry", "cm5-pose", "sync-write-read", "read", "pose")
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,7 @@ def budget(
     write_bytes: int = 2,
     return_delay: float = 0.0,
     overlap: bool = True,
+    slopes: bool = False,
 ) -> Budget:
     """The loop rate a bus allows for ``exchange``.
 
@@ -64,9 +70,12 @@ def budget(
     exchange
         ``cm5``: the thesis's relay, positions of every servo (eq. 2.1);
         ``cm5-telemetry``: Appendix B's one-servo answer (12 bytes);
+        ``cm5-pose``: the humanoid's pose exchange (every goal out, every position and the
+        IMU back, :mod:`bioloid.bus.cm5pose`);
         ``sync-write-read``: one SYNC_WRITE of ``write_bytes`` per servo plus one READ of
         ``read_bytes`` per servo on the half-duplex Dynamixel bus;
-        ``read``: the READs alone.
+        ``read``: the READs alone;
+        ``pose``: ``sync-write-read`` plus one READ of the sensor board's IMU block.
     baud
         Line speed (bit/s).
     servos
@@ -76,8 +85,11 @@ def budget(
     return_delay
         Each servo's Return Delay Time (s): the factory 500 µs, or 0.
     overlap
-        CM-5 only: the PC's 2-byte request overlaps the previous answer on full-duplex
-        RS-232 (as eq. 2.1 assumes); False adds the request's 2 bytes.
+        CM-5 only: the PC's request overlaps the previous answer on full-duplex RS-232
+        (one request kept ahead, as eq. 2.1 assumes): a cycle is the longer of the two
+        frames; False adds the request's bytes (a loop that waits for each answer).
+    slopes
+        ``cm5-pose`` only: every request carries the compliance slopes too.
     """
     if not baud > 0:
         raise InputError(f"baud rate must be positive, got {baud!r}")
@@ -92,16 +104,29 @@ def budget(
     elif exchange == "cm5-telemetry":
         n = reply_size("telemetry", 1) + (0 if overlap else 2)
         formula = f"FF FF + 10 data bytes{'' if overlap else ' + 2 request bytes'} = {n} bytes"
-    elif exchange in ("sync-write-read", "read"):
+    elif exchange == "cm5-pose":
+        req, ans = pose_request_size(servos, slopes), pose_reply_size(servos)
+        n = max(req, ans) if overlap else req + ans
+        what = "3N + 4" if slopes else "2N + 4"
+        formula = f"request {what} = {req} bytes, answer 2N + 14 = {ans} bytes; " + (
+            f"full duplex, one request ahead: max = {n} bytes" if overlap else f"sum = {n} bytes"
+        )
+    elif exchange in ("sync-write-read", "read", "pose"):
         read_tx, read_rx = 8, 6 + read_bytes
         n = servos * (read_tx + read_rx)
         delays = servos * return_delay
         formula = f"N x (READ {read_tx} + status {read_rx}) bytes"
-        if exchange == "sync-write-read":
+        if exchange in ("sync-write-read", "pose"):
             sync = 8 + servos * (1 + write_bytes)
             n += sync
             formula = f"SYNC_WRITE {sync} bytes + " + formula
-        formula += f" = {n} bytes, + N x {1e6 * return_delay:.0f} us return delay"
+        if exchange == "pose":
+            imu = 8 + 6 + IMU_LENGTH
+            n += imu
+            delays += return_delay
+            formula += f" + IMU READ {imu} bytes"
+        who = "(N + 1)" if exchange == "pose" else "N"
+        formula += f" = {n} bytes, + {who} x {1e6 * return_delay:.0f} us return delay"
     else:
         raise InputError(f"unknown exchange {exchange!r} (expected one of: {', '.join(EXCHANGES)})")
     line = units.line_time_s(n, baud)

@@ -135,7 +135,10 @@ def register(app: typer.Typer) -> None:
             "dynamixel", "--mode", help="dynamixel (Protocol 1.0) or cm5 (the thesis's relay)."
         ),
         exchange: str = typer.Option(
-            "positions", "--exchange", help="cm5 mode: positions (eq. 2.1) or telemetry (App. B)."
+            "positions",
+            "--exchange",
+            help="cm5 mode: positions (eq. 2.1), telemetry (App. B) or pose (the humanoid's "
+            "whole-body exchange; with --robot humanoid --physics mujoco).",
         ),
         bad_packets: str = typer.Option(
             "reply", "--bad-packets", help="reply (checksum error bit) or drop."
@@ -164,6 +167,9 @@ def register(app: typer.Typer) -> None:
         record: str | None = typer.Option(
             None, "--record", help="--physics: on exit, write the true state a SYNC WRITE (CSV)."
         ),
+        seed: int | None = typer.Option(
+            None, "--seed", help="--robot humanoid --physics: seed of the torso sensors' noise."
+        ),
         max_clients: int = typer.Option(
             MAX_CLIENTS, "--max-clients", help="TCP clients served at once; more are refused."
         ),
@@ -181,8 +187,16 @@ def register(app: typer.Typer) -> None:
             raise InputError("give exactly one of --pty PATH or --tcp HOST:PORT")
         if mode not in ("dynamixel", "cm5"):
             raise InputError(f"--mode {mode!r}: expected dynamixel or cm5")
-        if exchange not in ("positions", "telemetry"):
-            raise InputError(f"--exchange {exchange!r}: expected positions or telemetry")
+        if exchange not in ("positions", "telemetry", "pose"):
+            raise InputError(f"--exchange {exchange!r}: expected positions, telemetry or pose")
+        pose = mode == "cm5" and exchange == "pose"
+        if pose and not (robot == "humanoid" and physics == "mujoco"):
+            raise InputError(
+                "--exchange pose relays the humanoid's servos and sensor board: give "
+                "--robot humanoid --physics mujoco"
+            )
+        if seed is not None and not (robot == "humanoid" and physics != "none"):
+            raise InputError("--seed is for --robot humanoid --physics mujoco (its sensor noise)")
         if bad_packets not in ("reply", "drop"):
             raise InputError(f"--bad-packets {bad_packets!r}: expected reply or drop")
         if not 0 < voltage < 25.5:
@@ -206,7 +220,7 @@ def register(app: typer.Typer) -> None:
                 store.bind(s, i)
             servos.append(s)
         vbus = VirtualBus(servos, clock="wall")
-        if mode == "cm5":
+        if mode == "cm5" and not pose:
 
             def make() -> Any:
                 return CM5Endpoint(vbus, id_list, exchange)  # type: ignore[arg-type]
@@ -222,14 +236,24 @@ def register(app: typer.Typer) -> None:
         if physics != "none" and robot == "humanoid":
             from bioloid.run.humanoid import humanoid_bus
 
-            if physics != "mujoco" or mode != "dynamixel" or ids is not None or state is not None:
-                raise InputError("--robot humanoid serves --physics mujoco in dynamixel mode only")
+            if (
+                physics != "mujoco"
+                or (mode != "dynamixel" and not pose)
+                or ids is not None
+                or state is not None
+            ):
+                raise InputError(
+                    "--robot humanoid serves --physics mujoco in dynamixel mode only "
+                    "(or --mode cm5 --exchange pose)"
+                )
             make, on_stop, what, _ = humanoid_bus(
                 clock,
                 period=period,
                 start=x0 or "standing",
                 voltage=voltage,
                 record=record,
+                seed=seed,
+                mode=mode,
             )
         elif physics != "none":
             from bioloid.cli.run_cmd import physics_bus
@@ -363,8 +387,8 @@ def register(app: typer.Typer) -> None:
             list[str] | None,
             typer.Option(
                 "--exchange",
-                help="One of cm5, cm5-telemetry, sync-write-read, read; repeatable "
-                "(default: cm5 and sync-write-read).",
+                help="One of cm5, cm5-telemetry, cm5-pose, sync-write-read, read, pose; "
+                "repeatable (default: cm5 and sync-write-read).",
             ),
         ] = None,
         return_delay_us: float = typer.Option(
@@ -375,13 +399,19 @@ def register(app: typer.Typer) -> None:
         ),
         write_bytes: int = typer.Option(2, "--write-bytes", help="Bytes sync-written per servo."),
         no_overlap: bool = typer.Option(
-            False, "--no-overlap", help="CM-5: count the PC's 2 request bytes too."
+            False, "--no-overlap", help="CM-5: count the PC's request bytes too."
+        ),
+        slopes: bool = typer.Option(
+            False, "--slopes", help="cm5-pose: every request carries the compliance slopes."
         ),
         json_out: bool = typer.Option(False, "--json", help="Print JSON."),
     ) -> None:
         """The loop rate a bus allows for an exchange (eq. 2.1: cm5, 19 servos, 57600 → 144 Hz).
 
         Example: bioloid bus budget --baud 57600 --servos 19 --exchange cm5 --json
+
+        Example: bioloid bus budget --baud 57600 --servos 18 --exchange cm5-pose (the humanoid's
+        pose exchange: 115.2 Hz; 64.0 Hz with --no-overlap)
         """
         rows = [
             budget(
@@ -392,6 +422,7 @@ def register(app: typer.Typer) -> None:
                 write_bytes=write_bytes,
                 return_delay=return_delay_us * 1e-6,
                 overlap=not no_overlap,
+                slopes=slopes,
             )
             for e in (exchange or DEFAULT_EXCHANGES)
         ]

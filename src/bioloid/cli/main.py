@@ -29,6 +29,7 @@ from bioloid.cli import (
     report_cmd,
     robustness_cmd,
     run_cmd,
+    run_walk_cmd,
     simulate_cmd,
     swingup_cmd,
     view_cmd,
@@ -97,7 +98,7 @@ GROUPS: tuple[tuple[str, str, tuple[Register, ...]], ...] = (
     (
         "run",
         "Run a controller against a robot through the bus (virtual or real).",
-        (run_cmd.register,),
+        (run_cmd.register, run_walk_cmd.register),
     ),
 )
 

@@ -28,13 +28,13 @@ from pathlib import Path
 from typing import Any
 
 from bioloid import units
+from bioloid.bus.cm5pose import ACCEL_X, ACCEL_Y, ACCEL_Z, PITCH_RATE, ROLL_RATE, CM5PoseEndpoint
 from bioloid.bus.physics import BOARD_ID, PhysicsEndpoint, SensorBoard
 from bioloid.bus.virtual import VirtualAX12, VirtualBus
 from bioloid.errors import InputError
 from bioloid.servo.interface import ServoCommand, ServoState
 from bioloid.simulation.humanoid import HumanoidPlant, Start
 
-ROLL_RATE, ACCEL_X, ACCEL_Y, ACCEL_Z, PITCH_RATE = 32, 26, 28, 30, 38
 HUMANOID_BOARD_TABLE: tuple[tuple[int, int, str, str], ...] = (
     (26, 2, "R", "accelerometer x (forward): int16 counts of 4 g/1024"),
     (28, 2, "R", "accelerometer y (up): int16 counts"),
@@ -46,7 +46,12 @@ HUMANOID_BOARD_TABLE: tuple[tuple[int, int, str, str], ...] = (
 :data:`bioloid.bus.physics.BOARD_TABLE` (model number, id, return delay, status level)."""
 
 __all__ = [
+    "ACCEL_X",
+    "ACCEL_Y",
+    "ACCEL_Z",
     "HUMANOID_BOARD_TABLE",
+    "PITCH_RATE",
+    "ROLL_RATE",
     "HumanoidBoard",
     "HumanoidWorld",
     "humanoid_bus",
@@ -179,8 +184,15 @@ def humanoid_bus(
     start: str = "standing",
     voltage: float = 10.0,
     record: str | None = None,
+    seed: int | None = None,
+    mode: str = "dynamixel",
 ) -> tuple[Callable[[], Any], Callable[[], None], str, HumanoidWorld]:
     """The humanoid behind ``bioloid bus serve --robot humanoid --physics mujoco``.
+
+    ``seed`` seeds the torso sensors' noise (``None``: fresh entropy); ``mode`` is
+    ``"dynamixel"`` (the PC on the servos' bus) or ``"cm5"`` (the CM-5 running the pose
+    exchange of :mod:`bioloid.bus.cm5pose`: the SYNC WRITE of each pose lets the world go
+    and, in lockstep, advances it one ``period``, as the Dynamixel endpoint's).
 
     Returns the endpoint factory for :class:`~bioloid.bus.BusServer`, a function to call when
     the server stops (writes ``record``: :func:`humanoid_csv`), a one-line description, and
@@ -194,13 +206,25 @@ def humanoid_bus(
         raise InputError(f"--period {period!r}: expected a positive number of seconds")
     if start not in ("standing", "prone", "supine"):
         raise InputError(f"--x0 {start!r}: the humanoid starts standing, prone or supine")
+    if mode not in ("dynamixel", "cm5"):
+        raise InputError(f"--mode {mode!r}: the humanoid is served in dynamixel or cm5 mode")
+    if seed is not None and not (isinstance(seed, int) and seed >= 0):
+        raise InputError(f"--seed {seed!r}: expected a non-negative integer")
     if record is not None:
         check_writable(Path(record))
     s: Start = start  # type: ignore[assignment]
-    world = HumanoidWorld(HumanoidPlant(start=s), supply_voltage=voltage)
+    world = HumanoidWorld(HumanoidPlant(start=s, seed=seed), supply_voltage=voltage)
     bus = VirtualBus(world.devices(), clock="lockstep" if clock == "lockstep" else "wall")
 
+    def after_sync_write() -> None:
+        world.release()
+        if bus.clock == "lockstep":
+            bus.advance(period)
+
     def make() -> Any:
+        if mode == "cm5":
+            ids = world.plant.ids
+            return CM5PoseEndpoint(bus, ids, world.board.id, after_sync_write)
         return PhysicsEndpoint(bus, world, period)
 
     def on_stop() -> None:
@@ -211,5 +235,6 @@ def humanoid_bus(
         f"the humanoid {start} on mujoco physics ({clock} clock"
         + (f", {1e3 * period:g} ms a SYNC WRITE" if clock == "lockstep" else "")
         + f"): AX-12 ids 1-18, sensor board id {world.board.id}"
+        + (", behind the CM-5's pose exchange" if mode == "cm5" else "")
     )
     return make, on_stop, what, world
