@@ -179,6 +179,10 @@ class DynamixelLink:
 class CM5Link:
     """The PC on the CM-5's pose exchange (see the module docstring).
 
+    One request is kept ahead of its answer, as eq. 2.1 assumes: a cycle's pose request goes
+    out, and its answer (the state after that pose) is received at the start of the next
+    cycle, so the answer's line time overlaps the wait for the next deadline.
+
     Parameters
     ----------
     client
@@ -189,43 +193,61 @@ class CM5Link:
 
     def __init__(self, client: CM5PoseClient) -> None:
         self.client = client
-        self._next: BodyReading | None = None
+        self._pending = False
+        self._last: BodyReading | None = None
 
-    @staticmethod
-    def _reading(reply: Any) -> BodyReading:
-        return BodyReading(tuple(reply.positions), reply.gyro_counts, tuple(reply.accel))
+    def _receive(self) -> BodyReading:
+        reply = self.client.receive()
+        self._pending = False
+        accel = reply.accel
+        self._last = BodyReading(tuple(reply.positions), reply.gyro_counts, accel)
+        return self._last
 
     def setup(self) -> None:
         """Nothing to set: the relay answers the first POLL."""
-        self._next = None
+        self._pending = False
+        self._last = None
 
     def sense(self) -> BodyReading:
-        """The last pose's answer (a POLL the first time)."""
-        if self._next is None:
+        """The answer of the last pose (a POLL the first time)."""
+        if self._pending:
+            return self._receive()
+        if self._last is None:
             self.client.reset_input_buffer()
             self.client.send_poll()
-            self._next = self._reading(self.client.receive())
-        return self._next
+            return self._receive()
+        return self._last
 
     def actuate(self, goals: IntArray, slopes: IntArray | None, torque: bool) -> None:
-        """One pose request; its answer is the next measurement."""
+        """Send one pose request (its answer is the next measurement)."""
+        if self._pending:
+            raise InputError("the CM-5 link keeps one request ahead: sense() before actuate()")
         self.client.send_pose(
             [int(v) for v in goals],
             torque=torque,
             slopes=None if slopes is None else [int(v) for v in slopes],
         )
-        self._next = None
-        self._next = self._reading(self.client.receive())
+        self._pending = True
 
     def torque_off(self) -> str:
-        """LIMP: Torque Enable = 0 on every servo (its answer awaited)."""
-
-        def limp() -> None:
-            self.client.reset_input_buffer()
-            self.client.send_limp()
-            self.client.receive()
-
-        return _sent(limp)
+        """LIMP: Torque Enable = 0 on every servo; ``"sent"`` once it is answered."""
+        state = _sent(self.client.send_limp)
+        if state != "sent":
+            return state
+        self._pending = False
+        why = ""
+        for _ in range(2):  # a pending pose's answer may come first
+            try:
+                self.client.receive()
+            except ProtocolError:
+                return "sent"  # answered, with its complaint
+            except BusError as exc:
+                why = str(exc)
+            except _PORT_ERRORS as exc:
+                why = f"the port failed: {exc}"
+            else:
+                return "sent"
+        return f"sent, unanswered ({why})"
 
 
 @dataclass(frozen=True)
@@ -253,7 +275,8 @@ class BodyRunReport:
         ``"held"`` (completed: the servos hold the last goals), ``"sent"``, or why it
         could not be sent.
     final_ticks
-        The last Present Positions read (ticks, id order).
+        The last Present Positions read (ticks, id order): at the end, ``cycles · ts``, when
+        the run completed.
     log
         The CSV log written (or None).
     """
@@ -396,6 +419,7 @@ class BodyRunner:
                     row += [*r.accel, *goals.tolist(), int(cmd.torque)]
                     fh.write(",".join(repr(v) for v in row) + "\n")
                     fh.flush()
+            last = self.link.sense().ticks  # the positions at the end, n·ts
             reason = f"ran {cycles} cycles ({cycles * self.period:g} s)"
         except _Stop as exc:
             stop, reason = exc.stop, exc.reason
