@@ -1,0 +1,275 @@
+"""Any PoseController through the bus (run/body.py): on a lockstep bus, over either link, the
+run equals the direct loop (simulation/bodyloop.py) bit for bit; the CM-5's pose exchange on
+the simulated body; torque off when the bus is lost."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bioloid.bus import Bus, MemoryTransport, budget
+from bioloid.bus.cm5pose import (
+    BAD_REQUEST,
+    POLL,
+    CM5PoseClient,
+    decode_pose_reply,
+    encode_control_request,
+    encode_pose_request,
+)
+from bioloid.cli.run_walk_cmd import open_loop_walk
+from bioloid.control.body import BodyMeasurement, PoseCommand
+from bioloid.errors import ProtocolError
+from bioloid.locomotion import VelocityCommand
+from bioloid.run import read_log
+from bioloid.run.body import BodyLink, BodyRunner, CM5Link, DynamixelLink
+from bioloid.run.humanoid import HumanoidWorld, humanoid_bus
+from bioloid.simulation.bodyloop import PoseLoopResult, run_pose_loop
+from bioloid.simulation.humanoid import HumanoidPlant
+from bioloid.units import RAD_PER_TICK
+
+from .conftest import BIOLOID, ENV, Proc, start_server
+
+TOL = 1e-12
+IDS = list(range(1, 19))
+SEED = 7
+
+
+class Probe:
+    """A controller that uses every part of the measurement and of the command (and keeps a
+    state, so that its reset counts): arm swings fed back on the encoders, the gyros and the
+    accelerometer; new compliance slopes every 0.1 s; torque off for the last 0.06 s."""
+
+    name = "probe"
+
+    def __init__(self, ts: float, duration: float) -> None:
+        self.ts = ts
+        self.duration = duration
+        self.ready = HumanoidPlant().robot.ready_q
+        self.reset()
+
+    def reset(self) -> None:
+        self.last = 0.0
+
+    def compute(self, t: float, meas: BodyMeasurement) -> PoseCommand:
+        g, a = meas.gyro, meas.accel
+        feedback = 0.3 * g[0] - 0.7 * g[2] + 0.02 * (a @ [1.0, 2.0, 3.0]) - 0.4 + self.last
+        self.last = 0.5 * float(np.tanh(feedback))
+        goal = self.ready.copy()
+        goal[0:2] += 0.4 * math.sin(2 * math.pi * t / 0.5) + 0.1 * self.last
+        goal[0] += 0.2 * (meas.q[1] - self.ready[1])
+        level = 3 + int(t / 0.1) % 4
+        slope = np.full(18, 2**level * 0.00511)
+        return PoseCommand(goal=goal, slope=slope, torque=t < self.duration - 0.06)
+
+
+def _world(mode: str, ts: float) -> tuple[object, HumanoidWorld]:
+    make, _, _, world = humanoid_bus("lockstep", period=ts, seed=SEED, mode=mode)
+    return make(), world
+
+
+def _link(mode: str, endpoint: object) -> BodyLink:
+    tr = MemoryTransport(endpoint)  # type: ignore[arg-type]
+    if mode == "cm5":
+        return CM5Link(CM5PoseClient(tr, 18, latency=0.0))
+    return DynamixelLink(Bus(tr, retries=0), IDS)
+
+
+def _direct(ctrl: object, duration: float) -> tuple[PoseLoopResult, HumanoidPlant]:
+    plant = HumanoidPlant(seed=SEED)
+    return run_pose_loop(plant, ctrl, duration), plant  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("mode", "ts"), [("dynamixel", 0.01), ("cm5", 0.02)])
+def test_lockstep_equals_the_direct_loop(mode: str, ts: float, tmp_path: Path) -> None:
+    duration = 0.6
+    ctrl = Probe(ts, duration)
+    ref, plant = _direct(ctrl, duration)
+    endpoint, world = _world(mode, ts)
+    rep = BodyRunner(_link(mode, endpoint), ctrl, world.plant.robot, pace=False).run(
+        duration, tmp_path / "run.csv"
+    )
+    assert rep.ok and rep.torque_off == "held" and rep.cycles == len(ref.t) == round(duration / ts)
+    # the true state at every SYNC WRITE, and at the end
+    np.testing.assert_allclose(np.array(world.samples), ref.state, rtol=0, atol=TOL)
+    d = world.plant.data
+    np.testing.assert_allclose([world.plant.t, *d.qpos, *d.qvel], ref.final_state, rtol=0, atol=TOL)
+    # what was measured and written, cycle by cycle
+    cols, stop = read_log(tmp_path / "run.csv")
+    assert stop.startswith("completed")
+    pos = np.column_stack([cols[f"pos_{i}"] for i in IDS])
+    np.testing.assert_array_equal(pos, ref.ticks)
+    np.testing.assert_array_equal(np.column_stack([cols[f"goal_{i}"] for i in IDS]), ref.goal)
+    assert np.array_equal(cols["torque"].astype(bool), ref.torque) and not ref.torque[-1]
+    assert rep.final_ticks == tuple(plant.present_ticks()[i] for i in IDS)
+    # the probe did move the arms, and the registers it wrote are the servos'
+    assert np.ptp(ref.ticks[:, 0]) > 100
+    slope = world.servos[0].get("cw_compliance_slope")
+    assert slope == round(plant.servos.cw_slope[0] / RAD_PER_TICK) != 32
+    assert world.servos[0].get("torque_enable") == 0
+
+
+class _Drop:
+    """An endpoint whose answers are lost after ``after`` requests (the line cut one way);
+    what it is sent still reaches the servos."""
+
+    def __init__(self, inner: object, after: int) -> None:
+        self.inner = inner
+        self.after = after
+        self.fed = 0
+
+    def feed(self, data: bytes) -> list[object]:
+        out = self.inner.feed(data)  # type: ignore[attr-defined]
+        self.fed += len(out)
+        return out if self.fed <= self.after else []
+
+    def expire(self) -> list[object]:
+        return []
+
+
+@pytest.mark.parametrize(
+    ("mode", "after", "torque"),
+    [("dynamixel", 19 * 3 + 100, "sent"), ("cm5", 10, "sent, unanswered")],
+)
+def test_torque_off_when_the_answers_stop(mode: str, after: int, torque: str) -> None:
+    endpoint, world = _world(mode, 0.02)
+    ctrl = open_loop_walk(VelocityCommand(0.1), 2.0, 0.02)
+    link = _link(mode, _Drop(endpoint, after))
+    if mode == "dynamixel":
+        link.bus.latency = 0.0  # type: ignore[attr-defined]
+    rep = BodyRunner(link, ctrl, world.plant.robot, pace=False).run(2.0)
+    assert rep.stop == "timeout" and "lost reply" in rep.reason
+    assert rep.torque_off.startswith(torque)
+    assert 0 < rep.cycles < 100
+    assert all(s.get("torque_enable") == 0 for s in world.servos)
+
+
+def test_the_pose_endpoint_refuses_a_corrupt_request_and_writes_nothing() -> None:
+    endpoint, world = _world("cm5", 0.02)
+    before = [s.get("goal_position") for s in world.servos]
+    req = bytearray(encode_pose_request([600] * 18))
+    req[5] ^= 0x01
+    (r,) = endpoint.feed(b"\x00\x42" + bytes(req))  # type: ignore[attr-defined]
+    assert r.data[2] & BAD_REQUEST
+    with pytest.raises(ProtocolError, match="arrived corrupt"):
+        decode_pose_reply(r.data, 18)
+    assert [s.get("goal_position") for s in world.servos] == before and world.held
+    (r,) = endpoint.feed(encode_control_request(POLL))  # type: ignore[attr-defined]
+    ans = decode_pose_reply(r.data, 18)
+    assert list(ans.positions) == [world.plant.present_ticks()[i] for i in IDS]
+    # the board's counts, through the relay: the second draw of a plant of the same seed
+    # (the refused request's answer read the board once too)
+    twin = HumanoidPlant(seed=SEED)
+    twin.read_imu()
+    imu = twin.read_imu()
+    assert ans.gyro_counts == tuple(imu.gyro_counts) and ans.accel == tuple(imu.accel_counts)
+
+
+def _open_loop(duration: float, ts: float) -> PoseLoopResult:
+    ctrl = open_loop_walk(VelocityCommand(0.2), duration, ts)
+    return _direct(ctrl, duration)[0]
+
+
+@pytest.mark.serial
+@pytest.mark.slow
+@pytest.mark.parametrize(("link", "ts"), [("dxl", 0.01), ("cm5", 0.02)])
+def test_pty_lockstep_run_walk_equals_the_direct_loop(link: str, ts: float, tmp_path: Path) -> None:
+    duration = 2.0
+    rec, log = tmp_path / "true.csv", tmp_path / "run.csv"
+    mode = ["--mode", "cm5", "--exchange", "pose"] if link == "cm5" else []
+    srv: Proc = start_server(
+        ["--robot", "humanoid", "--physics", "mujoco", "--clock", "lockstep", "--period", str(ts),
+         "--seed", str(SEED), "--record", str(rec), "--pty", str(tmp_path / "bus"), *mode]
+    )  # fmt: skip
+    try:
+        run = subprocess.run(
+            [*BIOLOID, "run", "walk", "--port", srv.address, "--link", link, "--rate",
+             str(1 / ts), "--duration", str(duration), "--lockstep", "--log", str(log),
+             "--latency", "0.5", "--json"],
+            capture_output=True, text=True, env=ENV, timeout=120,
+        )  # fmt: skip
+    finally:
+        assert srv.stop() == 0
+        srv.output()
+    assert run.returncode == 0, run.stderr
+    rep = json.loads(run.stdout)
+    assert rep["controller"] == "open-loop pattern" and rep["cycles"] == round(duration / ts)
+    ref = _open_loop(duration, ts)
+    true = np.loadtxt(rec, delimiter=",", skiprows=1, ndmin=2)
+    np.testing.assert_allclose(true, ref.state, rtol=0, atol=TOL)
+    cols, _ = read_log(log)
+    np.testing.assert_array_equal(np.column_stack([cols[f"pos_{i}"] for i in IDS]), ref.ticks)
+
+
+@pytest.mark.serial
+def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path) -> None:
+    log = tmp_path / "run.csv"
+    srv = start_server(
+        ["--robot", "humanoid", "--physics", "mujoco", "--clock", "lockstep", "--mode", "cm5",
+         "--exchange", "pose", "--period", "0.02", "--pty", str(tmp_path / "cm5")]
+    )  # fmt: skip
+    run = subprocess.Popen(
+        [*BIOLOID, "run", "walk", "--port", srv.address, "--link", "cm5", "--duration", "60",
+         "--log", str(log), "--latency", "0.5"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+    )  # fmt: skip
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            tmp = list(tmp_path.glob(".run.*.csv"))
+            if tmp and tmp[0].read_text(encoding="utf-8").count("\n") > 20:
+                break
+            time.sleep(0.05)
+        srv.proc.kill()
+        srv.proc.wait(10)
+        t_kill = time.monotonic()
+        rc = run.wait(30)
+        took = time.monotonic() - t_kill
+    finally:
+        if run.poll() is None:
+            run.kill()
+        srv.stop()
+        srv.output()
+    err = run.communicate(timeout=10)[1]
+    assert rc == 1, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: walk stopped: bus failed:"), err
+    assert "torque off: failed" in lines[0]
+    assert took < 5.0
+    cols, stop = read_log(log)
+    assert stop.startswith("bus-error: bus failed:") and "torque off: failed" in stop
+    n = len(cols["cycle"])
+    assert n > 20 and list(cols["cycle"]) == list(range(n))
+
+
+@pytest.mark.serial
+@pytest.mark.slow
+def test_free_running_through_the_realtime_cm5_cannot_beat_its_line(tmp_path: Path) -> None:
+    """Against a CM-5 whose RS-232 is paced at 57600 baud, a closed loop that waits for each
+    answer cannot run faster than the two frames' line time allows (64 Hz)."""
+    srv = start_server(
+        ["--robot", "humanoid", "--physics", "mujoco", "--clock", "realtime", "--realtime",
+         "--mode", "cm5", "--exchange", "pose", "--baud", "57600", "--pty", str(tmp_path / "c")]
+    )  # fmt: skip
+    try:
+        run = subprocess.run(
+            [*BIOLOID, "run", "walk", "--port", srv.address, "--link", "cm5", "--rate", "100",
+             "--duration", "2", "--lockstep", "--log", str(tmp_path / "run.csv"), "--json"],
+            capture_output=True, text=True, env=ENV, timeout=120,
+        )  # fmt: skip
+    finally:
+        srv.stop()
+        srv.output()
+    assert run.returncode == 0, run.stderr
+    lp = json.loads(run.stdout)["loop"]
+    bound = budget("cm5-pose", 57600, 18, overlap=False).rate
+    assert bound == pytest.approx(64.0)
+    assert lp["cycles"] == 200 and 0 < lp["rate"] <= bound * 1.001
+    cols, _ = read_log(tmp_path / "run.csv")
+    wall = cols["wall"]
+    assert lp["rate"] == pytest.approx((len(wall) - 1) / (wall[-1] - wall[0]), rel=1e-9)
