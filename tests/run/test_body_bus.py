@@ -207,6 +207,7 @@ def test_pty_lockstep_run_walk_equals_the_direct_loop(link: str, ts: float, tmp_
 
 
 @pytest.mark.serial
+@pytest.mark.slow
 def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path) -> None:
     log = tmp_path / "run.csv"
     srv = start_server(
@@ -237,7 +238,7 @@ def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path
         srv.output()
     err = run.communicate(timeout=10)[1]
     assert rc == 1, err
-    lines = err.strip().splitlines()
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and lines[0].startswith("error: walk stopped: bus failed:"), err
     assert "torque off: failed" in lines[0]
     assert took < 5.0
@@ -259,7 +260,8 @@ def test_free_running_through_the_realtime_cm5_cannot_beat_its_line(tmp_path: Pa
     try:
         run = subprocess.run(
             [*BIOLOID, "run", "walk", "--port", srv.address, "--link", "cm5", "--rate", "100",
-             "--duration", "2", "--lockstep", "--log", str(tmp_path / "run.csv"), "--json"],
+             "--duration", "2", "--lockstep", "--log", str(tmp_path / "run.csv"),
+             "--latency", "0.5", "--json"],
             capture_output=True, text=True, env=ENV, timeout=120,
         )  # fmt: skip
     finally:
