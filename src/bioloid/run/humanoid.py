@@ -80,7 +80,7 @@ class _ServoOnBody:
         p = self.world.plant
         k = self.k
         theta = float(p.shaft_angles()[k])
-        omega = float(p.robot.directions[k] * p.qd[k])
+        omega = float(self.world.directions[k] * p.qd[k])
         load = float(p.servos.torque[k]) / p.servos.params.max_torque
         return ServoState(
             position=theta,
@@ -136,6 +136,9 @@ class HumanoidWorld:
         self._steps = 0
         self.held = True
         self.samples: list[tuple[float, ...]] = []
+        self.directions = self.plant.robot.directions
+        """Each servo's direction sign, id order (the robot data's, looked up once)."""
+        self._pushed: list[ServoCommand | None] = [None] * len(self.plant.ids)
         self.servos = [
             VirtualAX12(sid, _ServoOnBody(self, k), supply_voltage=supply_voltage)
             for k, sid in enumerate(self.plant.ids)
@@ -163,8 +166,12 @@ class HumanoidWorld:
         self._steps += n
         if self.held:
             return
-        for s in self.servos:
-            self.plant.command(s.id, s.command())
+        pushed = self._pushed
+        for k, s in enumerate(self.servos):
+            cmd = s.command()  # the same object while the registers are unchanged
+            if cmd is not pushed[k]:
+                self.plant.command(s.id, cmd)
+                pushed[k] = cmd
         self.plant.step(n * self.h)
 
 
