@@ -275,3 +275,50 @@ def test_free_running_through_the_realtime_cm5_cannot_beat_its_line(tmp_path: Pa
     cols, _ = read_log(tmp_path / "run.csv")
     wall = cols["wall"]
     assert lp["rate"] == pytest.approx((len(wall) - 1) / (wall[-1] - wall[0]), rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["run", "walk", "--port", "/nonexistent/p", "--link", "usb"],
+            "--link 'usb': expected dxl or cm5",
+        ),
+        (
+            ["run", "walk", "--port", "/nonexistent/p", "--rate", "0"],
+            "--rate 0.0: expected a positive",
+        ),
+        (
+            ["bus", "serve", "--mode", "cm5", "--exchange", "pose", "--pty", "/nonexistent/p"],
+            "--exchange pose relays the humanoid's servos and sensor board",
+        ),
+        (
+            ["bus", "serve", "--seed", "3", "--pty", "/nonexistent/p"],
+            "--seed is for --robot humanoid",
+        ),
+    ],
+)
+def test_bad_walk_and_serve_options_are_one_line_errors(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from bioloid.cli.main import main
+
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0], err
+
+
+def test_budget_command_prints_the_pose_exchanges(capsys: pytest.CaptureFixture[str]) -> None:
+    from bioloid.cli.main import main
+
+    args = ["bus", "budget", "--baud", "57600", "--servos", "18", "--exchange", "cm5-pose"]
+    assert main([*args, "--exchange", "pose", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["budgets"]
+    assert [(r["exchange"], r["bytes_per_cycle"]) for r in rows] == [
+        ("cm5-pose", 50),
+        ("pose", 378),
+    ]
+    assert rows[0]["rate"] == pytest.approx(115.2)
+    assert main([*args, "--no-overlap", "--slopes", "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)["budgets"]
+    assert row["bytes_per_cycle"] == 108 and row["rate"] == pytest.approx(57600 / 1080)
