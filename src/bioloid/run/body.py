@@ -13,9 +13,11 @@ Two links carry the same loop:
     slopes if any); its answer, every position and the IMU after the goals took effect, is
     the next cycle's measurement. The first measurement is a POLL.
 
-Each cycle ``k`` (one every ``ts``, absolute deadlines; back to back with ``pace=False``, for a
-lockstep bus): the measurement (:func:`bioloid.simulation.bodyloop.body_measurement`, the same
-conversion as the direct loop), ``controller.compute(k·ts, ...)``, the goals and slopes in
+Each cycle ``k`` (one every ``ts``, absolute deadlines; a cycle a whole period late resumes on
+the next free slot, the missed ones counted, so that the controller's ``k·ts`` keeps to the wall
+clock; back to back with ``pace=False``, for a lockstep bus): the measurement
+(:func:`bioloid.simulation.bodyloop.body_measurement`, the same conversion as the direct
+loop), ``controller.compute(k·ts, ...)``, the goals and slopes in
 ticks (:func:`~bioloid.simulation.bodyloop.goal_ticks`,
 :func:`~bioloid.simulation.bodyloop.slope_ticks`), the link's write, a CSV row. Against
 ``bioloid bus serve --robot humanoid --physics mujoco --clock lockstep`` (either mode), the
@@ -268,7 +270,7 @@ class BodyRunReport:
     cycles
         Cycles whose command went out.
     duration
-        Time the commands covered (s): cycles · ts.
+        Time the commands covered (s): (cycles + missed slots) · ts.
     loop
         Achieved rate, period and jitter percentiles, round trip (None under 2 cycles).
     torque_off
@@ -384,7 +386,7 @@ class BodyRunner:
         lats: list[float] = []
         stop, reason = "completed", ""
         last: tuple[int, ...] = ()
-        cycles = 0
+        cycles = missed = 0
         try:
             self.link.setup()
             first = self.link.sense()
@@ -394,10 +396,20 @@ class BodyRunner:
             self.controller.compute(0.0, self.measurement(0.0, first))
             self.controller.reset()
             t0 = time.monotonic()
-            for k in range(n):
+            k = 0  # the slot: cycle k runs at t0 + k·ts and shows the controller t = k·ts
+            while k < n:
                 if flag:
                     raise _Stop(flag["signal"], f"stopped by {flag['signal'].upper()}")
                 if self.pace:
+                    late = time.monotonic() - (t0 + k * self.period)
+                    if late > self.period and k > 0:
+                        # a whole period late: resume on the next free slot, so that the
+                        # controller's time keeps to the wall clock (as bus.run_loop does)
+                        skip = min(math.ceil(late / self.period), n - k)
+                        missed += skip
+                        k += skip
+                        if k >= n:
+                            break
                     sleep_until(t0 + k * self.period, time)
                 s = time.monotonic()
                 t = k * self.period
@@ -419,8 +431,10 @@ class BodyRunner:
                     row += [*r.accel, *goals.tolist(), int(cmd.torque)]
                     fh.write(",".join(repr(v) for v in row) + "\n")
                     fh.flush()
+                k += 1
             last = self.link.sense().ticks  # the positions at the end, n·ts
-            reason = f"ran {cycles} cycles ({cycles * self.period:g} s)"
+            skipped = f", {missed} slots missed" if missed else ""
+            reason = f"ran {cycles} cycles ({(cycles + missed) * self.period:g} s{skipped})"
         except _Stop as exc:
             stop, reason = exc.stop, exc.reason
         except BusTimeoutError as exc:
@@ -439,7 +453,7 @@ class BodyRunner:
                 fh.write(f"# stop: error: {exc!r}; torque off: {torque}\n")
             raise
         torque = "held" if stop == "completed" else self.link.torque_off()
-        loop = loop_statistics(starts, lats, self.rate) if len(starts) >= 2 else None
+        loop = loop_statistics(starts, lats, self.rate, missed) if len(starts) >= 2 else None
         if fh is not None:
             fh.write(f"# stop: {stop}: {reason}; torque off: {torque}\n")
             fh.flush()
@@ -449,7 +463,7 @@ class BodyRunner:
             reason=reason,
             link=self.link.name,
             cycles=cycles,
-            duration=cycles * self.period,
+            duration=(cycles + missed) * self.period,
             loop=loop,
             torque_off=torque,
             final_ticks=tuple(int(v) for v in np.asarray(last, dtype=np.int64)),
