@@ -323,3 +323,32 @@ def test_budget_command_prints_the_pose_exchanges(capsys: pytest.CaptureFixture[
     assert main([*args, "--no-overlap", "--slopes", "--json"]) == 0
     (row,) = json.loads(capsys.readouterr().out)["budgets"]
     assert row["bytes_per_cycle"] == 108 and row["rate"] == pytest.approx(57600 / 1080)
+
+
+@pytest.mark.serial
+@pytest.mark.slow
+def test_pose_stream_through_the_realtime_cm5_reaches_its_budget(tmp_path: Path) -> None:
+    """Two pose requests kept ahead (eq. 2.1's condition): the 50-byte answers fill the
+    57600-baud line, 115.2 Hz."""
+    from bioloid.bus import SerialTransport, run_pose_stream
+
+    srv = start_server(
+        ["--robot", "humanoid", "--physics", "mujoco", "--clock", "realtime", "--realtime",
+         "--mode", "cm5", "--exchange", "pose", "--baud", "57600", "--pty", str(tmp_path / "c")]
+    )  # fmt: skip
+    tr = SerialTransport(srv.address, 57600)
+    try:
+        client = CM5PoseClient(tr, 18, latency=0.5)
+        client.send_poll()
+        goals = list(client.receive().positions)
+        rep = run_pose_stream(client, goals, 230, pipeline=2)  # ≈ 2 s
+    finally:
+        tr.close()
+        srv.stop()
+        srv.output()
+    bound = budget("cm5-pose", 57600, 18).rate
+    assert bound == pytest.approx(115.2)
+    # the median period (robust to a loaded machine's stalls) is the line's; the line is
+    # never beaten: every answer's 50 bytes cross it after the first request went out
+    assert 1.0 / rep.period_p50 == pytest.approx(bound, rel=0.02)
+    assert rep.cycles / rep.elapsed < bound

@@ -6,7 +6,14 @@ from __future__ import annotations
 from bioloid.bus.budget import Budget, budget
 from bioloid.bus.client import Bus, BusStats, ScanResult
 from bioloid.bus.cm5 import CM5Client, CM5Endpoint, CM5Sample
-from bioloid.bus.loop import LoopReport, loop_statistics, run_cm5_stream, run_loop, sleep_until
+from bioloid.bus.loop import (
+    LoopReport,
+    loop_statistics,
+    run_cm5_stream,
+    run_loop,
+    run_pose_stream,
+    sleep_until,
+)
 from bioloid.bus.server import BusServer, LinePacer
 from bioloid.bus.state import EepromStore
 from bioloid.bus.transport import MemoryTransport, SerialTransport, Transport
@@ -36,5 +43,6 @@ __all__ = [
     "loop_statistics",
     "run_cm5_stream",
     "run_loop",
+    "run_pose_stream",
     "sleep_until",
 ]

@@ -11,6 +11,7 @@ from typing import Protocol
 import numpy as np
 
 from bioloid.bus.cm5 import CM5Client
+from bioloid.bus.cm5pose import CM5PoseClient
 from bioloid.errors import InputError
 
 
@@ -191,6 +192,23 @@ def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopRep
     With one request ahead the PC's 2 bytes overlap the previous answer (full-duplex RS-232)
     and the rate approaches eq. 2.1's bound. Latency is request sent → its answer received.
     """
+    return _stream(client.send, client.receive, cycles, pipeline)
+
+
+def run_pose_stream(
+    client: CM5PoseClient, goals: Sequence[int], cycles: int, pipeline: int = 1
+) -> LoopReport:
+    """Free-run the CM-5's pose exchange (:mod:`bioloid.bus.cm5pose`): the pose ``goals``
+    (ticks) sent over and over with ``pipeline`` requests kept ahead of the answers, as
+    :func:`run_cm5_stream` does for eq. 2.1's exchange (its bound: ``cm5-pose``, 115.2 Hz
+    for 18 servos at 57600 baud)."""
+    g = list(goals)
+    return _stream(lambda: client.send_pose(g), client.receive, cycles, pipeline)
+
+
+def _stream(
+    send: Callable[[], object], receive: Callable[[], object], cycles: int, pipeline: int
+) -> LoopReport:
     if not isinstance(cycles, int) or cycles < 2:
         raise InputError(f"cycles must be an integer >= 2, got {cycles!r}")
     if not isinstance(pipeline, int) or not 0 <= pipeline <= 8:
@@ -199,13 +217,12 @@ def run_cm5_stream(client: CM5Client, cycles: int, pipeline: int = 1) -> LoopRep
     got: list[float] = []
     for _ in range(min(cycles, pipeline + 1)):
         sent.append(time.monotonic())
-        client.send()
-    for k in range(cycles):
-        client.receive()
+        send()
+    for _ in range(cycles):
+        receive()
         got.append(time.monotonic())
         if len(sent) < cycles:
             sent.append(time.monotonic())
-            client.send()
-        del k
+            send()
     lat = [g - s for g, s in zip(got, sent, strict=True)]
     return loop_statistics(got, lat, None, elapsed=got[-1] - sent[0])

@@ -24,6 +24,7 @@ from bioloid.bus import (
     budget,
     run_cm5_stream,
     run_loop,
+    run_pose_stream,
 )
 from bioloid.bus.server import MAX_CLIENTS, MAX_OUTPUT
 from bioloid.cli.common import console, emit_json
@@ -450,7 +451,9 @@ def register(app: typer.Typer) -> None:
         ),
         cycles: int = typer.Option(500, "--cycles", help="Cycles to run."),
         exchange: str = typer.Option(
-            "dynamixel", "--exchange", help="dynamixel (sync write + reads) or cm5."
+            "dynamixel",
+            "--exchange",
+            help="dynamixel (sync write + reads), cm5, or cm5-pose (the humanoid's pose exchange).",
         ),
         baud: int | None = typer.Option(
             None, "--baud", help="Line speed (default 1000000; cm5 57600)."
@@ -480,6 +483,21 @@ def register(app: typer.Typer) -> None:
                     rep = run_loop(lambda k: client.transact(), cycles, rate)
             finally:
                 tr.close()
+        elif exchange == "cm5-pose":
+            from bioloid.bus.cm5pose import CM5PoseClient
+
+            line = baud or 57600
+            tr = SerialTransport(port, line)
+            try:
+                pose = CM5PoseClient(tr, len(id_list), baud=line)
+                pose.send_poll()
+                goals = list(pose.receive().positions)  # hold the pose it stands in
+                if rate == 0:
+                    rep = run_pose_stream(pose, goals, cycles, pipeline)
+                else:
+                    rep = run_loop(lambda k: (pose.send_pose(goals), pose.receive()), cycles, rate)
+            finally:
+                tr.close()
         elif exchange == "dynamixel":
             line = baud or 1_000_000
             with _bus(port, line) as bus:
@@ -492,7 +510,7 @@ def register(app: typer.Typer) -> None:
 
                 rep = run_loop(step, cycles, rate)
         else:
-            raise InputError(f"--exchange {exchange!r}: expected dynamixel or cm5")
+            raise InputError(f"--exchange {exchange!r}: expected dynamixel, cm5 or cm5-pose")
         out = asdict(rep) | {"exchange": exchange, "baud": line, "servos": len(id_list)}
         if json_out:
             emit_json(out)
