@@ -491,11 +491,16 @@ def register(app: typer.Typer) -> None:
             try:
                 pose = CM5PoseClient(tr, len(id_list), baud=line)
                 pose.send_poll()
-                goals = list(pose.receive().positions)  # hold the pose it stands in
+                held = list(pose.receive().positions)  # hold the pose it stands in
+
+                def exchange_pose(k: int) -> None:
+                    pose.send_pose(held)
+                    pose.receive()
+
                 if rate == 0:
-                    rep = run_pose_stream(pose, goals, cycles, pipeline)
+                    rep = run_pose_stream(pose, held, cycles, pipeline)
                 else:
-                    rep = run_loop(lambda k: (pose.send_pose(goals), pose.receive()), cycles, rate)
+                    rep = run_loop(exchange_pose, cycles, rate)
             finally:
                 tr.close()
         elif exchange == "dynamixel":
