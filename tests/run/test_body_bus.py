@@ -114,6 +114,41 @@ def test_lockstep_equals_the_direct_loop(mode: str, ts: float, tmp_path: Path) -
     assert world.servos[0].get("torque_enable") == 0
 
 
+class OneBehind:
+    """The direct loop's view of ``--ahead 2``: the controller is shown the measurement of
+    one sample before (the first one twice), under the current time."""
+
+    def __init__(self, inner: Probe) -> None:
+        self.inner = inner
+        self.ts = inner.ts
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.seen: list[BodyMeasurement] = []
+
+    def compute(self, t: float, meas: BodyMeasurement) -> PoseCommand:
+        self.seen.append(meas)
+        m = self.seen[max(0, len(self.seen) - 2)]
+        return self.inner.compute(t, BodyMeasurement(t, m.q, m.gyro, m.accel))
+
+
+def test_two_requests_ahead_is_the_direct_loop_one_sample_behind() -> None:
+    ts, duration = 0.02, 0.6
+    ref, plant = _direct(OneBehind(Probe(ts, duration)), duration)
+    endpoint, world = _world("cm5", ts)
+    link = CM5Link(CM5PoseClient(MemoryTransport(endpoint), 18, latency=0.0), ahead=2)  # type: ignore[arg-type]
+    rep = BodyRunner(link, Probe(ts, duration), world.plant.robot, pace=False).run(duration)
+    assert rep.ok and rep.cycles == len(ref.t)
+    np.testing.assert_allclose(np.array(world.samples), ref.state, rtol=0, atol=TOL)
+    assert rep.final_ticks == tuple(plant.present_ticks()[i] for i in IDS)
+    # and it is not the one-ahead run
+    endpoint1, world1 = _world("cm5", ts)
+    BodyRunner(_link("cm5", endpoint1), Probe(ts, duration), world1.plant.robot, pace=False).run(
+        duration
+    )
+    assert np.abs(np.array(world1.samples) - ref.state).max() > 1e-3
+
+
 class _Drop:
     """An endpoint whose answers are lost after ``after`` requests (the line cut one way);
     what it is sent still reaches the servos."""

@@ -77,6 +77,12 @@ def register(app: typer.Typer) -> None:
         rate: float | None = typer.Option(
             None, "--rate", help="Loop rate (Hz; default 100, cm5 50)."
         ),
+        ahead: int = typer.Option(
+            1,
+            "--ahead",
+            help="cm5: pose requests in flight (2: the controller a sample behind, the line's "
+            "115 Hz instead of the round trip's 64 Hz).",
+        ),
         lockstep: bool = typer.Option(
             False,
             "--lockstep",
@@ -112,6 +118,8 @@ def register(app: typer.Typer) -> None:
         line = baud if baud is not None else (57600 if link == "cm5" else 1_000_000)
         hz = rate if rate is not None else (50.0 if link == "cm5" else 100.0)
         _check(link, hz, duration, line, board_id)
+        if ahead not in (1, 2) or (ahead != 1 and link != "cm5"):
+            raise InputError(f"--ahead {ahead!r}: expected 1, or 2 with --link cm5")
         command = VelocityCommand(vx, vy, math.radians(yaw_rate))
         ctrl = WALK_CONTROLLER(command, duration, 1.0 / hz)
         if log is not None:
@@ -122,7 +130,7 @@ def register(app: typer.Typer) -> None:
             body: BodyLink
             if link == "cm5":
                 client = CM5PoseClient(transport, len(robot.servo_ids), baud=line, latency=latency)
-                body = CM5Link(client)
+                body = CM5Link(client, ahead)
             else:
                 bus = Bus(transport, baud=line, retries=retries, latency=latency)
                 body = DynamixelLink(bus, robot.servo_ids, board_id)

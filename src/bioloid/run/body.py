@@ -92,6 +92,10 @@ class BodyLink(Protocol):
         """Write this cycle's command."""
         ...
 
+    def finish(self) -> BodyReading:
+        """The state after the last command (the run completed)."""
+        ...
+
     def torque_off(self) -> str:
         """Torque Enable = 0 on every servo (best effort): ``"sent"`` or why not."""
         ...
@@ -173,6 +177,10 @@ class DynamixelLink:
             }
             self.bus.sync_write_bytes(SLOPE_ADDRESS, 4, data)
 
+    def finish(self) -> BodyReading:
+        """The reads once more: the state after the last command."""
+        return self.sense()
+
     def torque_off(self) -> str:
         """Broadcast Torque Enable = 0."""
         return _sent(lambda: self.bus.broadcast_write("torque_enable", 0, raw=True))
@@ -181,64 +189,80 @@ class DynamixelLink:
 class CM5Link:
     """The PC on the CM-5's pose exchange (see the module docstring).
 
-    One request is kept ahead of its answer, as eq. 2.1 assumes: a cycle's pose request goes
-    out, and its answer (the state after that pose) is received at the start of the next
-    cycle, so the answer's line time overlaps the wait for the next deadline.
+    Requests are kept ahead of their answers, as eq. 2.1 assumes. ``ahead=1``: a cycle's pose
+    request goes out and its answer (the state after that pose) is read at the start of the
+    next cycle, so the answer's line time overlaps the wait for the next deadline; the
+    controller sees the state one period after its last command, as in the direct loop, and a
+    cycle must hold both frames (64 Hz at 57600 baud). ``ahead=2``: the answer is read one
+    cycle later still; the controller sees the state of one period before (one sample more of
+    delay), and only the longer frame limits the rate (115.2 Hz).
 
     Parameters
     ----------
     client
         The pose exchange's client (its ``n_servos`` the robot's 18).
+    ahead
+        Requests in flight before the loop waits for an answer: 1 or 2.
     """
 
     name = "cm5"
 
-    def __init__(self, client: CM5PoseClient) -> None:
+    def __init__(self, client: CM5PoseClient, ahead: int = 1) -> None:
+        if ahead not in (1, 2):
+            raise InputError(f"--ahead {ahead!r}: expected 1 or 2 requests in flight")
         self.client = client
-        self._pending = False
+        self.ahead = ahead
+        self._pending = 0
         self._last: BodyReading | None = None
 
     def _receive(self) -> BodyReading:
         reply = self.client.receive()
-        self._pending = False
-        accel = reply.accel
-        self._last = BodyReading(tuple(reply.positions), reply.gyro_counts, accel)
+        self._pending = max(0, self._pending - 1)
+        self._last = BodyReading(tuple(reply.positions), reply.gyro_counts, reply.accel)
         return self._last
 
     def setup(self) -> None:
         """Nothing to set: the relay answers the first POLL."""
-        self._pending = False
+        self._pending = 0
         self._last = None
 
     def sense(self) -> BodyReading:
-        """The answer of the last pose (a POLL the first time)."""
-        if self._pending:
-            return self._receive()
+        """The newest answer once fewer than ``ahead`` requests are in flight (a POLL the
+        first time)."""
         if self._last is None:
             self.client.reset_input_buffer()
             self.client.send_poll()
-            return self._receive()
+            self._pending = 1
+            self._receive()
+        while self._pending >= self.ahead:
+            self._receive()
+        assert self._last is not None
         return self._last
 
+    def finish(self) -> BodyReading:
+        """Every answer still in flight read: the state after the last pose."""
+        while self._pending:
+            self._receive()
+        return self.sense()
+
     def actuate(self, goals: IntArray, slopes: IntArray | None, torque: bool) -> None:
-        """Send one pose request (its answer is the next measurement)."""
-        if self._pending:
-            raise InputError("the CM-5 link keeps one request ahead: sense() before actuate()")
+        """Send one pose request (its answer is a later cycle's measurement)."""
+        if self._pending >= self.ahead:
+            raise InputError(f"the CM-5 link keeps {self.ahead} request(s) ahead: sense() first")
         self.client.send_pose(
             [int(v) for v in goals],
             torque=torque,
             slopes=None if slopes is None else [int(v) for v in slopes],
         )
-        self._pending = True
+        self._pending += 1
 
     def torque_off(self) -> str:
-        """LIMP: Torque Enable = 0 on every servo; ``"sent"`` once it is answered."""
+        """LIMP: Torque Enable = 0 on every servo; ``"sent"`` once the CM-5 answers."""
         state = _sent(self.client.send_limp)
         if state != "sent":
             return state
-        self._pending = False
         why = ""
-        for _ in range(2):  # a pending pose's answer may come first
+        for _ in range(self._pending + 1):  # the poses' answers in flight come first
             try:
                 self.client.receive()
             except ProtocolError:
@@ -249,6 +273,7 @@ class CM5Link:
                 why = f"the port failed: {exc}"
             else:
                 return "sent"
+        self._pending = 0
         return f"sent, unanswered ({why})"
 
 
@@ -432,7 +457,7 @@ class BodyRunner:
                     fh.write(",".join(repr(v) for v in row) + "\n")
                     fh.flush()
                 k += 1
-            last = self.link.sense().ticks  # the positions at the end, n·ts
+            last = self.link.finish().ticks  # the positions at the end, n·ts
             skipped = f", {missed} slots missed" if missed else ""
             reason = f"ran {cycles} cycles ({(cycles + missed) * self.period:g} s{skipped})"
         except _Stop as exc:
