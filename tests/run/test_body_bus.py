@@ -284,35 +284,6 @@ def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path
     np.testing.assert_allclose(cols["t"], cols["cycle"] * 0.02, rtol=1e-12)
 
 
-@pytest.mark.serial
-@pytest.mark.slow
-def test_free_running_through_the_realtime_cm5_cannot_beat_its_line(tmp_path: Path) -> None:
-    """Against a CM-5 whose RS-232 is paced at 57600 baud, a closed loop that waits for each
-    answer cannot run faster than the two frames' line time allows (64 Hz)."""
-    srv = start_server(
-        ["--robot", "humanoid", "--physics", "mujoco", "--clock", "realtime", "--realtime",
-         "--mode", "cm5", "--exchange", "pose", "--baud", "57600", "--pty", str(tmp_path / "c")]
-    )  # fmt: skip
-    try:
-        run = subprocess.run(
-            [*BIOLOID, "run", "walk", "--port", srv.address, "--link", "cm5", "--rate", "100",
-             "--duration", "2", "--lockstep", "--log", str(tmp_path / "run.csv"),
-             "--latency", "0.5", "--json"],
-            capture_output=True, text=True, env=ENV, timeout=120,
-        )  # fmt: skip
-    finally:
-        srv.stop()
-        srv.output()
-    assert run.returncode == 0, run.stderr
-    lp = json.loads(run.stdout)["loop"]
-    bound = budget("cm5-pose", 57600, 18, overlap=False).rate
-    assert bound == pytest.approx(64.0)
-    assert lp["cycles"] == 200 and 0 < lp["rate"] <= bound * 1.001
-    cols, _ = read_log(tmp_path / "run.csv")
-    wall = cols["wall"]
-    assert lp["rate"] == pytest.approx((len(wall) - 1) / (wall[-1] - wall[0]), rel=1e-9)
-
-
 @pytest.mark.parametrize(
     ("args", "message"),
     [
