@@ -12,6 +12,7 @@ from bioloid.bus.loop import (
     loop_statistics,
     run_cm5_stream,
     run_loop,
+    run_pose_stream,
     sleep_until,
 )
 from bioloid.bus.server import BusServer, LinePacer
@@ -44,5 +45,6 @@ __all__ = [
     "loop_statistics",
     "run_cm5_stream",
     "run_loop",
+    "run_pose_stream",
     "sleep_until",
 ]

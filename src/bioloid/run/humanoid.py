@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from bioloid import units
+from bioloid.bus.cm5pose import ACCEL_X, ACCEL_Y, ACCEL_Z, PITCH_RATE, ROLL_RATE, CM5PoseEndpoint
 from bioloid.bus.physics import (
     BOARD_ID,
     DeviceClocks,
@@ -37,10 +38,9 @@ from bioloid.bus.physics import (
 )
 from bioloid.bus.virtual import VirtualAX12, VirtualBus
 from bioloid.errors import InputError
-from bioloid.servo.interface import ServoState
+from bioloid.servo.interface import ServoCommand, ServoState
 from bioloid.simulation.humanoid import HumanoidPlant, Start
 
-ROLL_RATE, ACCEL_X, ACCEL_Y, ACCEL_Z, PITCH_RATE = 32, 26, 28, 30, 38
 HUMANOID_BOARD_TABLE: tuple[tuple[int, int, str, str], ...] = (
     (26, 2, "R", "accelerometer x (forward): int16 counts of 4 g/1024"),
     (28, 2, "R", "accelerometer y (up): int16 counts"),
@@ -52,7 +52,12 @@ HUMANOID_BOARD_TABLE: tuple[tuple[int, int, str, str], ...] = (
 :data:`bioloid.bus.physics.BOARD_TABLE` (model number, id, return delay, status level)."""
 
 __all__ = [
+    "ACCEL_X",
+    "ACCEL_Y",
+    "ACCEL_Z",
     "HUMANOID_BOARD_TABLE",
+    "PITCH_RATE",
+    "ROLL_RATE",
     "HumanoidBoard",
     "HumanoidWorld",
     "humanoid_bus",
@@ -73,7 +78,7 @@ class _ServoOnBody(WorldServoModel["HumanoidWorld"]):
         p = self.world.plant
         k = self.k
         theta = float(p.shaft_angles()[k])
-        omega = float(p.robot.directions[k] * p.qd[k])
+        omega = float(self.world.directions[k] * p.qd[k])
         load = float(p.servos.torque[k]) / p.servos.params.max_torque
         return ServoState(
             position=theta,
@@ -128,6 +133,9 @@ class HumanoidWorld:
         self.clocks = DeviceClocks(self.h)
         self.held = True
         self.samples: list[tuple[float, ...]] = []
+        self.directions = self.plant.robot.directions
+        """Each servo's direction sign, id order (the robot data's, looked up once)."""
+        self._pushed: list[ServoCommand | None] = [None] * len(self.plant.ids)
         self.servos = [
             VirtualAX12(sid, _ServoOnBody(self, k), supply_voltage=supply_voltage)
             for k, sid in enumerate(self.plant.ids)
@@ -152,8 +160,12 @@ class HumanoidWorld:
         self.clocks.steps += n
         if self.held:
             return
-        for s in self.servos:
-            self.plant.command(s.id, s.command())
+        pushed = self._pushed
+        for k, s in enumerate(self.servos):
+            cmd = s.command()  # the same object while the registers are unchanged
+            if cmd is not pushed[k]:
+                self.plant.command(s.id, cmd)
+                pushed[k] = cmd
         self.plant.step(n * self.h)
 
 
@@ -173,8 +185,15 @@ def humanoid_bus(
     start: str = "standing",
     voltage: float = 10.0,
     record: str | None = None,
+    seed: int | None = None,
+    mode: str = "dynamixel",
 ) -> tuple[Callable[[], Any], Callable[[], None], str, HumanoidWorld]:
     """The humanoid behind ``bioloid bus serve --robot humanoid --physics mujoco``.
+
+    ``seed`` seeds the torso sensors' noise (``None``: fresh entropy); ``mode`` is
+    ``"dynamixel"`` (the PC on the servos' bus) or ``"cm5"`` (the CM-5 running the pose
+    exchange of :mod:`bioloid.bus.cm5pose`: the SYNC WRITE of each pose lets the world go
+    and, in lockstep, advances it one ``period``, as the Dynamixel endpoint's).
 
     Returns the endpoint factory for :class:`~bioloid.bus.BusServer`, a function to call when
     the server stops (writes ``record``: :func:`humanoid_csv`), a one-line description, and
@@ -188,13 +207,25 @@ def humanoid_bus(
         raise InputError(f"--period {period!r}: expected a positive number of seconds")
     if start not in ("standing", "prone", "supine"):
         raise InputError(f"--x0 {start!r}: the humanoid starts standing, prone or supine")
+    if mode not in ("dynamixel", "cm5"):
+        raise InputError(f"--mode {mode!r}: the humanoid is served in dynamixel or cm5 mode")
+    if seed is not None and not (isinstance(seed, int) and seed >= 0):
+        raise InputError(f"--seed {seed!r}: expected a non-negative integer")
     if record is not None:
         check_writable(Path(record))
     s: Start = start  # type: ignore[assignment]
-    world = HumanoidWorld(HumanoidPlant(start=s), supply_voltage=voltage)
+    world = HumanoidWorld(HumanoidPlant(start=s, seed=seed), supply_voltage=voltage)
     bus = VirtualBus(world.devices(), clock="lockstep" if clock == "lockstep" else "wall")
 
+    def after_sync_write() -> None:
+        world.release()
+        if bus.clock == "lockstep":
+            bus.advance(period)
+
     def make() -> Any:
+        if mode == "cm5":
+            ids = world.plant.ids
+            return CM5PoseEndpoint(bus, ids, world.board.id, after_sync_write)
         return PhysicsEndpoint(bus, world, period)
 
     def on_stop() -> None:
@@ -205,5 +236,6 @@ def humanoid_bus(
         f"the humanoid {start} on mujoco physics ({clock} clock"
         + (f", {1e3 * period:g} ms a SYNC WRITE" if clock == "lockstep" else "")
         + f"): AX-12 ids 1-18, sensor board id {world.board.id}"
+        + (", behind the CM-5's pose exchange" if mode == "cm5" else "")
     )
     return make, on_stop, what, world
