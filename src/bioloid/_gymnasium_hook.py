@@ -28,6 +28,10 @@ TARGET = "gymnasium"
 
 
 def _register() -> None:
+    if "bioloid.envs.registration" in sys.modules:
+        # bioloid.envs is being imported (its registration module imports Gymnasium, which
+        # is how we got here) or was: bioloid.envs registers the ids itself
+        return
     try:
         from bioloid.envs.registration import register_envs
 

@@ -87,3 +87,15 @@ def test_importing_gymnasium_loads_no_environment_module(tmp_path: Path) -> None
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "False"]
+
+
+def test_importing_bioloid_envs_first_registers_once_without_a_warning(tmp_path: Path) -> None:
+    """bioloid.envs imports Gymnasium itself: the hook must not re-enter its registration."""
+    out = fresh(
+        "import warnings\nwarnings.simplefilter('error')\n"
+        "import bioloid.envs, gymnasium\n"
+        "print('bioloid/Swingup-v0' in gymnasium.registry)\n",
+        tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True"]
