@@ -11,10 +11,12 @@ control problem
 
 over ``horizon`` samples, with P the DLQR's Riccati solution, so that without active
 limits the two laws coincide (the MPC's unconstrained solution *is* the DLQR). The QP is
-dense (inputs only, states condensed out) and solved by qpOASES through casadi's ``conic``
-interface: an exact active-set method (ProxQP and OSQP, at their tolerances, balanced fewer
-Monte Carlo samples). If the QP fails, the clipped DLQR law is used and counted in
-:attr:`fallbacks`.
+dense (inputs only, states condensed out) and solved by the compiled dual active-set method
+of :mod:`bioloid.control.qp` (Goldfarb–Idnani), exact like the qpOASES active sets it
+replaced (through casadi: the same decisions, ``tests/control/test_qp.py``; ProxQP and
+OSQP, at their tolerances, balanced fewer Monte Carlo samples). H is constant, so its
+factor is computed once; a solve costs O(n²) per active-set change, no per-step set-up.
+If the QP fails, the clipped DLQR law is used and counted in :attr:`fallbacks`.
 
 With ``soft`` = ρ > 0 the state limits become soft: one slack sⱼ ≥ 0 per constrained
 state, shared by the whole horizon, widens its bounds to [lower − sⱼ, upper + sⱼ], and
@@ -27,39 +29,20 @@ The torque limits stay hard.
 
 from __future__ import annotations
 
-import io
-import os
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager, redirect_stdout
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
+from bioloid.control.qp import OPTIMAL, inverse_cholesky, solve_qp
 from bioloid.errors import InputError, check_nonnegative
 from bioloid.units import FloatArray
 
-
-@contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence standard output, Python's and file descriptor 1, while qpOASES may print.
-
-    casadi routes its C++ output through ``sys.stdout``, the library may also write to the
-    descriptor directly; both are sent away for the duration.
-    """
-    sys.stdout.flush()
-    saved = os.dup(1)
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        with redirect_stdout(io.StringIO()):
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
+#: Solves between refactorisations of the QP's warm-started factors (0: every solve builds
+#: them anew from H's for the last active set; the updates' rounding, amplified by H's
+#: condition number of about 1e11, would otherwise move u by up to 2e-6 N·m over a run).
+QP_REFRESH = 0
 
 
 class ConstrainedLQR:
@@ -99,8 +82,6 @@ class ConstrainedLQR:
         x_upper: ArrayLike,
         soft: float = 0.0,
     ) -> None:
-        import casadi as ca
-
         a = np.asarray(A, dtype=float)
         b = np.asarray(B, dtype=float)
         q = np.asarray(Q, dtype=float)
@@ -173,19 +154,22 @@ class ConstrainedLQR:
         self._cl_inputs = -np.vstack([self.K @ m for m in path[:-1]])
         self.horizon = n
         self._nu = nu
-        self._ca = ca
-        self._hd = ca.DM(self._h)
-        self._ad = ca.DM(a_rows)
-        with _quiet_stdout():  # qpOASES's licence banner would land in --json output
-            self._qp: Any = ca.conic(
-                "mpc",
-                "qpoases",
-                {"h": self._hd.sparsity(), "a": self._ad.sparsity()},
-                {"error_on_fail": False, "printLevel": "none"},
-            )
+        self._rows = np.ascontiguousarray(a_rows, dtype=float)
+        self._j0 = inverse_cholesky(self._h)
+        self._max_iter = 50 * (self._h.shape[0] + self._rows.shape[0])
         #: Samples on which the QP was solved, and on which it failed (DLQR used).
         self.solves = 0
         self.fallbacks = 0
+        #: The last solve's constraints added and dropped, and the size of the active set
+        #: it leaves (with its factors) as the next solve's warm start.
+        self.qp_info = np.zeros(4, dtype=np.int64)
+        nz = self._h.shape[0]
+        self._jm, self._rr = np.zeros((nz, nz)), np.zeros((nz, nz))
+        self._active = np.zeros(nz, dtype=np.int64)
+
+    def reset(self) -> None:
+        """Forget the warm start (a new run's first QP starts cold)."""
+        self.qp_info[:] = 0
 
     def __call__(self, x: ArrayLike) -> FloatArray:
         """The input deviation for the state deviation ``x``."""
@@ -200,27 +184,62 @@ class ConstrainedLQR:
         ):
             return np.asarray(u_path[: self._nu])
         self.solves += 1
-        ca = self._ca
+        z = np.empty(self._h.shape[0])
+        g, lba, uba = self.qp_vectors(x0)
+        status = solve_qp(
+            self._j0, g, self._rows, lba, uba, self._lbz, self._ubz, z, self._max_iter,
+            self._jm, self._rr, self._active, self.qp_info, QP_REFRESH,
+        )  # fmt: skip
+        u = z[: self._nu * self.horizon]
+        if not (status == OPTIMAL and np.all(np.isfinite(u))):
+            self.fallbacks += 1
+            return np.asarray(np.clip(u_path[: self._nu], self.u_lower, self.u_upper))
+        return np.asarray(u[: self._nu])
+
+    def qp_vectors(self, x0: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The QP's linear term g and its rows' bounds lba, uba at the state ``x0``.
+
+        The QP is ½zᵀHz + gᵀz, lba ≤ A z ≤ uba, lbz ≤ z ≤ ubz with H, A, lbz, ubz fixed
+        (:meth:`qp_matrices`); z = (U, s).
+        """
         free = self._sphi @ x0
-        # qpOASES reports a failed homotopy ("QP is infeasible") on standard output whatever
-        # its printLevel, once a process has made more than one solver: it would land in a
-        # --json report (the failure is counted in `fallbacks` instead)
         g = np.concatenate([self._f @ x0, self._g_slack])
         # soft: the upper rows (Γ U − s) have no lower side, the lower rows (Γ U + s) no upper
         lba = np.concatenate([-self._open, self._xlo - free])
         uba = np.concatenate([self._xhi - free, self._open])
-        with _quiet_stdout():
-            sol = self._qp(
-                h=self._hd,
-                g=ca.DM(g),
-                a=self._ad,
-                lba=ca.DM(lba),
-                uba=ca.DM(uba),
-                lbx=ca.DM(self._lbz),
-                ubx=ca.DM(self._ubz),
-            )
-        u = np.asarray(sol["x"], dtype=float).reshape(-1)[: self._nu * self.horizon]
-        if not (self._qp.stats().get("success", False) and np.all(np.isfinite(u))):
-            self.fallbacks += 1
-            return np.asarray(np.clip(u_path[: self._nu], self.u_lower, self.u_upper))
-        return np.asarray(u[: self._nu])
+        return g, lba, uba
+
+    def qp_matrices(self) -> dict[str, FloatArray]:
+        """The QP's fixed parts: ``H``, ``A``, ``lbz``, ``ubz``, and ``J0`` (H's
+        :func:`~bioloid.control.qp.inverse_cholesky`); the compiled loop's copy of them."""
+        return {
+            "H": self._h,
+            "A": self._rows,
+            "lbz": self._lbz,
+            "ubz": self._ubz,
+            "J0": self._j0,
+        }
+
+    def law_arrays(self) -> dict[str, Any]:
+        """What :meth:`__call__` computes with, for the compiled loop: the DLQR's predicted
+        inputs and states (``cl_inputs``, ``cl_states``) and their bounds (``ulo``, ``uhi``,
+        ``xlo``, ``xhi``), the QP's vectors' parts (``F``, ``sphi``, ``g_slack``, ``n_open``:
+        the rows' open sides), the fallback's clip (``u_lower``, ``u_upper``),
+        ``max_iter``, ``refresh``, and :meth:`qp_matrices`."""
+        return {
+            "cl_inputs": self._cl_inputs,
+            "cl_states": self._cl_states,
+            "ulo": self._ulo,
+            "uhi": self._uhi,
+            "xlo": self._xlo,
+            "xhi": self._xhi,
+            "F": self._f,
+            "sphi": self._sphi,
+            "g_slack": self._g_slack,
+            "n_open": self._open.size,
+            "u_lower": self.u_lower,
+            "u_upper": self.u_upper,
+            "max_iter": self._max_iter,
+            "refresh": QP_REFRESH,
+            **self.qp_matrices(),
+        }

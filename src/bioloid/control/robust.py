@@ -393,11 +393,48 @@ class RobustBalance:
         """The last state estimate [q, q̇] (absolute q, rad and rad/s), as the law used it."""
         return np.asarray(np.concatenate([self.q_star, np.zeros(self.n)]) + self._kf.x)
 
+    def law_arrays(self) -> dict[str, Any]:
+        """What :meth:`compute` computes with, for the compiled loop
+        (:mod:`bioloid.simulation.batch_robust`): the flags ``kalman``, ``integral``,
+        ``compensate``; ``q_star``, ``u_star``, ``dx_fixed``, ``u_max``, ``tau_dz``,
+        ``smoothing``, ``ts``, ``act`` (the actuated joints); the filter's ``A``, ``B``,
+        ``C``, ``L``; the gain ``K``; and ``mpc``: the :class:`ConstrainedLQR` or ``None``.
+
+        Raises
+        ------
+        InputError
+            For a filter other than the constant-gain :class:`KalmanFilter` (a study's).
+        """
+        kf = self._kf
+        if type(kf) is not KalmanFilter:
+            raise InputError(f"the compiled loop runs the constant-gain Kalman filter, got {kf!r}")
+        return {
+            "kalman": self.kalman,
+            "integral": self.integral,
+            "compensate": self._compensate,
+            "q_star": self.q_star,
+            "u_star": self.u_star,
+            "dx_fixed": self._dx_fixed,
+            "u_max": self.u_max,
+            "tau_dz": self.tau_dz,
+            "smoothing": self.smoothing,
+            "ts": self.ts,
+            "act": self._act,
+            "A": kf.A,
+            "B": kf.B,
+            "C": kf.C,
+            "L": kf.L,
+            "K": self.K,
+            "mpc": self._mpc,
+        }
+
     def reset(self) -> None:
         """Forget the estimate, the integrators and the last input."""
         self._u_prev = np.zeros_like(self._u_prev)
         self._xi = np.zeros_like(self._xi)
         self._first = True
+        if self._mpc is not None:
+            self._mpc.reset()
 
     def compensate(self, u: ArrayLike) -> FloatArray:
         """Add the smoothed inverse of the dead zone to a torque request (N·m)."""

@@ -27,8 +27,7 @@ BALANCED, NONFINITE, COG, LIMIT, UNBOUNDED = 0, 1, 2, 3, 4
 
 
 @jit
-def instant(
-    k: int,
+def fall_rule(
     x: FloatArray,
     cog: FloatArray,
     fall_angle: float,
@@ -36,39 +35,14 @@ def instant(
     act: BoolArray,
     lower: FloatArray,
     upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    neg_k: FloatArray,
-    x_ref: FloatArray,
-    servo: FloatArray,
-    qm: FloatArray,
-    ucmd: FloatArray,
-    u: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    u_log: FloatArray,
-    uc_log: FloatArray,
-) -> tuple[int, float, bool]:  # pragma: no cover - compiled
-    """One control instant k of one sample, in ``simulate``'s order: the fall rule on the
-    true state ``x`` (2n), then the sensors, the controller and the actuators.
-
-    Returns (status, detail, saturated): ``BALANCED`` and the delivered torques in ``u``
-    (and ``ucmd``, the request; peak and Σu² updated, logged if ``record``), or how the run
-    ended, with the CoG angle (``COG``) or the joint (``LIMIT``) as detail; ``u`` is then
-    left as it was. ``cog``: (4, n) length, CoG along, across, mass of the fall rule's
-    chain; ``sens``: encoder on, gyro on, encoder step, speed step, gyro step, angle, rate
-    and gyro noise std; ``noise``: (samples, k) standard normals; ``servo``: (9, l) servo
-    flag, servos, slope, full scale, dead-zone units, max torque, quantise flag, the ideal
-    limit and the saturation limit.
-    """
+) -> tuple[int, float]:  # pragma: no cover - compiled
+    """The fall rule on the true state ``x`` (2n): ``BALANCED``, or ``NONFINITE``, ``COG``
+    (detail: the CoG angle) or ``LIMIT`` (detail: the joint). ``cog``: (4, n) length, CoG
+    along, across, mass of the fall rule's chain."""
     n = x.shape[0] // 2
-    nx = 2 * n
-    nl = ucmd.shape[0]
-    for j in range(nx):
+    for j in range(2 * n):
         if not math.isfinite(x[j]):
-            return NONFINITE, 0.0, False
+            return NONFINITE, 0.0
     # the fall rule's CoG: PlanarChain.com of the sample's chain
     a = 0.0
     px = 0.0
@@ -87,12 +61,28 @@ def instant(
         msum += cog[3, j]
     phi = math.atan2(cx / msum, cy / msum)
     if abs(phi) > fall_angle:
-        return COG, phi, False
+        return COG, phi
     if check_limits:
         for j in range(n):
             if act[j] and (x[j] < lower[j] or x[j] > upper[j]):
-                return LIMIT, float(j), False
-    # sensors (Sensors.measure): noise, encoders, gyro
+                return LIMIT, float(j)
+    return BALANCED, 0.0
+
+
+@jit
+def sense(
+    k: int,
+    x: FloatArray,
+    act: BoolArray,
+    sens: FloatArray,
+    gyro_link: int,
+    noise: FloatArray,
+    qm: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """``Sensors.measure`` at instant k into ``qm`` (2n): noise, encoders, gyro. ``sens``:
+    encoder on, gyro on, encoder step, speed step, gyro step, angle, rate and gyro noise
+    std; ``noise``: (samples, k) standard normals."""
+    n = x.shape[0] // 2
     enc_step, speed_step, gyro_step = sens[2], sens[3], sens[4]
     std_a, std_r, std_g = sens[5], sens[6], sens[7]
     col = 0
@@ -130,16 +120,29 @@ def instant(
         for j in range(1, gyro_link + 1):
             rest += qm[n + j]
         qm[n] = g - rest
-    # the controller: u = (−K)·(x̂ − x_ref)
-    for r in range(nl):
-        acc = 0.0
-        for j in range(nx):
-            acc += neg_k[r, j] * (qm[j] - x_ref[j])
-        ucmd[r] = acc
+
+
+@jit
+def actuate(
+    k: int,
+    ucmd: FloatArray,
+    servo: FloatArray,
+    u: FloatArray,
+    peak: FloatArray,
+    sumsq: FloatArray,
+    record: bool,
+    u_log: FloatArray,
+    uc_log: FloatArray,
+) -> tuple[int, bool]:  # pragma: no cover - compiled
+    """The actuators on the request ``ucmd``: ``UNBOUNDED`` if it is not finite, else
+    ``BALANCED``, the delivered torques in ``u`` (peak and Σu² updated, logged if
+    ``record``) and whether a request passed the saturation limit. ``servo``: (9, l) servo
+    flag, servos, slope, full scale, dead-zone units, max torque, quantise flag, the ideal
+    limit and the saturation limit."""
+    nl = ucmd.shape[0]
     for r in range(nl):
         if not math.isfinite(ucmd[r]):
-            return UNBOUNDED, 0.0, False
-    # the actuators
+            return UNBOUNDED, False
     for r in range(nl):
         if servo[0, r] != 0.0:
             nserv, slope, full = servo[1, r], servo[2, r], servo[3, r]
@@ -165,7 +168,53 @@ def instant(
         sumsq[r] += u[r] * u[r]
         if abs(ucmd[r]) > servo[8, r] + 1e-12:
             over = True
-    return BALANCED, 0.0, over
+    return BALANCED, over
+
+
+@jit
+def instant(
+    k: int,
+    x: FloatArray,
+    cog: FloatArray,
+    fall_angle: float,
+    check_limits: bool,
+    act: BoolArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    sens: FloatArray,
+    gyro_link: int,
+    noise: FloatArray,
+    neg_k: FloatArray,
+    x_ref: FloatArray,
+    servo: FloatArray,
+    qm: FloatArray,
+    ucmd: FloatArray,
+    u: FloatArray,
+    peak: FloatArray,
+    sumsq: FloatArray,
+    record: bool,
+    u_log: FloatArray,
+    uc_log: FloatArray,
+) -> tuple[int, float, bool]:  # pragma: no cover - compiled
+    """One control instant k of one sample with the linear law, in ``simulate``'s order:
+    :func:`fall_rule`, :func:`sense`, u = (−K)·(x̂ − x_ref), :func:`actuate`.
+
+    Returns (status, detail, saturated): ``BALANCED`` and the delivered torques in ``u``
+    (and ``ucmd``, the request), or how the run ended, with its detail; ``u`` is then left
+    as it was.
+    """
+    st, detail = fall_rule(x, cog, fall_angle, check_limits, act, lower, upper)
+    if st != BALANCED:
+        return st, detail, False
+    sense(k, x, act, sens, gyro_link, noise, qm)
+    nx = x.shape[0]
+    for r in range(ucmd.shape[0]):
+        acc = 0.0
+        for j in range(nx):
+            acc += neg_k[r, j] * (qm[j] - x_ref[j])
+        ucmd[r] = acc
+    st, over = actuate(k, ucmd, servo, u, peak, sumsq, record, u_log, uc_log)
+    return st, 0.0, over
 
 
 @jit
@@ -194,6 +243,58 @@ def mujoco_instant(
         for r in range(u.shape[0]):
             ctrl[r] = u[r]
     return st, detail, over
+
+
+@jit
+def plant_step(
+    x: FloatArray,
+    u: FloatArray,
+    tlim: FloatArray,
+    tmat: FloatArray,
+    h: float,
+    k_sub: int,
+    cp: FloatArray,
+    cq: FloatArray,
+    inertia: FloatArray,
+    hh: FloatArray,
+    vv: FloatArray,
+    damping: FloatArray,
+    s_inv_t: FloatArray,
+    uc: FloatArray,
+    tau: FloatArray,
+    scratch: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """The plant over one period: the torque clamp, T·u, ``k_sub`` RK4 steps of h."""
+    n = tau.shape[0]
+    nl = u.shape[0]
+    for r in range(nl):
+        uc[r] = min(max(u[r], -tlim[r]), tlim[r])
+    for j in range(n):
+        acc = 0.0
+        for r in range(nl):
+            acc += tmat[j, r] * uc[r]
+        tau[j] = acc
+    rk4_steps(x, tau, h, k_sub, cp, cq, inertia, hh, vv, damping, s_inv_t, scratch)
+
+
+@jit
+def finish(
+    st: int,
+    lst: int,
+    u: FloatArray,
+    sumsq: FloatArray,
+    record: bool,
+    u_log: FloatArray,
+    uc_log: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """A run that ended at instant ``lst`` > 0: that instant has no control action of its
+    own (``simulate``): the last one counts again."""  # fmt: skip
+    if st != BALANCED and lst > 0:
+        for r in range(u.shape[0]):
+            sumsq[r] += u[r] * u[r]
+            if record:
+                u_log[lst, r] = u_log[lst - 1, r]
+                uc_log[lst, r] = uc_log[lst - 1, r]
 
 
 @jit
@@ -269,25 +370,11 @@ def run_sample(
             sat += 1
         if k == n_samples:
             break
-        # the plant: clamp, T·u, k_sub RK4 steps of h
-        for r in range(nl):
-            uc[r] = min(max(u[r], -tlim[i, r]), tlim[i, r])
-        for j in range(n):
-            acc = 0.0
-            for r in range(nl):
-                acc += tmat[j, r] * uc[r]
-            tau[j] = acc
-        rk4_steps(
-            x, tau, h, k_sub, cp[i], cq[i], inertia[i], hh[i], vv[i], damping[i], s_inv_t,
-            scratch,
+        plant_step(
+            x, u, tlim[i], tmat, h, k_sub, cp[i], cq[i], inertia[i], hh[i], vv[i], damping[i],
+            s_inv_t, uc, tau, scratch,
         )  # fmt: skip
-    if st != BALANCED and lst > 0:
-        # the sample that ended the run has no control action of its own (simulate)
-        for r in range(nl):
-            sumsq[i, r] += u[r] * u[r]
-            if record:
-                u_log[i, lst, r] = u_log[i, lst - 1, r]
-                uc_log[i, lst, r] = uc_log[i, lst - 1, r]
+    finish(st, lst, u, sumsq[i], record, u_log[i], uc_log[i])
     status[i] = st
     last[i] = lst
     saturated[i] = sat

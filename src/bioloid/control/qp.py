@@ -1,0 +1,372 @@
+"""A dense, strictly convex QP solved exactly: the dual active-set method of Goldfarb and
+Idnani (1983), compiled (Numba), for the MPC of :mod:`bioloid.control.mpc`.
+
+    min ½ zᵀHz + gᵀz   s.t.  lba ≤ A z ≤ uba,  lbz ≤ z ≤ ubz      (H positive definite)
+
+The method starts at the unconstrained minimum −H⁻¹g and adds, one at a time, the most
+violated constraint, dropping those whose multiplier would turn negative; every iterate is
+dual feasible, so it stops at the optimum (or proves the QP infeasible) after finitely many
+steps, with no starting point to find. It keeps J = L⁻ᵀ·Q and the triangular R of
+J ᵀN = [R; 0] (H = LLᵀ, N the active constraints' normals) and updates both with Givens
+rotations, as quadprog does: each step costs O(n²). ``H`` enters only through
+J₀ = L⁻ᵀ, which the caller computes once (:func:`inverse_cholesky`): the MPC's H is
+constant, only g and the bounds change from one sample to the next.
+
+The solution is the QP's unique minimiser to rounding: an exact method, like qpOASES's
+active sets that :class:`~bioloid.control.mpc.ConstrainedLQR` called through casadi before
+(``tests/control/test_qp.py`` compares the two). Being compiled, the same function serves
+the per-sample controller and the batched loop (:mod:`bioloid.simulation.batch`), so both
+take the same decisions to the bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from bioloid.dynamics.compiled import jit
+from bioloid.errors import InputError
+from bioloid.units import FloatArray
+
+#: :func:`solve_qp`'s status: the optimum was found; the constraints admit no point; the
+#: iteration limit was reached.
+OPTIMAL, INFEASIBLE, ITERATIONS = 0, 1, 2
+
+
+def inverse_cholesky(H: ArrayLike) -> FloatArray:
+    """J₀ = L⁻ᵀ for H = LLᵀ (so that J₀J₀ᵀ = H⁻¹): what :func:`solve_qp` takes for H.
+
+    Raises
+    ------
+    InputError
+        If H is not square, symmetric and positive definite.
+    """
+    h = np.asarray(H, dtype=float)
+    if h.ndim != 2 or h.shape[0] != h.shape[1] or not np.allclose(h, h.T, rtol=0, atol=0):
+        raise InputError(f"H must be a symmetric square matrix, got shape {h.shape}")
+    try:
+        low = scipy.linalg.cholesky(h, lower=True)
+    except np.linalg.LinAlgError:
+        raise InputError(
+            "H must be positive definite (its Cholesky factorisation failed)"
+        ) from None
+    inv = scipy.linalg.solve_triangular(low, np.eye(h.shape[0]), lower=True)
+    return np.ascontiguousarray(inv.T)
+
+
+@jit
+def _bound(
+    c: int, lba: FloatArray, uba: FloatArray, lbz: FloatArray, ubz: FloatArray
+) -> float:  # pragma: no cover - compiled
+    """bᶜ of constraint c, written nᶜ·z ≥ bᶜ: the rows' lower sides, their upper sides
+    (negated), then the bounds' lower and upper sides (negated); ±inf for an open side."""
+    m = lba.shape[0]
+    n = lbz.shape[0]
+    if c < m:
+        return lba[c]
+    if c < 2 * m:
+        return -uba[c - m]
+    if c < 2 * m + n:
+        return lbz[c - 2 * m]
+    return -ubz[c - 2 * m - n]
+
+
+@jit
+def _project(
+    c: int, rows: FloatArray, jm: FloatArray, d: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """d ← Jᵀnᶜ (a bound's normal is ±e_j: J's row j)."""
+    m, n = rows.shape
+    if c < 2 * m:
+        sign = 1.0 if c < m else -1.0
+        r = c if c < m else c - m
+        for k in range(n):
+            d[k] = 0.0
+        for j in range(n):
+            a = sign * rows[r, j]
+            if a != 0.0:
+                for k in range(n):
+                    d[k] += jm[j, k] * a
+    else:
+        b = c - 2 * m
+        j = b if b < n else b - n
+        sign = 1.0 if b < n else -1.0
+        for k in range(n):
+            d[k] = sign * jm[j, k]
+
+
+@jit
+def _slack(c: int, z: FloatArray, az: FloatArray, bound: float) -> float:  # pragma: no cover
+    """nᶜ·z − bᶜ for constraint c, with ``az`` = A·z."""
+    m = az.shape[0]
+    n = z.shape[0]
+    if c < m:
+        return az[c] - bound
+    if c < 2 * m:
+        return -az[c - m] - bound
+    b = c - 2 * m
+    return z[b] - bound if b < n else -z[b - n] - bound
+
+
+@jit
+def _rotate(jm: FloatArray, a: int, b: int, c: float, s: float) -> None:  # pragma: no cover
+    """Columns a, b of ``jm`` ← (c·a + s·b, −s·a + c·b)."""
+    for i in range(jm.shape[0]):
+        x, y = jm[i, a], jm[i, b]
+        jm[i, a] = c * x + s * y
+        jm[i, b] = -s * x + c * y
+
+
+@jit
+def _add(jm: FloatArray, rr: FloatArray, d: FloatArray, q: int) -> None:  # pragma: no cover
+    """Make d = Jᵀnᶜ R's column q: rotate d[q+1:] into d[q] (J's columns alike)."""
+    n = d.shape[0]
+    for j in range(n - 1, q, -1):
+        a, b = d[j - 1], d[j]
+        if b == 0.0:
+            continue
+        h = math.hypot(a, b)
+        _rotate(jm, j - 1, j, a / h, b / h)
+        d[j - 1] = h
+        d[j] = 0.0
+    for i in range(q + 1):
+        rr[i, q] = d[i]
+
+
+@jit
+def _drop(
+    jm: FloatArray, rr: FloatArray, active: NDArray[np.int64], u: FloatArray, k: int, q: int
+) -> None:  # pragma: no cover - compiled
+    """Remove the k-th of the q active constraints; rotations restore R's triangle."""
+    n = jm.shape[0]
+    for i in range(k, q - 1):
+        active[i] = active[i + 1]
+        u[i] = u[i + 1]
+        for row in range(n):
+            rr[row, i] = rr[row, i + 1]
+    for row in range(n):
+        rr[row, q - 1] = 0.0
+    for i in range(k, q - 1):
+        a, b = rr[i, i], rr[i + 1, i]
+        if b == 0.0:
+            continue
+        h = math.hypot(a, b)
+        c, s = a / h, b / h
+        for col in range(i, q - 1):
+            x, y = rr[i, col], rr[i + 1, col]
+            rr[i, col] = c * x + s * y
+            rr[i + 1, col] = -s * x + c * y
+        rr[i + 1, i] = 0.0
+        _rotate(jm, i, i + 1, c, s)
+
+
+@jit
+def _subproblem(
+    jm: FloatArray,
+    rr: FloatArray,
+    bvec: FloatArray,
+    g: FloatArray,
+    q: int,
+    z: FloatArray,
+    u: FloatArray,
+    y: FloatArray,
+    jg: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """The minimum z of the QP with the q active constraints as equalities and their
+    multipliers u: with y₁ = R⁻ᵀb, z = J₁y₁ − J₂J₂ᵀg and u = R⁻¹(y₁ + J₁ᵀg)."""  # fmt: skip
+    n = g.shape[0]
+    jg[:] = jm.T @ g
+    for i in range(q):
+        acc = bvec[i]
+        for j in range(i):
+            acc -= rr[j, i] * y[j]
+        y[i] = acc / rr[i, i]
+    for i in range(q, n):
+        y[i] = -jg[i]
+    z[:] = jm @ y
+    for i in range(q - 1, -1, -1):
+        acc = y[i] + jg[i]
+        for j in range(i + 1, q):
+            acc -= rr[i, j] * u[j]
+        u[i] = acc / rr[i, i]
+
+
+@jit
+def solve_qp(
+    j0: FloatArray,
+    g: FloatArray,
+    rows: FloatArray,
+    lba: FloatArray,
+    uba: FloatArray,
+    lbz: FloatArray,
+    ubz: FloatArray,
+    z: FloatArray,
+    max_iter: int,
+    jm: FloatArray,
+    rr: FloatArray,
+    active: NDArray[np.int64],
+    info: NDArray[np.int64],
+    refresh: int,
+) -> int:  # pragma: no cover - compiled
+    """Solve the QP of the module docstring into ``z``; returns :data:`OPTIMAL`,
+    :data:`INFEASIBLE` or :data:`ITERATIONS`.
+
+    ``j0`` is :func:`inverse_cholesky` of H (n × n), ``rows`` is A (m × n); the bounds may
+    be ±inf (an open side). Constraint c is numbered: row c's lower side (c < m), row
+    c − m's upper side, bound c − 2m's lower side, bound c − 2m − n's upper side; one
+    counts as violated below −1e-12·(1 + |bound|).
+
+    The workspace ``jm``, ``rr`` (n × n) and ``active`` (n,) holds the factors J, R of the
+    active set ``active[:info[2]]`` and is left holding the solution's: the next solve
+    (another g and bounds, the same H and A) starts from that active set, warm. Only the
+    active set's multipliers depend on g and the bounds: they are recomputed, those that
+    come out negative are dropped one at a time, and the dual method goes on from there
+    (a dual-feasible start; the optimum does not depend on it). ``info[2]`` = 0 starts
+    cold. Every ``refresh`` solves (``info[3]`` counts them) the factors are rebuilt from
+    J₀ for the same active set, so that rounding does not build up over the updates.
+    ``info[0]``, ``info[1]``: the constraints the dual steps added and dropped.
+    """
+    n = g.shape[0]
+    m = rows.shape[0]
+    total = 2 * m + 2 * n
+    is_active = np.zeros(total, dtype=np.bool_)
+    u = np.zeros(n)
+    d = np.empty(n)
+    r = np.empty(n)
+    y = np.empty(n)
+    jg = np.empty(n)
+    bvec = np.empty(n)
+    step = np.empty(n)
+    q = info[2]
+    info[3] += 1
+    if q == 0 or info[3] > refresh:
+        # new factors from J₀: the active set re-added (dependent ones skipped), so that
+        # the rounding of many updates does not build up
+        info[3] = 0
+        jm[:, :] = j0
+        rr[:, :] = 0.0
+        guess = q
+        q = 0
+        for w in range(guess):
+            c = active[w]
+            _project(c, rows, jm, d)
+            zz = 0.0
+            dd = 0.0
+            for j in range(n):
+                dd += d[j] * d[j]
+                if j >= q:
+                    zz += d[j] * d[j]
+            if zz <= 1e-20 * dd:
+                continue
+            _add(jm, rr, d, q)
+            active[q] = c
+            q += 1
+    info[0] = 0
+    info[1] = 0
+    for i in range(q):
+        is_active[active[i]] = True
+        bvec[i] = _bound(active[i], lba, uba, lbz, ubz)
+    # the active set's equality-constrained minimum; drop the most negative multiplier
+    # until all are >= 0: a dual-feasible start
+    while True:
+        _subproblem(jm, rr, bvec, g, q, z, u, y, jg)
+        k = -1
+        worst = 0.0
+        for i in range(q):
+            if u[i] < worst:
+                worst = u[i]
+                k = i
+        if k < 0:
+            break
+        is_active[active[k]] = False
+        for i in range(k, q - 1):
+            bvec[i] = bvec[i + 1]
+        _drop(jm, rr, active, u, k, q)
+        q -= 1
+        info[1] += 1
+    for _ in range(max_iter):
+        az = rows @ z
+        p = -1
+        worst = 0.0
+        for c in range(total):
+            if is_active[c]:
+                continue
+            bc = _bound(c, lba, uba, lbz, ubz)
+            if not math.isfinite(bc):
+                continue
+            s = _slack(c, z, az, bc)
+            if s < worst and s < -1e-12 * (1.0 + abs(bc)):
+                worst = s
+                p = c
+        if p < 0:
+            info[2] = q
+            return 0  # OPTIMAL
+        bp = _bound(p, lba, uba, lbz, ubz)
+        s_p = worst
+        u_p = 0.0
+        while True:
+            _project(p, rows, jm, d)
+            # primal direction J[:, q:]·d[q:], dual direction r = R⁻¹·d[:q]
+            for i in range(n):
+                acc = 0.0
+                for j in range(q, n):
+                    acc += jm[i, j] * d[j]
+                step[i] = acc
+            for i in range(q - 1, -1, -1):
+                acc = d[i]
+                for j in range(i + 1, q):
+                    acc -= rr[i, j] * r[j]
+                r[i] = acc / rr[i, i]
+            t1 = math.inf
+            k = -1
+            for i in range(q):
+                if r[i] > 0.0 and u[i] / r[i] < t1:
+                    t1 = u[i] / r[i]
+                    k = i
+            zz = 0.0
+            dd = 0.0
+            for j in range(n):
+                dd += d[j] * d[j]
+                if j >= q:
+                    zz += d[j] * d[j]
+            t2 = math.inf if zz <= 1e-28 * dd else max(0.0, -s_p / zz)
+            t = min(t1, t2)
+            if not math.isfinite(t):
+                info[2] = 0
+                return 1  # INFEASIBLE: no step restores the constraint
+            for i in range(q):
+                u[i] -= t * r[i]
+            u_p += t
+            if math.isfinite(t2):
+                for i in range(n):
+                    z[i] += t * step[i]
+            if math.isfinite(t2) and t2 <= t1:
+                _add(jm, rr, d, q)
+                active[q] = p
+                bvec[q] = bp
+                u[q] = u_p
+                is_active[p] = True
+                q += 1
+                info[0] += 1
+                break
+            # drop the k-th active constraint (its multiplier reached 0), then go on with p
+            is_active[active[k]] = False
+            for i in range(k, q - 1):
+                bvec[i] = bvec[i + 1]
+            _drop(jm, rr, active, u, k, q)
+            q -= 1
+            info[1] += 1
+            acc = 0.0
+            if p < 2 * m:
+                r_p = p if p < m else p - m
+                for j in range(n):
+                    acc += rows[r_p, j] * z[j]
+                s_p = (acc if p < m else -acc) - bp
+            else:
+                b = p - 2 * m
+                s_p = (z[b] if b < n else -z[b - n]) - bp
+    info[2] = 0
+    return 2  # ITERATIONS
