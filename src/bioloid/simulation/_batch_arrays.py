@@ -184,7 +184,7 @@ class LoopArrays:
                         self.plants[i],
                         controllers[i],
                         int(self.seeds[i]),
-                    )  # fmt: skip
+                    )
                 )
         return BatchResult(
             outcomes=tuple(outcomes),

@@ -11,24 +11,44 @@ outcome of every draw is :func:`~bioloid.studies.montecarlo.run_sample`'s
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
 
 from bioloid.control.controllers import StateFeedback
-from bioloid.control.registry import make_controller
+from bioloid.control.registry import controller_spec, make_controller
 from bioloid.errors import InputError
 from bioloid.robots import ChainRobot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.simulation.batch import simulate_batch
+from bioloid.simulation.batch_robust import simulate_batch_excitation, simulate_batch_robust
 from bioloid.simulation.plants import PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
-from bioloid.studies.draws import MonteCarloConfig, draw_sample, perturbed_robot, start_state
+from bioloid.studies.draws import (
+    MonteCarloConfig,
+    SampleDraw,
+    draw_sample,
+    perturbed_robot,
+    start_state,
+)
+from bioloid.studies.hangtest import (
+    ExcitationController,
+    HangingExperiment,
+    controller_options,
+    excitation_record,
+    hanging_rest,
+)
 from bioloid.studies.montecarlo import SampleResult
 
 #: Controllers ``run_montecarlo(batched=True)`` runs on the compiled, batched loop
-#: (:mod:`bioloid.simulation.batch`: linear state feedback on the planar plant).
-BATCHED = frozenset({"lqr", "dlqr"})
+#: (:mod:`bioloid.simulation.batch`: linear state feedback on the planar plant;
+#: :mod:`bioloid.simulation.batch_robust`: ``robust`` and ``identified``, the latter after
+#: its hanging experiment, batched too, and the identification of each draw).
+BATCHED = frozenset({"lqr", "dlqr", "robust", "identified"})
+
+#: Of :data:`BATCHED`, the controllers built per draw (:class:`RobustBalance`).
+STATEFUL = frozenset({"robust", "identified"})
 
 
 def batchable(controllers: tuple[str, ...], config: MonteCarloConfig) -> tuple[str, ...]:
@@ -48,6 +68,8 @@ def run_batched(
         robot = dataclasses.replace(robot, gyro_resolution=config.gyro_resolution)
     draws = [draw_sample(config, i, robot.n) for i in indices]
     reals = [perturbed_robot(robot, d) for d in draws]
+    if controller in STATEFUL:
+        return _run_stateful(controller, config, indices, options, robot, draws, reals)
     ctrl = make_controller(controller, robot, ts=config.ts, **(options or {}))
     if not isinstance(ctrl, StateFeedback):  # pragma: no cover - BATCHED is state feedback
         raise InputError(f"controller {controller!r} is not linear state feedback")
@@ -70,3 +92,90 @@ def run_batched(
         SampleResult.of(i, controller, o, d)
         for i, d, o in zip(indices, draws, res.outcomes, strict=True)
     ]
+
+
+def _sensors(config: MonteCarloConfig) -> SensorConfig:
+    return SensorConfig(
+        encoder=config.encoders, gyro=config.gyro, encoder_resolution=config.encoder_resolution
+    )
+
+
+def _run_stateful(
+    controller: str,
+    config: MonteCarloConfig,
+    indices: tuple[int, ...],
+    options: dict[str, Any] | None,
+    robot: ChainRobot,
+    draws: list[SampleDraw],
+    reals: list[ChainRobot],
+) -> list[SampleResult]:
+    """``robust`` or ``identified`` on the draws: each its own controller (``identified``:
+    designed on its draw's hanging experiment, run batched, and its identification), then
+    one batch of the closed loops."""
+    plants = [PlanarPlant(r, com="real", friction=True, h=config.plant_step) for r in reals]
+    acts = [ServoActuator(r, deadzone=d.deadzone) for r, d in zip(reals, draws, strict=True)]
+    sensors = _sensors(config)
+    opts = dict(options or {})
+    if controller_spec(controller).needs_identification:
+        found = hanging_batch(plants, acts, sensors, [config.seed + i + 7919 for i in indices],
+                              ts=config.ts)  # fmt: skip
+        ctrls = [make_controller(controller, robot, ts=config.ts, **{**f, **opts}) for f in found]
+    else:
+        ctrls = [make_controller(controller, robot, ts=config.ts, **opts) for _ in indices]
+    res = simulate_batch_robust(
+        plants,
+        ctrls,  # type: ignore[arg-type]
+        duration=config.duration,
+        q0=np.stack([start_state(r, d) for r, d in zip(reals, draws, strict=True)]),
+        sensors=sensors,
+        actuators=acts,
+        seeds=[config.seed + i for i in indices],
+        threads=1,
+    )
+    return [
+        SampleResult.of(i, controller, o, d)
+        for i, d, o in zip(indices, draws, res.outcomes, strict=True)
+    ]
+
+
+def hanging_batch(
+    plants: list[PlanarPlant],
+    actuators: list[ServoActuator],
+    sensors: SensorConfig,
+    seeds: list[int],
+    *,
+    ts: float,
+    experiment: HangingExperiment | None = None,
+) -> list[dict[str, Any]]:
+    """The hanging experiment of :func:`~bioloid.studies.hangtest.identification_options`
+    on each plant, batched (:func:`~bioloid.simulation.batch_robust.simulate_batch_excitation`),
+    and each draw's estimate: the ``identified`` controller's options, one per plant.
+
+    Raises
+    ------
+    InputError
+        If an experiment ends early (a joint limit), as ``run_hanging_experiment``.
+    """
+    exp = experiment if experiment is not None else HangingExperiment(ts=ts)
+    robot = plants[0].robot
+    excitation = ExcitationController.for_robot(exp, robot)
+    k_sub = round(exp.ts / plants[0].h)
+    n_samples = math.floor(exp.duration / exp.ts + 1e-9)
+    times = [k * (k_sub * plants[0].h) for k in range(n_samples + 1)]
+    ref = np.stack([exp.reference(t) for t in times])
+    q0 = np.stack([hanging_rest(p, np.asarray(exp.centre, dtype=float)) for p in plants])
+    run = simulate_batch_excitation(
+        plants, ref, kp=exp.kp, kd=exp.kd, torque_limit=exp.torque_limit, ts=exp.ts,
+        duration=exp.duration, q0=q0, sensors=sensors, actuators=actuators, seeds=seeds,
+        fall_angle=math.pi,
+    )  # fmt: skip
+    out = []
+    for k, (p, o) in enumerate(zip(plants, run.result.outcomes, strict=True)):
+        if not o.balanced:
+            raise InputError(f"the hanging experiment did not complete: {o.reason}")
+        excitation.log_t = list(times)
+        excitation.log_q = list(run.q[k])
+        excitation.log_u = list(run.u[k])
+        rec = excitation_record(excitation, p.robot, reason=o.reason)
+        out.append(controller_options(rec.identification, p.robot))
+    return out
