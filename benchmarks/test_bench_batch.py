@@ -95,6 +95,33 @@ def _setups(config: MonteCarloConfig) -> list[dict[str, Any]]:
     return out
 
 
+def _steps_figures(  # type: ignore[no-untyped-def]
+    benchmark,
+    figure: str,
+    res: Any,
+    baseline: float,
+    samples: int,
+    setup_s: float,
+    one_thread: float,
+    **extra: Any,
+) -> None:
+    """A steps/s benchmark's ``extra_info``: the best round against ``baseline``."""
+    value = res.plant_steps / benchmark.stats.stats.min
+    benchmark.extra_info.update(
+        figure=figure,
+        value=value,
+        baseline=baseline,
+        baseline_what="per-sample simulate, 1 process",
+        ratio=value / baseline,
+        samples=samples,
+        plant_steps=res.plant_steps,
+        balanced=sum(o.balanced for o in res.outcomes),
+        setup_seconds_per_draw=setup_s,
+        one_thread_steps_per_second=res.plant_steps / one_thread,
+        **extra,
+    )
+
+
 CONFIGS = {
     # the Monte Carlo of docs/control.md: the DLQR falls on every draw, most within 1 s
     "all-nonidealities": MonteCarloConfig(samples=200, seed=0, duration=DURATION),
@@ -137,21 +164,10 @@ def test_montecarlo_plant_steps_per_second(benchmark, draws: str) -> None:  # ty
     base_steps = sum(round(o.duration / config.plant_step) for o in outs)
     for o, b in zip(outs, res.outcomes[:k], strict=True):
         assert (o.balanced, o.fell_at, o.reason) == (b.balanced, b.fell_at, b.reason)
-    wall = benchmark.stats.stats.min
-    value = res.plant_steps / wall
-    baseline = base_steps / base_wall
-    benchmark.extra_info.update(
-        figure=f"Monte Carlo DLQR plant steps/s, {draws} draws, batched on 2 threads",
-        value=value,
-        baseline=baseline,
-        baseline_what="per-sample simulate, 1 process",
-        ratio=value / baseline,
-        samples=config.samples,
-        plant_steps=res.plant_steps,
-        balanced=sum(o.balanced for o in res.outcomes),
-        setup_seconds_per_draw=setup_s,
-        one_thread_steps_per_second=res.plant_steps / one_thread,
-    )
+    _steps_figures(
+        benchmark, f"Monte Carlo DLQR plant steps/s, {draws} draws, batched on 2 threads",
+        res, base_steps / base_wall, config.samples, setup_s, one_thread,
+    )  # fmt: skip
     assert dataclasses.asdict(config)["plant"] == "planar"
 
 
@@ -231,3 +247,57 @@ def test_mujoco_dlqr_loop_against_bare_mj_step(benchmark) -> None:  # type: igno
         ratio=base / wall,
         simulate_real_time_factor=DURATION / python,
     )
+
+
+def test_montecarlo_identified_plant_steps_per_second(benchmark) -> None:  # type: ignore[no-untyped-def]
+    """The ``identified`` controller on the Monte Carlo's draws (every non-ideality, 10 s):
+    plant RK4 steps per wall second of the batched loop (``simulate_batch_robust`` on 2
+    threads: the Kalman filter, the MPC's QPs, the compensation compiled) against today's
+    per-sample rollouts (``SampleSetup.simulate``, the same controllers, one process). The
+    hanging experiments, identifications and designs are set-up, timed apart."""
+    from bioloid.control.registry import make_controller
+    from bioloid.simulation.batch_robust import simulate_batch_robust
+    from bioloid.studies.batched import hanging_batch
+
+    config = MonteCarloConfig(samples=40, seed=0, duration=DURATION)
+    nominal = load_chain_robot("gymnast")
+    t0 = time.perf_counter()
+    draws = [draw_sample(config, i, nominal.n) for i in range(config.samples)]
+    reals = [perturbed_robot(nominal, d) for d in draws]
+    plants = [PlanarPlant(r, com="real", friction=True, h=config.plant_step) for r in reals]
+    acts = [ServoActuator(r, deadzone=d.deadzone) for r, d in zip(reals, draws, strict=True)]
+    sensors = SensorConfig(encoder=config.encoders, gyro=config.gyro)
+    found = hanging_batch(
+        plants, acts, sensors, [config.seed + i + 7919 for i in range(config.samples)], ts=0.01
+    )
+    ctrls = [make_controller("identified", nominal, ts=config.ts, **f) for f in found]
+    setup_s = (time.perf_counter() - t0) / config.samples
+    q0 = np.stack([start_state(r, d) for r, d in zip(reals, draws, strict=True)])
+
+    def batched(threads: int = 2) -> Any:
+        return simulate_batch_robust(
+            plants, ctrls, duration=config.duration, q0=q0, sensors=sensors, actuators=acts,
+            seeds=[config.seed + i for i in range(config.samples)], threads=threads,
+        )  # fmt: skip
+
+    batched()  # load (or compile) the kernels
+    res = benchmark.pedantic(batched, rounds=2, iterations=1)
+    one_thread = batched(1).wall_time
+    k = 3
+    t0 = time.perf_counter()
+    outs = [
+        simulate(
+            plants[i], ctrls[i], duration=config.duration, q0=q0[i], sensors=sensors,
+            actuator=acts[i], seed=config.seed + i,
+        ).outcome
+        for i in range(k)
+    ]  # fmt: skip
+    base_wall = time.perf_counter() - t0
+    base_steps = sum(round(o.duration / config.plant_step) for o in outs)
+    for o, b in zip(outs, res.outcomes[:k], strict=True):
+        assert o == b
+    _steps_figures(
+        benchmark, "Monte Carlo identified plant steps/s, batched on 2 threads", res,
+        base_steps / base_wall, config.samples, setup_s, one_thread,
+        qp_solves=sum(res.meta["qp_solves"]),
+    )  # fmt: skip

@@ -179,6 +179,11 @@ def register(app: typer.Typer) -> None:
         ideal_encoders: bool = typer.Option(
             False, "--ideal-encoders", help="Give the encoders the true angles and speeds."
         ),
+        batched: bool = typer.Option(
+            True,
+            "--batched/--per-sample",
+            help="Run the samples on the compiled, batched loop (the same outcomes).",
+        ),
     ) -> None:
         """Monte Carlo over masses, inertias, lengths (±10 %), friction, dead zone and start.
 
@@ -246,6 +251,7 @@ def register(app: typer.Typer) -> None:
                     chunk_size=CHECKPOINT_SAMPLES,
                     done=done,
                     on_chunk=ckpt.on_chunk,
+                    batched=batched,
                 )
             ckpt.finish(mc.rows())
             basins = {}

@@ -66,12 +66,12 @@ def _bound(
     m = lba.shape[0]
     n = lbz.shape[0]
     if c < m:
-        return lba[c]
+        return float(lba[c])
     if c < 2 * m:
-        return -uba[c - m]
+        return float(-uba[c - m])
     if c < 2 * m + n:
-        return lbz[c - 2 * m]
-    return -ubz[c - 2 * m - n]
+        return float(lbz[c - 2 * m])
+    return float(-ubz[c - 2 * m - n])
 
 
 @jit
@@ -104,11 +104,11 @@ def _slack(c: int, z: FloatArray, az: FloatArray, bound: float) -> float:  # pra
     m = az.shape[0]
     n = z.shape[0]
     if c < m:
-        return az[c] - bound
+        return float(az[c] - bound)
     if c < 2 * m:
-        return -az[c - m] - bound
+        return float(-az[c - m] - bound)
     b = c - 2 * m
-    return z[b] - bound if b < n else -z[b - n] - bound
+    return float(z[b] - bound if b < n else -z[b - n] - bound)
 
 
 @jit

@@ -1,0 +1,100 @@
+"""The batched loop with the robust and identified controllers, and the hanging test's
+excitation, against today's per-sample ``simulate`` and ``run_montecarlo``."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+from bioloid.control.controllers import dlqr_controller
+from bioloid.errors import InputError
+from bioloid.robots import load_chain_robot
+from bioloid.simulation.batch_robust import simulate_batch_robust
+from bioloid.simulation.plants import MujocoPlant
+from bioloid.studies.batched import hanging_batch
+from bioloid.studies.draws import MonteCarloConfig
+from bioloid.studies.hangtest import run_hanging_experiment
+from bioloid.studies.montecarlo import SampleSetup, build_sample, run_montecarlo
+from bioloid.studies.probes import probed_controller
+
+CONFIG = MonteCarloConfig(samples=50, seed=0, duration=1.5)
+
+
+def _batch(setups: list[SampleSetup], duration: float):  # type: ignore[no-untyped-def]
+    return simulate_batch_robust(
+        [s.plant for s in setups],  # type: ignore[misc]
+        [s.controller for s in setups],  # type: ignore[misc]
+        duration=duration,
+        q0=np.stack([s.q0 for s in setups]),
+        sensors=setups[0].sensors,
+        actuators=[s.actuator for s in setups],
+        seeds=[s.seed for s in setups],
+        record=True,
+        threads=1,
+    )
+
+
+@pytest.mark.parametrize("name", ["identified", "robust"])
+def test_each_draw_is_simulate_to_the_bit(name: str) -> None:
+    # draw 2 has the MPC solve its QP on most samples (hundreds of solves in 3 s)
+    config = dataclasses.replace(CONFIG, samples=4, duration=2.0)
+    setups = [build_sample(name, config, i) for i in range(config.samples)]
+    res = _batch(setups, config.duration)
+    assert res.results is not None
+    for s, got, solves in zip(setups, res.results, res.meta["qp_solves"], strict=True):
+        ref = s.simulate(config.duration)
+        assert got.outcome == ref.outcome
+        for f in ("t", "q", "qd", "u", "u_cmd"):
+            assert_array_equal(getattr(got.trajectory, f), getattr(ref.trajectory, f))
+        mpc = getattr(s.controller, "_mpc", None)
+        assert solves == (mpc.solves if mpc is not None else 0)
+    if name == "identified":
+        assert max(res.meta["qp_solves"]) > 100
+
+
+def test_the_hanging_experiment_batched_logs_what_simulate_logs() -> None:
+    setups = [build_sample("dlqr", CONFIG, i) for i in range(3)]
+    found = hanging_batch(
+        [s.plant for s in setups],  # type: ignore[misc]
+        [s.actuator for s in setups],
+        setups[0].sensors,
+        [s.seed + 7919 for s in setups],
+        ts=CONFIG.ts,
+    )
+    for s, f in zip(setups, found, strict=True):
+        rec = run_hanging_experiment(
+            s.plant, sensors=s.sensors, actuator=s.actuator, seed=s.seed + 7919
+        )
+        ident = rec.identification
+        want = ident.chain(s.plant.robot.view("controller", friction=False))
+        assert_array_equal(f["chain"].params.mass, want.params.mass)
+        assert_array_equal(f["chain"].params.friction, want.params.friction)
+        assert_array_equal(f["deadzone_torque"], np.clip(ident.deadzone_torque, 0.0, None))
+
+
+@pytest.mark.slow
+def test_montecarlo_batched_is_per_sample_on_50_draws() -> None:
+    names = ("identified", "robust")
+    got = run_montecarlo(names, CONFIG, batched=True)
+    want = run_montecarlo(names, CONFIG)
+    assert got.meta["batched"] == list(names)
+    for name in names:
+        assert got.results[name] == want.results[name]
+    outcomes = {r.success for rs in want.results.values() for r in rs}
+    assert outcomes == {True, False}
+
+
+def test_what_it_cannot_run_is_refused() -> None:
+    s = build_sample("robust", CONFIG, 0)
+    args = dict(duration=0.1, q0=s.q0[None], actuators=[s.actuator], threads=1)
+    with pytest.raises(InputError, match="RobustBalance"):
+        simulate_batch_robust([s.plant], [dlqr_controller(ts=0.01)], **args)  # type: ignore[list-item, arg-type]
+    probed = probed_controller("robust", load_chain_robot("gymnast"), ts=0.01)
+    with pytest.raises(InputError, match="RobustBalance"):
+        simulate_batch_robust([s.plant], [probed], **args)  # type: ignore[list-item, arg-type]
+    mj = MujocoPlant(s.real, com="real", friction=True, h=0.002)
+    with pytest.raises(InputError, match="PlanarPlants"):
+        simulate_batch_robust([mj], [s.controller], **args)  # type: ignore[list-item, arg-type]
