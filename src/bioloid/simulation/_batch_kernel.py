@@ -207,12 +207,8 @@ def instant(
     if st != BALANCED:
         return st, detail, False
     sense(k, x, act, sens, gyro_link, noise, qm)
-    nx = x.shape[0]
-    for r in range(ucmd.shape[0]):
-        acc = 0.0
-        for j in range(nx):
-            acc += neg_k[r, j] * (qm[j] - x_ref[j])
-        ucmd[r] = acc
+    # as StateFeedback's -K @ (x̂ − x_ref): np.dot is the BLAS call NumPy's @ makes
+    ucmd[:] = np.dot(neg_k, qm - x_ref)
     st, over = actuate(k, ucmd, servo, u, peak, sumsq, record, u_log, uc_log)
     return st, 0.0, over
 
