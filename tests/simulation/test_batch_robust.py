@@ -77,8 +77,9 @@ def test_the_hanging_experiment_batched_logs_what_simulate_logs() -> None:
 
 @pytest.mark.slow
 def test_montecarlo_batched_is_per_sample_on_50_draws() -> None:
+    # batched on 2 worker processes (their BLAS on one thread), per sample in this process
     names = ("identified", "robust")
-    got = run_montecarlo(names, CONFIG, batched=True)
+    got = run_montecarlo(names, CONFIG, batched=True, workers=2)
     want = run_montecarlo(names, CONFIG)
     assert got.meta["batched"] == list(names)
     for name in names:

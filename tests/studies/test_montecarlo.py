@@ -404,3 +404,26 @@ def test_the_sensors_resolutions_reach_plant_sensors_and_controller() -> None:
     assert fine.kalman_design.L[0, 0] != thesis.kalman_design.L[0, 0]
     with pytest.raises(InputError, match=r"gyro_resolution must be a positive step, got 0\.0"):
         MonteCarloConfig(gyro_resolution=0.0)
+
+
+def test_single_threaded_blas_sets_numpy_and_scipy_openblas() -> None:
+    """In a fresh process (this one keeps its threads): both OpenBLAS builds report 1."""
+    import subprocess
+    import sys
+
+    code = (
+        "import ctypes, numpy, scipy.linalg\n"
+        "from bioloid.studies.engine import single_threaded_blas\n"
+        "print(single_threaded_blas())\n"
+        "for p in sorted({l.split()[-1] for l in open('/proc/self/maps') if 'openblas' in l}):\n"
+        "    lib = ctypes.CDLL(p)\n"
+        "    for n in ('scipy_openblas_get_num_threads64_', 'scipy_openblas_get_num_threads'):\n"
+        "        if hasattr(lib, n):\n"
+        "            print(getattr(lib, n)())\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
+    if out[0] == "0":
+        pytest.skip("no OpenBLAS found in /proc/self/maps (another BLAS or platform)")
+    assert out[1:] == ["1"] * int(out[0])

@@ -167,8 +167,24 @@ def uncontrollable_friction(
     post = tuple(float(v) for v in (posture if posture is not None else [0.0] * (chain.n - 1)))
     q_eq = upright_equilibrium(chain, post)  # gravity's: the same for every friction
 
+    # linearise once: only the friction block −M⁻¹D of A changes with f, and it is what
+    # linearize computes for that f (the same M⁻¹, the same product: the same bits as
+    # controllability_margin's chain rebuilt for each f)
+    base = chain.params
+    ch = PlanarChain.from_base_parameters(base, chain.base_parameters(), friction=base.friction)
+    lin = linearize(ch, q_eq)
+    n = chain.n
+    minv = np.linalg.inv(ch.mass_matrix(q_eq))
+    eye = np.eye(2 * n)
+
     def sigma(f: float) -> float:
-        return controllability_margin(chain, q_eq, f)
+        a = lin.A.copy()
+        a[n:, n:] = -minv @ np.diag(hand_friction(base, f))
+        lam = np.linalg.eigvals(a)
+        return min(
+            float(np.linalg.svd(np.hstack([a - v * eye, lin.B]), compute_uv=False)[-1])
+            for v in lam[lam.real > 0]
+        )
 
     grid = np.arange(0.0, upper + step / 2, step)
     values = [sigma(float(f)) for f in grid]

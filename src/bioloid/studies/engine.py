@@ -124,6 +124,44 @@ def map_dask(
     return [got[k] for k in range(len(jobs))]
 
 
+#: The thread-count setters of the OpenBLAS builds NumPy and SciPy ship (and plain OpenBLAS).
+_BLAS_SETTERS = (
+    "scipy_openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+)
+
+
+def single_threaded_blas() -> int:
+    """Run the OpenBLAS libraries loaded in this process (NumPy's, SciPy's: Numba's
+    ``np.dot`` uses the latter) on one thread; returns how many were set.
+
+    A worker process of the engine calls this (``studies.montecarlo``): its parallelism is
+    the processes', and OpenBLAS's own threads on small matrices only fight the other
+    workers for the cores (on the shared 2-core VM a controller design took 0.30 s with
+    them, 0.053 s without). The results are the same: OpenBLAS splits a product's output
+    among its threads, not the sums. Reads ``/proc/self/maps``, so Linux only; elsewhere
+    it sets none and returns 0.
+    """
+    import ctypes
+
+    try:
+        with open("/proc/self/maps", encoding="utf-8") as fh:
+            paths = {ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ".so" in ln}
+    except OSError:
+        return 0
+    done = 0
+    for path in sorted(paths):
+        lib = ctypes.CDLL(path)
+        for name in _BLAS_SETTERS:
+            if hasattr(lib, name):
+                getattr(lib, name)(1)
+                done += 1
+                break
+    return done
+
+
 def check_engine(engine: str) -> None:
     if engine not in ("local", "dask"):
         raise InputError(f"engine must be 'local' or 'dask', got {engine!r}")

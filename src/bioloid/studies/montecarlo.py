@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import multiprocessing
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -44,6 +45,7 @@ from bioloid.studies.engine import (
     dask_client,
     local_cluster,
     map_jobs,
+    single_threaded_blas,
 )
 from bioloid.studies.hangtest import plant_controller
 from bioloid.units import FloatArray
@@ -364,6 +366,8 @@ def _run_chunk(
     options: dict[str, dict[str, Any]],
     batched: bool = False,
 ) -> list[SampleResult]:
+    if multiprocessing.parent_process() is not None:  # an engine's worker process
+        single_threaded_blas()
     robot = load_chain_robot(config.robot)
     out: list[SampleResult] = []
     fast: tuple[str, ...] = ()
