@@ -99,3 +99,11 @@ def test_what_it_cannot_run_is_refused() -> None:
     mj = MujocoPlant(s.real, com="real", friction=True, h=0.002)
     with pytest.raises(InputError, match="PlanarPlants"):
         simulate_batch_robust([mj], [s.controller], **args)  # type: ignore[list-item, arg-type]
+
+
+@pytest.mark.slow
+def test_dask_runs_the_batched_identified_chunks() -> None:
+    config = dataclasses.replace(CONFIG, samples=6, duration=1.0)
+    got = run_montecarlo(("identified",), config, batched=True, engine="dask", workers=2)
+    want = run_montecarlo(("identified",), config)
+    assert got.results == want.results
