@@ -209,12 +209,8 @@ class RobustBalance:
         kalman, integral, deadzone, smoothing = o.kalman, o.integral, o.deadzone, o.smoothing
         compensation, process_noise, gain, model = o.compensation, o.process_noise, o.gain, o.model
         setpoint, torque_noise = o.setpoint, o.torque_noise
-        mpc_horizon, mpc_box, mpc_margin, mpc_soft = (
-            o.mpc_horizon,
-            o.mpc_box,
-            o.mpc_margin,
-            o.mpc_soft,
-        )
+        mpc_horizon, mpc_box = o.mpc_horizon, o.mpc_box
+        mpc_margin, mpc_soft = o.mpc_margin, o.mpc_soft
         self.ts = _positive("ts", ts)
         self.name = name
         #: The process-noise model's name (:data:`ESTIMATORS`, or ``"custom"``).
@@ -394,39 +390,15 @@ class RobustBalance:
         return np.asarray(np.concatenate([self.q_star, np.zeros(self.n)]) + self._kf.x)
 
     def law_arrays(self) -> dict[str, Any]:
-        """What :meth:`compute` computes with, for the compiled loop
-        (:mod:`bioloid.simulation.batch_robust`): the flags ``kalman``, ``integral``,
-        ``compensate``; ``q_star``, ``u_star``, ``dx_fixed``, ``u_max``, ``tau_dz``,
-        ``smoothing``, ``ts``, ``act`` (the actuated joints); the filter's ``A``, ``B``,
-        ``C``, ``L``; the gain ``K``; and ``mpc``: the :class:`ConstrainedLQR` or ``None``.
-
-        Raises
-        ------
-        InputError
-            For a filter other than the constant-gain :class:`KalmanFilter` (a study's).
-        """
-        kf = self._kf
-        if type(kf) is not KalmanFilter:
+        """What :meth:`compute` uses, for the compiled loop (``simulation.batch_robust``);
+        an :class:`InputError` for another filter than :class:`KalmanFilter` (a study's)."""
+        if type(kf := self._kf) is not KalmanFilter:
             raise InputError(f"the compiled loop runs the constant-gain Kalman filter, got {kf!r}")
-        return {
-            "kalman": self.kalman,
-            "integral": self.integral,
-            "compensate": self._compensate,
-            "q_star": self.q_star,
-            "u_star": self.u_star,
-            "dx_fixed": self._dx_fixed,
-            "u_max": self.u_max,
-            "tau_dz": self.tau_dz,
-            "smoothing": self.smoothing,
-            "ts": self.ts,
-            "act": self._act,
-            "A": kf.A,
-            "B": kf.B,
-            "C": kf.C,
-            "L": kf.L,
-            "K": self.K,
-            "mpc": self._mpc,
-        }
+        keys = ("kalman", "integral", "q_star", "u_star", "u_max", "tau_dz", "smoothing", "ts")
+        return {k: getattr(self, k) for k in keys} | {
+            "compensate": self._compensate, "dx_fixed": self._dx_fixed, "act": self._act,
+            "A": kf.A, "B": kf.B, "C": kf.C, "L": kf.L, "K": self.K, "mpc": self._mpc,
+        }  # fmt: skip
 
     def reset(self) -> None:
         """Forget the estimate, the integrators and the last input."""

@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
@@ -27,39 +27,8 @@ from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.trajectory import Trajectory
 from bioloid.units import FloatArray
 
-
-@dataclass(frozen=True)
-class BatchResult:
-    """N closed-loop runs.
-
-    Attributes
-    ----------
-    outcomes
-        Each sample's outcome, as :func:`~bioloid.simulation.loop.simulate` gives it.
-    results
-        Each sample's :class:`~bioloid.simulation.loop.SimResult` (trajectory and outcome)
-        when run with ``record=True``, else ``None``.
-    plant_steps
-        RK4 steps integrated over the batch (a sample that falls stops counting).
-    wall_time
-        Seconds of the compiled loop (not the set-up).
-    """
-
-    outcomes: tuple[Outcome, ...]
-    results: tuple[SimResult, ...] | None
-    plant_steps: int
-    wall_time: float
-    meta: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def steps_per_second(self) -> float:
-        """Plant steps per wall-clock second of the loop."""
-        return self.plant_steps / self.wall_time if self.wall_time > 0 else math.inf
-
-
-def max_threads() -> int:
-    """The most threads the batched loop can use (Numba's ``NUMBA_NUM_THREADS``)."""
-    return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+if TYPE_CHECKING:
+    from bioloid.simulation.batch import BatchResult
 
 
 def _each(value: Any, n: int, name: str) -> list[Any]:
@@ -158,8 +127,11 @@ class LoopArrays:
         )  # fmt: skip
 
     def result(self, controllers: Sequence[Any], wall: float, threads: int | None) -> BatchResult:
-        """The :class:`BatchResult` of the filled outputs (each sample's outcome worded as
-        ``simulate`` words it; ``controllers`` give the set point and the metadata)."""
+        """The :class:`~bioloid.simulation.batch.BatchResult` of the filled outputs (each
+        sample's outcome worded as ``simulate`` words it; ``controllers`` give the set point
+        and the metadata)."""
+        from bioloid.simulation.batch import BatchResult
+
         o = self.outputs
         last, n_samples, dt = o["last"], self.n_samples, self.dt
         steps = int(np.minimum(last, n_samples).sum()) * self.k_sub
@@ -348,7 +320,7 @@ def loop_arrays(
     u_log = np.zeros((rec_n, rec_k, nl))
     uc_log = np.zeros((rec_n, rec_k, nl))
     if threads is not None:
-        top = max_threads()
+        top = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
         if not (isinstance(threads, int) and 1 <= threads <= top):
             raise InputError(f"threads must be an integer in 1…{top}, got {threads!r}")
     return LoopArrays(

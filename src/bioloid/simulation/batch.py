@@ -23,26 +23,58 @@ filter, the identified controller, the MPC) are refused with an :class:`InputErr
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
 from bioloid.control.controllers import StateFeedback
 from bioloid.errors import InputError
 from bioloid.simulation import _batch_kernel as _k
-from bioloid.simulation._batch_arrays import (
-    BatchResult,
-    _each,
-    loop_arrays,
-    run_kernel,
-)
-from bioloid.simulation.loop import SimResult
+from bioloid.simulation._batch_arrays import _each, loop_arrays, run_kernel
+from bioloid.simulation.loop import Outcome, SimResult
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.task import FALL_ANGLE
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """N closed-loop runs.
+
+    Attributes
+    ----------
+    outcomes
+        Each sample's outcome, as :func:`~bioloid.simulation.loop.simulate` gives it.
+    results
+        Each sample's :class:`~bioloid.simulation.loop.SimResult` (trajectory and outcome)
+        when run with ``record=True``, else ``None``.
+    plant_steps
+        RK4 steps integrated over the batch (a sample that falls stops counting).
+    wall_time
+        Seconds of the compiled loop (not the set-up).
+    """
+
+    outcomes: tuple[Outcome, ...]
+    results: tuple[SimResult, ...] | None
+    plant_steps: int
+    wall_time: float
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def steps_per_second(self) -> float:
+        """Plant steps per wall-clock second of the loop."""
+        return self.plant_steps / self.wall_time if self.wall_time > 0 else math.inf
+
+
+def max_threads() -> int:
+    """The most threads the batched loop can use (Numba's ``NUMBA_NUM_THREADS``)."""
+    return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
 
 
 def simulate_batch(

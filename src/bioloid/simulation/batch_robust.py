@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike
 from bioloid.control.robust import RobustBalance
 from bioloid.errors import InputError
 from bioloid.simulation import _robust_kernel as _rk
-from bioloid.simulation._batch_arrays import BatchResult, LoopArrays, loop_arrays, run_kernel
+from bioloid.simulation._batch_arrays import LoopArrays, loop_arrays, run_kernel
+from bioloid.simulation.batch import BatchResult
 from bioloid.simulation.plants import PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.task import FALL_ANGLE

@@ -5,7 +5,8 @@ here: one work unit is one call of :func:`bioloid.simulation.batch.simulate_batc
 draws, with the plants, servos and starts of :func:`~bioloid.studies.montecarlo.build_sample`
 and the controller (designed from the nominal data, the same for every draw) built once. The
 outcome of every draw is :func:`~bioloid.studies.montecarlo.run_sample`'s
-(``tests/simulation/test_batch.py``).
+(``tests/simulation/test_batch.py``, ``tests/simulation/test_batch_robust.py``). ``robust``
+and ``identified`` are built per draw (``identified`` on its draw's hanging experiment).
 """
 
 from __future__ import annotations
