@@ -209,12 +209,8 @@ class RobustBalance:
         kalman, integral, deadzone, smoothing = o.kalman, o.integral, o.deadzone, o.smoothing
         compensation, process_noise, gain, model = o.compensation, o.process_noise, o.gain, o.model
         setpoint, torque_noise = o.setpoint, o.torque_noise
-        mpc_horizon, mpc_box, mpc_margin, mpc_soft = (
-            o.mpc_horizon,
-            o.mpc_box,
-            o.mpc_margin,
-            o.mpc_soft,
-        )
+        mpc_horizon, mpc_box = o.mpc_horizon, o.mpc_box
+        mpc_margin, mpc_soft = o.mpc_margin, o.mpc_soft
         self.ts = _positive("ts", ts)
         self.name = name
         #: The process-noise model's name (:data:`ESTIMATORS`, or ``"custom"``).
@@ -393,11 +389,24 @@ class RobustBalance:
         """The last state estimate [q, q̇] (absolute q, rad and rad/s), as the law used it."""
         return np.asarray(np.concatenate([self.q_star, np.zeros(self.n)]) + self._kf.x)
 
+    def law_arrays(self) -> dict[str, Any]:
+        """What :meth:`compute` uses, for the compiled loop (``simulation.batch_robust``);
+        an :class:`InputError` for another filter than :class:`KalmanFilter` (a study's)."""
+        if type(kf := self._kf) is not KalmanFilter:
+            raise InputError(f"the compiled loop runs the constant-gain Kalman filter, got {kf!r}")
+        keys = ("kalman", "integral", "q_star", "u_star", "u_max", "tau_dz", "smoothing", "ts")
+        return {k: getattr(self, k) for k in keys} | {
+            "compensate": self._compensate, "dx_fixed": self._dx_fixed, "act": self._act,
+            "A": kf.A, "B": kf.B, "C": kf.C, "L": kf.L, "K": self.K, "mpc": self._mpc,
+        }  # fmt: skip
+
     def reset(self) -> None:
         """Forget the estimate, the integrators and the last input."""
         self._u_prev = np.zeros_like(self._u_prev)
         self._xi = np.zeros_like(self._xi)
         self._first = True
+        if self._mpc is not None:
+            self._mpc.reset()
 
     def compensate(self, u: ArrayLike) -> FloatArray:
         """Add the smoothed inverse of the dead zone to a torque request (N·m)."""
