@@ -74,6 +74,9 @@ class GaitParams:
         Double support after the last step, the CoM coming back over the feet (s): 0.60.
     gravity
         g (m/s²): 9.81, the robot data's.
+    zmp_inset
+        The single-support ZMP reference's offset from the support sole's centre towards
+        the other foot (m, in the foot's axes; 0 by default: the sole point).
     """
 
     step_period: float = 0.30
@@ -93,12 +96,13 @@ class GaitParams:
     start_time: float = 0.60
     end_time: float = 0.60
     gravity: float = 9.81
+    zmp_inset: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                if not (f.name == "max_step_backward" and v == 0):
+                if not (f.name in ("max_step_backward", "zmp_inset") and v == 0):
                     raise InputError(
                         f"gait parameter {f.name} must be a positive number, got {v!r}"
                     )

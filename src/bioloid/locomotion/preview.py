@@ -23,6 +23,8 @@ between the final feet.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -180,15 +182,19 @@ def zmp_reference(plan: FootstepPlan, dt: float | None = None) -> tuple[FloatArr
     t: FloatArray = np.arange(n, dtype=float) * step
     knots_t: list[float] = [0.0]
     knots_p: list[FloatArray] = [0.5 * (plan.left0[:2] + plan.right0[:2])]
-    feet = {"left": plan.left0[:2], "right": plan.right0[:2]}
+    feet = {"left": plan.left0, "right": plan.right0}
+    inset = plan.params.zmp_inset
     for s in plan.steps:
-        support = feet["right" if s.side == "left" else "left"]
+        side = "right" if s.side == "left" else "left"
+        x, y, yaw = feet[side]
+        inward = -1.0 if side == "left" else 1.0  # towards the other foot, in the foot's axes
+        support = np.array([x - inward * inset * math.sin(yaw), y + inward * inset * math.cos(yaw)])
         knots_t += [s.start, s.lift_off, s.touch_down]
         knots_p += [knots_p[-1], support, support]
-        feet[s.side] = np.array([s.x, s.y])
+        feet[s.side] = s.pose
     last = plan.steps[-1].touch_down
     knots_t += [last, last + plan.params.double_support_time, plan.duration]
-    final = 0.5 * (feet["left"] + feet["right"])
+    final = 0.5 * (feet["left"][:2] + feet["right"][:2])
     knots_p += [knots_p[-1], final, final]
     kt, kp = np.array(knots_t), np.array(knots_p)
     ref: FloatArray = np.column_stack([np.interp(t, kt, kp[:, i]) for i in range(2)])

@@ -1,0 +1,247 @@
+"""The closed-loop walk: :class:`WalkController`, a :class:`~bioloid.control.body.PoseController`.
+
+The pattern (:class:`~bioloid.locomotion.pattern.WalkPattern`: footsteps, preview-control
+CoM, swing feet) is sampled once, every ``ts``, when the controller is built. Each sample the
+controller then
+
+1. estimates the torso's tilt from the gyroscopes and the accelerometer
+   (:class:`~bioloid.locomotion.stabilizer.TiltEstimator`, the planned CoM acceleration taken
+   off the accelerometer);
+2. turns the feet's planned poses into targets relative to the hip origins: for a *support*
+   foot the ankle strategy (the foot's commanded rotation ``k·tilt + d·rate``: the sole flat
+   on the floor, the ankle servo pushes the centre of pressure towards the fall) and the hip
+   strategy (the torso's commanded counter-rotation ``−k_h·tilt``); for the *swing* foot the
+   measured tilt taken off (it lands flat);
+3. solves both legs in closed form (:class:`~bioloid.locomotion.kinematics.LegKinematics`)
+   and adds the support leg's sag compensation (a leaky integral of goal − present);
+4. commands the 18 goals with the stabiliser's compliance slope.
+
+It reads only a :class:`~bioloid.control.body.BodyMeasurement` (Present Positions and the
+quantised IMU), so the same object runs on the MuJoCo twin, the virtual bus and the robot.
+After the plan it holds the final stance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bioloid.control.body import N_SERVOS, BodyMeasurement, PoseCommand
+from bioloid.errors import InputError
+from bioloid.locomotion.footsteps import VelocityCommand, plan_footsteps, steps_for_distance
+from bioloid.locomotion.kinematics import FootPose, Legs, Side, rpy_matrix
+from bioloid.locomotion.params import GaitParams
+from bioloid.locomotion.pattern import WalkPattern
+from bioloid.locomotion.stabilizer import StabilizerGains, TiltEstimator
+from bioloid.robots.humanoid import HumanoidRobot
+from bioloid.servo.bank import motor_damping, reflected_inertia
+from bioloid.servo.parameters import load_parameters
+from bioloid.units import FloatArray
+
+__all__ = ["WalkController", "walk_steps"]
+
+_SIDES: tuple[Side, Side] = ("left", "right")
+MAX_CORRECTION = math.radians(20.0)
+"""The largest tilt correction the stabiliser commands (rad): beyond it the robot is falling
+and the fall detector's business, and the legs' IK stays in reach."""
+
+
+def walk_steps(
+    params: GaitParams,
+    command: VelocityCommand,
+    *,
+    distance: float | None = None,
+    duration: float | None = None,
+) -> int:
+    """The number of steps of ``command`` for a distance (m) or a walking time (s)."""
+    if (distance is None) == (duration is None):
+        raise InputError("give exactly one of distance (m) or duration (s)")
+    if distance is not None:
+        return steps_for_distance(params, command, distance)
+    assert duration is not None
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
+    walking = duration - params.start_time - params.end_time
+    return max(1, math.ceil(walking / params.step_period - 1e-9))
+
+
+class WalkController:
+    """Walks ``command`` for ``n_steps`` steps, closed loop on the torso's IMU.
+
+    Parameters
+    ----------
+    command
+        The velocity command (robot axes; clipped to the gait's limits).
+    n_steps
+        Steps to walk (then a closing step and the stance; :func:`walk_steps`).
+    params
+        The gait; its ``dt`` is the controller's sample time ``ts`` (0.01 s: 100 Hz;
+        ``GaitParams(dt=0.02)`` for the CM-5 relay's 50 Hz).
+    gains
+        The stabiliser's gains (:class:`StabilizerGains`).
+    robot
+        The humanoid (default: the built-in one).
+
+    Attributes
+    ----------
+    ts
+        Sample time (s).
+    pattern
+        The open-loop :class:`WalkPattern`.
+    tilt
+        The last tilt estimate (roll, pitch) (rad).
+    """
+
+    def __init__(
+        self,
+        command: VelocityCommand,
+        n_steps: int,
+        params: GaitParams | None = None,
+        gains: StabilizerGains | None = None,
+        robot: HumanoidRobot | None = None,
+        *,
+        settle: float = 0.5,
+    ) -> None:
+        if not (math.isfinite(settle) and settle >= 0):
+            raise InputError(f"settle must be a number of seconds >= 0, got {settle!r}")
+        if not isinstance(n_steps, int) or n_steps < 1:
+            raise InputError(f"n_steps must be a positive integer, got {n_steps!r}")
+        self.params = params if params is not None else GaitParams()
+        self.gains = gains if gains is not None else StabilizerGains()
+        self.ts = self.params.dt
+        self.pattern = WalkPattern(plan_footsteps(self.params, command, n_steps), robot)
+        self.command = self.pattern.plan.command
+        self.legs: Legs = self.pattern.legs
+        self.robot = self.pattern.robot
+        self._estimator = TiltEstimator(self.gains.tilt_tau, self.params.gravity)
+        self._sample()
+        self._slope = np.full(N_SERVOS, self.gains.slope)
+        self.servo_feedforward = self._feedforward()
+        """The goals' offsets (n, 18) that make the servos follow ``q_ref`` (rad)."""
+        self._leg_index = {
+            side: np.array([self.robot.servo_ids.index(s) for s in self.legs.leg(side).servo_ids])
+            for side in _SIDES
+        }
+        self.settle = float(settle)
+        """Seconds, before the pattern starts, to move from the first measured pose to the
+        pattern's first (linearly), the stabiliser fading in."""
+        self.tilt = np.zeros(2)
+        self._sag = np.zeros(N_SERVOS)
+        self._q_start: FloatArray | None = None
+        self._lean = np.zeros(2)
+
+    def _sample(self) -> None:
+        n = round(self.pattern.duration / self.ts) + 1
+        self.times = np.arange(n) * self.ts
+        samples = [self.pattern.at(min(float(t), self.pattern.duration)) for t in self.times]
+        self.q_ref = np.array([s.q for s in samples])
+        """The open-loop joint angles (n, 18)."""
+        self.torso_ref = np.array([s.torso_position for s in samples])
+        self.yaw_ref = np.array([s.torso_yaw for s in samples])
+        self.feet_ref = {side: np.array([s.feet[side] for s in samples]) for side in _SIDES}
+        self.com_ref = np.array([s.com for s in samples])
+        self.zmp_ref = np.array([s.zmp_reference for s in samples])
+        traj = self.pattern.com_trajectory
+        acc = np.array(
+            [np.interp(self.times, traj.t, traj.com_acceleration[:, i]) for i in range(2)]
+        ).T
+        c, s = np.cos(self.yaw_ref), np.sin(self.yaw_ref)
+        self.acc_body = np.stack([c * acc[:, 0] + s * acc[:, 1], -s * acc[:, 0] + c * acc[:, 1]], 1)
+        self.swinging = {side: np.zeros(n, dtype=bool) for side in _SIDES}
+        for step in self.pattern.plan.steps:
+            on = (self.times > step.lift_off) & (self.times < step.touch_down)
+            self.swinging[step.side] |= on
+
+    def _feedforward(self) -> FloatArray:
+        params = load_parameters()
+        full = params.torque_speed.slope * params.speed_units
+        punch = params.punch_units / params.speed_units
+        stiffness = min(full, params.max_torque) * (1.0 - punch) / self.gains.slope
+        qd = np.gradient(self.q_ref, self.ts, axis=0)
+        qdd = np.gradient(qd, self.ts, axis=0)
+        ff = (reflected_inertia(params) * qdd + motor_damping(params) * qd) / stiffness
+        out: FloatArray = self.gains.feedforward * ff
+        return out
+
+    @property
+    def duration(self) -> float:
+        """The run's duration: the settling and the plan (s)."""
+        return self.settle + self.pattern.duration
+
+    def reset(self) -> None:
+        """Forget the tilt estimate and the sag integral."""
+        self._estimator.reset()
+        self.tilt = np.zeros(2)
+        self._sag[:] = 0.0
+        self._q_start = None
+        self._lean[:] = 0.0
+
+    def index(self, t: float) -> int:
+        """The pattern's sample for time ``t`` of the run (the first during the settling,
+        the last after the plan)."""
+        return min(max(round((t - self.settle) / self.ts), 0), self.times.size - 1)
+
+    def compute(self, t: float, meas: BodyMeasurement) -> PoseCommand:
+        """The 18 goals for the measurement at ``t`` (see the module docstring)."""
+        g = self.gains
+        k = self.index(t)
+        quick = self.gains.tilt_tau / 10 if t < self.settle else None
+        self.tilt = self._estimator.update(
+            self.ts, meas.gyro, meas.accel, self.acc_body[k], tau=quick
+        )
+        rate = self._estimator.rate
+        fade = 1.0 if self.settle == 0 else min(1.0, max(0.0, t / self.settle))
+        tilt = fade * np.clip(self.tilt, -MAX_CORRECTION, MAX_CORRECTION)
+        rate = fade * rate
+        ankle = np.clip(
+            [
+                g.ankle_roll * tilt[0] + g.ankle_roll_rate * rate[0],
+                g.ankle_pitch * tilt[1] + g.ankle_pitch_rate * rate[1],
+            ],
+            -MAX_CORRECTION,
+            MAX_CORRECTION,
+        )
+        r_ankle = rpy_matrix(float(ankle[0]), float(ankle[1]), 0.0)
+        self._lean = np.clip(
+            self._lean + self.ts * g.hip_integral * tilt, -MAX_CORRECTION, MAX_CORRECTION
+        )
+        hip = np.array([g.hip_roll, g.hip_pitch]) * tilt + self._lean
+        a_support = rpy_matrix(
+            g.support_level * float(tilt[0]) - float(hip[0]),
+            g.support_level * float(tilt[1]) - float(hip[1]),
+            0.0,
+        )
+        a_swing = rpy_matrix(
+            g.swing_level * float(tilt[0]) - float(hip[0]),
+            g.swing_level * float(tilt[1]) - float(hip[1]),
+            0.0,
+        )
+        yaw = float(self.yaw_ref[k])
+        rot = rpy_matrix(0.0, 0.0, yaw)
+        torso = self.torso_ref[k]
+        angles: dict[Side, FloatArray] = {}
+        for side in _SIDES:
+            leg = self.legs.leg(side)
+            foot = self.feet_ref[side][k]
+            rel = rot.T @ (foot[:3] - torso)
+            nominal = rpy_matrix(0.0, 0.0, float(foot[3]) - yaw)
+            if self.swinging[side][k]:
+                pos, frame = a_swing.T @ rel, a_swing.T @ nominal
+            else:
+                pos, frame = a_support.T @ rel, a_support.T @ r_ankle @ nominal
+            angles[side] = leg.inverse(FootPose(pos - leg.hip_origin, frame))
+        q = self.legs.joint_vector(self.robot.ready_q, angles["left"], angles["right"])
+        if self._q_start is None:
+            self._q_start = np.asarray(meas.q, dtype=float).copy()
+        if fade < 1.0:
+            return PoseCommand(goal=self._q_start + fade * (q - self._q_start), slope=self._slope)
+        if g.sag_gain > 0:
+            err = q - np.asarray(meas.q, dtype=float)
+            support = np.zeros(N_SERVOS, dtype=bool)
+            for side in _SIDES:
+                if not self.swinging[side][k]:
+                    support[self._leg_index[side]] = True
+            self._sag += self.ts * (g.sag_gain * err * support - self._sag / g.sag_tau)
+        q = q + self._sag + self.servo_feedforward[k]
+        return PoseCommand(goal=q, slope=self._slope)
