@@ -203,9 +203,10 @@ def plan_footsteps(
     t = params.start_time - params.double_support_time
     for k in range(n_steps):
         pair = 2.0 if k + 1 < n_steps else 1.0  # an unpaired last leading step moves once
-        dy = pair * cmd.vy * t_step if side == lead_y else 0.0
-        dw = pair * cmd.yaw_rate * t_step if side == lead_w else 0.0
-        frame = _compose(frame, np.array([cmd.vx * t_step, dy, dw]))
+        scale = ramp_scale(params.ramp_steps, n_steps, k)
+        dy = scale * pair * cmd.vy * t_step if side == lead_y else 0.0
+        dw = scale * pair * cmd.yaw_rate * t_step if side == lead_w else 0.0
+        frame = _compose(frame, np.array([scale * cmd.vx * t_step, dy, dw]))
         sign = 1.0 if side == "left" else -1.0
         feet[side] = _compose(frame, np.array([0.0, sign * half, 0.0]))
         steps.append(_step(params, side, feet[side], t))
@@ -224,6 +225,12 @@ def plan_footsteps(
         steps=tuple(steps),
         duration=t + params.end_time,
     )
+
+
+def ramp_scale(ramp: int, n_steps: int, k: int) -> float:
+    """The command's fraction on step ``k`` of ``n_steps`` when the walk speeds up over its
+    first ``ramp`` steps and slows down over its last ``ramp`` (1 in between)."""
+    return min(1.0, (k + 1) / (ramp + 1), (n_steps - k) / (ramp + 1))
 
 
 def _step(params: GaitParams, side: Side, pose: FloatArray, start: float) -> Footstep:
@@ -247,4 +254,8 @@ def steps_for_distance(params: GaitParams, command: VelocityCommand, distance: f
         raise InputError(f"distance must be a positive number of metres, got {distance!r}")
     if speed == 0:
         raise InputError("a distance needs a command with a forward or sideways speed")
-    return max(1, math.ceil(distance / (speed * params.step_period) - 1e-9))
+    need = distance / (speed * params.step_period) - 1e-9
+    n = max(1, math.ceil(need))
+    while sum(ramp_scale(params.ramp_steps, n, k) for k in range(n)) < need:
+        n += 1
+    return n

@@ -77,6 +77,13 @@ class GaitParams:
     zmp_inset
         The single-support ZMP reference's offset from the support sole's centre towards
         the other foot (m, in the foot's axes; 0 by default: the sole point).
+    ramp_steps
+        Steps over which a walk speeds up at its start and slows down at its end, step
+        ``k`` taking ``(k+1)/(ramp_steps+1)`` of the command (0: the full command at once).
+    swing_ramp
+        The swing foot's horizontal speed profile (:func:`~bioloid.locomotion.swing.swing_state`):
+        0 the minimum-jerk quintic, r in (0, 0.5] a cruise between raised-cosine ramps of r
+        of the swing each.
     """
 
     step_period: float = 0.30
@@ -97,15 +104,23 @@ class GaitParams:
     end_time: float = 0.60
     gravity: float = 9.81
     zmp_inset: float = 0.0
+    ramp_steps: int = 0
+    swing_ramp: float = 0.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.ramp_steps, int) or self.ramp_steps < 0:
+            raise InputError(f"ramp_steps must be an integer >= 0, got {self.ramp_steps!r}")
         for f in fields(self):
+            if f.name == "ramp_steps":
+                continue
             v = getattr(self, f.name)
             if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                if not (f.name in ("max_step_backward", "zmp_inset") and v == 0):
+                if not (f.name in ("max_step_backward", "zmp_inset", "swing_ramp") and v == 0):
                     raise InputError(
                         f"gait parameter {f.name} must be a positive number, got {v!r}"
                     )
+        if not self.swing_ramp <= 0.5:
+            raise InputError(f"swing_ramp must lie in [0, 0.5], got {self.swing_ramp!r}")
         if not self.double_support_ratio < 1:
             raise InputError(
                 f"double_support_ratio must lie in (0, 1), got {self.double_support_ratio!r}"

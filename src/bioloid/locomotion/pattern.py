@@ -170,7 +170,13 @@ class WalkPattern:
                 feet[s.side] = np.array([s.x, s.y, 0.0, s.yaw])
             elif t > s.lift_off:
                 st = swing_state(
-                    prints[s.side], s.pose, s.lift_off, s.touch_down, self.params.foot_lift, t
+                    prints[s.side],
+                    s.pose,
+                    s.lift_off,
+                    s.touch_down,
+                    self.params.foot_lift,
+                    t,
+                    self.params.swing_ramp,
                 )
                 feet[s.side] = st.pose
                 break

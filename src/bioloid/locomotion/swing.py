@@ -3,7 +3,10 @@
 Over the swing's phase τ = (t − lift_off)/(touch_down − lift_off) ∈ [0, 1]:
 
 * horizontally (x, y and the heading) the minimum-jerk quintic s(τ) = 10τ³ − 15τ⁴ + 6τ⁵
-  from the lift-off footprint to the landing one (heading along the shorter way round);
+  from the lift-off footprint to the landing one (heading along the shorter way round), or,
+  with ``ramp`` r in (0, ½], a cruise between raised-cosine speed ramps of r of the swing
+  each: its top speed 1/(1 − r) of the mean against the quintic's 1.875, which suits the
+  AX-12, whose torque falls with its speed (the back-EMF), better;
 * vertically z(τ) = h·64·τ³(1 − τ)³, up to the apex h = ``foot_lift`` at τ = ½.
 
 Both start and end with zero velocity and zero acceleration, so the foot leaves and meets
@@ -34,8 +37,28 @@ def _angle_step(a: float, b: float) -> float:
     return (b - a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _profile(tau: float, ramp: float) -> tuple[float, float]:
+    """(s, ds/dτ) of the horizontal profile."""
+    if ramp == 0.0:
+        return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau), 30.0 * tau * tau * (1.0 - tau) ** 2
+    top = 1.0 / (1.0 - ramp)
+    if tau > 0.5:
+        s, v = _profile(1.0 - tau, ramp)
+        return 1.0 - s, v
+    if tau < ramp:
+        w = math.pi * tau / ramp
+        return top * (tau / 2 - ramp * math.sin(w) / (2 * math.pi)), top * (1 - math.cos(w)) / 2
+    return top * (ramp / 2 + tau - ramp), top
+
+
 def swing_state(
-    start: ArrayLike, end: ArrayLike, lift_off: float, touch_down: float, lift: float, t: float
+    start: ArrayLike,
+    end: ArrayLike,
+    lift_off: float,
+    touch_down: float,
+    lift: float,
+    t: float,
+    ramp: float = 0.0,
 ) -> SwingState:
     """The swing foot at time ``t`` between footprints ``start`` and ``end`` ((x, y, yaw)).
 
@@ -52,9 +75,11 @@ def swing_state(
         raise InputError(f"touch_down must come after lift_off, got {lift_off!r}..{touch_down!r}")
     if not lift >= 0:
         raise InputError(f"lift must be >= 0 m, got {lift!r}")
+    if not 0.0 <= ramp <= 0.5:
+        raise InputError(f"swing ramp must lie in [0, 0.5] of the swing, got {ramp!r}")
     tau = min(max((t - lift_off) / span, 0.0), 1.0)
-    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-    ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / span
+    s, ds = _profile(tau, float(ramp))
+    ds /= span
     z = lift * 64.0 * tau**3 * (1.0 - tau) ** 3
     dz = lift * 192.0 * tau * tau * (1.0 - tau) ** 2 * (1.0 - 2.0 * tau) / span
     delta = np.array([b[0] - a[0], b[1] - a[1], _angle_step(a[2], b[2])])
