@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from bioloid.errors import InputError
-from bioloid.units import FloatArray
+from bioloid.units import RAD_PER_TICK, FloatArray
 
 __all__ = ["StabilizerGains", "TiltEstimator", "body_vector"]
 
@@ -79,17 +79,17 @@ class StabilizerGains:
         the goal ``q + (J·q̈ + b·q̇)/K`` (:mod:`bioloid.servo.bank`).
     """
 
-    ankle_pitch: float = 0.6
-    ankle_roll: float = 0.6
-    ankle_pitch_rate: float = 0.05
-    ankle_roll_rate: float = 0.05
+    ankle_pitch: float = 0.0
+    ankle_roll: float = 0.0
+    ankle_pitch_rate: float = 0.0
+    ankle_roll_rate: float = 0.0
     support_level: float = 0.0
     swing_level: float = 0.0
-    hip_pitch: float = 0.0
+    hip_pitch: float = 0.3
     hip_roll: float = 0.0
     hip_integral: float = 0.0
     tilt_tau: float = 1.5
-    slope: float = math.radians(8 * 0.293)
+    slope: float = 16 * RAD_PER_TICK
     sag_gain: float = 0.0
     sag_tau: float = 0.5
     feedforward: float = 1.0

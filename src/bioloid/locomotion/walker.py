@@ -39,9 +39,16 @@ from bioloid.servo.bank import motor_damping, reflected_inertia
 from bioloid.servo.parameters import load_parameters
 from bioloid.units import FloatArray
 
-__all__ = ["WalkController", "walk_steps"]
+__all__ = ["WALK_GAIT", "WalkController", "walk_steps"]
 
 _SIDES: tuple[Side, Side] = ("left", "right")
+
+WALK_GAIT = GaitParams(foot_lift=0.02, swing_ramp=0.25, ramp_steps=2)
+"""The gait the closed-loop walk uses (tuned on the twin, docs/locomotion.md): the defaults of
+:class:`GaitParams` but a 20 mm foot lift (with 15 mm the lagging swing foot scuffs), the
+swing's raised-cosine speed profile with 25 % ramps (top speed 1.33 of the mean against the
+quintic's 1.875: at 0.2 m/s the hip pitch's back-EMF alone took 0.7 of the AX-12's 1 N·m)
+and two steps to speed up and two to slow down."""
 MAX_CORRECTION = math.radians(20.0)
 """The largest tilt correction the stabiliser commands (rad): beyond it the robot is falling
 and the fall detector's business, and the legs' IK stays in reach."""
@@ -76,8 +83,8 @@ class WalkController:
     n_steps
         Steps to walk (then a closing step and the stance; :func:`walk_steps`).
     params
-        The gait; its ``dt`` is the controller's sample time ``ts`` (0.01 s: 100 Hz;
-        ``GaitParams(dt=0.02)`` for the CM-5 relay's 50 Hz).
+        The gait (default :data:`WALK_GAIT`); its ``dt`` is the controller's sample time
+        ``ts`` (0.01 s: 100 Hz; ``replace(WALK_GAIT, dt=0.02)`` for the CM-5 relay's 50 Hz).
     gains
         The stabiliser's gains (:class:`StabilizerGains`).
     robot
@@ -107,7 +114,7 @@ class WalkController:
             raise InputError(f"settle must be a number of seconds >= 0, got {settle!r}")
         if not isinstance(n_steps, int) or n_steps < 1:
             raise InputError(f"n_steps must be a positive integer, got {n_steps!r}")
-        self.params = params if params is not None else GaitParams()
+        self.params = params if params is not None else WALK_GAIT
         self.gains = gains if gains is not None else StabilizerGains()
         self.ts = self.params.dt
         self.pattern = WalkPattern(plan_footsteps(self.params, command, n_steps), robot)

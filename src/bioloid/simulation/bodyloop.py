@@ -49,6 +49,7 @@ def run_pose_loop(
     controller: PoseController,
     duration: float,
     on_sample: Callable[[BodyMeasurement, PoseCommand], bool | None] | None = None,
+    on_physics: Callable[[HumanoidPlant], None] | None = None,
 ) -> int:
     """Run ``controller`` on ``plant`` for ``duration`` seconds from the plant's clock.
 
@@ -63,6 +64,9 @@ def run_pose_loop(
     on_sample
         Called after each sample's command is written, with the measurement and the
         command; returning ``True`` stops the loop (a fall, a goal reached).
+    on_physics
+        Called before every physics step ``h`` (an applied force, a torque record); the
+        sample's ``ts`` is then stepped one ``h`` at a time (the same motion).
 
     Returns
     -------
@@ -75,6 +79,9 @@ def run_pose_loop(
     if not duration >= 0:
         raise InputError(f"duration must be >= 0 s, got {duration!r}")
     n = round(duration / ts)
+    n_h = round(ts / plant.h)
+    if n_h < 1 or abs(n_h * plant.h - ts) > 1e-9 * max(ts, 1.0):
+        raise InputError(f"controller.ts = {ts!r} s must be a whole multiple of h = {plant.h!r} s")
     t0 = plant.t
     for k in range(n):
         meas = measure(plant)
@@ -84,5 +91,10 @@ def run_pose_loop(
         apply(plant, cmd)
         if on_sample is not None and on_sample(meas, cmd):
             return k + 1
-        plant.step(ts)
+        if on_physics is None:
+            plant.step(ts)
+            continue
+        for _ in range(n_h):
+            on_physics(plant)
+            plant.step()
     return n

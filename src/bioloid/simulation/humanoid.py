@@ -71,6 +71,9 @@ class HumanoidPlant:
         Wheel-mode stiction of the servos (fraction; default the servo data's).
     seed, sensor_noise
         The torso sensors' noise: seed, and whether to add it (:class:`TorsoSensors`).
+    mjcf
+        An MJCF document to load instead of :func:`humanoid_mjcf` of ``robot`` (the same robot
+        with, e.g., terrain added: :mod:`bioloid.simulation.terrain`).
 
     Attributes
     ----------
@@ -95,12 +98,14 @@ class HumanoidPlant:
         deadzone: float | None = None,
         seed: int | None = None,
         sensor_noise: bool = True,
+        mjcf: str | None = None,
     ) -> None:
         if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
             raise InputError(f"plant step h must be a positive number of seconds, got {h!r}")
         self.robot = robot if robot is not None else load_humanoid()
         self.h = float(h)
-        self.model = mujoco.MjModel.from_xml_string(humanoid_mjcf(self.robot, timestep=self.h))
+        xml = humanoid_mjcf(self.robot, timestep=self.h) if mjcf is None else mjcf
+        self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         self.ids: tuple[int, ...] = tuple(self.robot.servo_ids)
         self._index = {sid: k for k, sid in enumerate(self.ids)}
