@@ -24,7 +24,6 @@ between the final feet.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 import numpy as np

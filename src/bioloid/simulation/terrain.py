@@ -28,12 +28,12 @@ import numpy as np
 from bioloid.errors import InputError
 
 __all__ = [
-    "Push",
     "ROUGH_AHEAD",
     "ROUGH_CELL",
     "ROUGH_LENGTH",
     "ROUGH_WIDTH",
     "STEP_AHEAD",
+    "Push",
     "Terrain",
     "parse_terrain",
     "terrain_mjcf",

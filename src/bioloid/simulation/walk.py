@@ -35,7 +35,6 @@ import mujoco
 import numpy as np
 
 from bioloid.control.body import BodyMeasurement, PoseCommand
-from bioloid.errors import InputError
 from bioloid.locomotion.footsteps import VelocityCommand
 from bioloid.locomotion.params import GaitParams
 from bioloid.locomotion.stabilizer import StabilizerGains
