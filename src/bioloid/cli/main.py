@@ -32,6 +32,7 @@ from bioloid.cli import (
     simulate_cmd,
     swingup_cmd,
     view_cmd,
+    walk_cmd,
 )
 from bioloid.errors import BioloidError, InputError
 
@@ -85,8 +86,8 @@ GROUPS: tuple[tuple[str, str, tuple[Register, ...]], ...] = (
     ),
     (
         "simulate",
-        "Simulate the gymnast: the chapter-6 handstand suite, swing-up.",
-        (simulate_cmd.register, swingup_cmd.register),
+        "Simulate the gymnast (the chapter-6 handstand suite, swing-up) and the humanoid's walk.",
+        (simulate_cmd.register, swingup_cmd.register, walk_cmd.register),
     ),
     ("report", "Reports that reproduce the thesis.", (report_cmd.register,)),
     (

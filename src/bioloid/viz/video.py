@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -223,6 +223,8 @@ def render_frames(
     height: int = 480,
     camera: str | None = None,
     mjcf: str | Path | None = None,
+    before: Callable[[Any, int], None] | None = None,
+    overlay: Callable[[Any, int], None] | None = None,
 ) -> Iterator[NDArray[np.uint8]]:
     """Render ``traj`` frame by frame: RGB arrays of shape (height, width, 3).
 
@@ -240,7 +242,7 @@ def render_frames(
     qpos = qpos_of(traj, model)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
-    cam = _camera(mujoco, model, camera)
+    cam = _camera(mujoco, model, camera) if before is None else mujoco.MjvCamera()
     data = mujoco.MjData(model)
     try:
         renderer = mujoco.Renderer(model, height=height, width=width)
@@ -259,7 +261,11 @@ def render_frames(
         for tk, k in zip(times, idx, strict=True):
             data.qpos[:] = qpos[k]
             mujoco.mj_forward(model, data)
+            if before is not None:
+                before(cam, int(k))
             renderer.update_scene(data, camera=cam)
+            if overlay is not None:
+                overlay(renderer.scene, int(k))
             text = f"t = {tk:6.2f} s" + (f"   {label}" if label else "")
             yield _stamp(renderer.render(), text, font)
     finally:
@@ -296,6 +302,8 @@ def render_video(
     height: int = 480,
     camera: str | None = None,
     mjcf: str | Path | None = None,
+    before: Callable[[Any, int], None] | None = None,
+    overlay: Callable[[Any, int], None] | None = None,
 ) -> Path:
     """Render a trajectory to a video file with MuJoCo, headless.
 
@@ -315,6 +323,10 @@ def render_video(
         a free camera framing the model.
     mjcf
         An MJCF document (text) or file to draw instead of ``traj.robot``'s.
+    before, overlay
+        Called for each frame with (a free camera, the sample index) before the scene is
+        made (a camera that follows the robot; ``camera`` is then ignored), and with (the
+        scene, the sample index) after (markers added with ``mjv_initGeom``).
 
     Returns
     -------
@@ -350,7 +362,16 @@ def render_video(
     from bioloid.viz.progress import progress
 
     frames = progress(
-        render_frames(traj, fps=fps, width=width, height=height, camera=camera, mjcf=mjcf),
+        render_frames(
+            traj,
+            fps=fps,
+            width=width,
+            height=height,
+            camera=camera,
+            mjcf=mjcf,
+            before=before,
+            overlay=overlay,
+        ),  # fmt: skip
         f"rendering {path.name}",
         total=len(frame_times(traj.t, fps)[0]) if len(traj) else None,
     )
