@@ -139,11 +139,10 @@ class TiltEstimator:
         """(roll, pitch) from the specific force (data torso frame, m/s²), the body's own
         horizontal acceleration (body axes, m/s²) taken off."""
         a = body_vector(accel)
-        up = max(float(a[2]), 1e-6)
         acc = np.asarray(acceleration, dtype=float)
-        return np.array(
-            [math.atan2(a[1] - acc[1], up), math.atan2(-(a[0] - acc[0]), up)], dtype=float
-        )
+        ax, ay, az = float(a[0] - acc[0]), float(a[1] - acc[1]), max(float(a[2]), 1e-6)
+        # up in body axes is the third row of Rz·Ry(pitch)·Rx(roll): (−sp, cp·sr, cp·cr)
+        return np.array([math.atan2(ay, az), math.atan2(-ax, math.hypot(ay, az))], dtype=float)
 
     def update(
         self,

@@ -164,7 +164,7 @@ class WalkController:
         params = load_parameters()
         full = params.torque_speed.slope * params.speed_units
         punch = params.punch_units / params.speed_units
-        stiffness = min(full, params.max_torque) * (1.0 - punch) / self.gains.slope
+        stiffness = full * (1.0 - punch) / self.gains.slope  # the P-law's N·m/rad
         qd = np.gradient(self.q_ref, self.ts, axis=0)
         qdd = np.gradient(qd, self.ts, axis=0)
         ff = (reflected_inertia(params) * qdd + motor_damping(params) * qd) / stiffness

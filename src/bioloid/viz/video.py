@@ -371,7 +371,7 @@ def render_video(
             mjcf=mjcf,
             before=before,
             overlay=overlay,
-        ),  # fmt: skip
+        ),
         f"rendering {path.name}",
         total=len(frame_times(traj.t, fps)[0]) if len(traj) else None,
     )
