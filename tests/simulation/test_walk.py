@@ -179,3 +179,34 @@ def test_cli_walk_json(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> No
     assert png.stat().st_size > 10_000
     assert main(["simulate", "walk", "--terrain", "hill:2", "--json"]) == 2
     assert main(["simulate", "walk", "--distance", "1", "--duration", "1"]) == 2
+
+
+def test_the_fall_detector_goes_limp() -> None:
+    """Shoved over (10 N forward for 0.4 s), the controller sees its tilt estimate pass 35°
+    by the time the torso passes the 45° fall rule (the estimate lags: measured, the same
+    10 ms sample), then commands the present pose at the largest slope: 0.3 s later no servo
+    gives more than a fifth of its torque."""
+    from bioloid.locomotion.walker import FALL_DETECT_TILT, SAFE_SLOPE, WalkController
+
+    plant = HumanoidPlant(seed=0)
+    ctrl = WalkController(VelocityCommand(vx=0.1), 6)
+    torso = plant.model.body("torso").id
+    seen: list[tuple[float, float, PoseCommand, BodyMeasurement]] = []
+    late: list[float] = []
+
+    def shove(p: HumanoidPlant) -> None:
+        p.data.xfrc_applied[torso, 0] = 10.0 if 1.5 <= p.t < 1.9 else 0.0
+        if ctrl.fell_at is not None and p.t > ctrl.fell_at + 0.3:
+            late.append(float(np.abs(p.servos.torque).max()))
+
+    def sample(meas: BodyMeasurement, cmd: PoseCommand) -> None:
+        seen.append((meas.t, plant.torso_tilt(), cmd, meas))
+
+    run_pose_loop(plant, ctrl, 3.5, sample, shove)
+    assert ctrl.fell_at is not None and 1.5 < ctrl.fell_at < 2.5
+    t_rule = next(t for t, tilt, _, _ in seen if tilt > math.radians(45))
+    assert ctrl.fell_at <= t_rule
+    assert max(abs(ctrl.tilt)) > FALL_DETECT_TILT
+    after = [(c, m) for t, _, c, m in seen if t >= ctrl.fell_at]
+    assert all(np.all(c.slope == SAFE_SLOPE) and np.array_equal(c.goal, m.q) for c, m in after)
+    assert late and max(late) < 0.2

@@ -37,9 +37,9 @@ from bioloid.locomotion.stabilizer import StabilizerGains, TiltEstimator
 from bioloid.robots.humanoid import HumanoidRobot
 from bioloid.servo.bank import motor_damping, reflected_inertia
 from bioloid.servo.parameters import load_parameters
-from bioloid.units import FloatArray
+from bioloid.units import RAD_PER_TICK, FloatArray
 
-__all__ = ["WALK_GAIT", "WalkController", "walk_steps"]
+__all__ = ["FALL_DETECT_TILT", "SAFE_SLOPE", "WALK_GAIT", "WalkController", "walk_steps"]
 
 _SIDES: tuple[Side, Side] = ("left", "right")
 
@@ -49,6 +49,11 @@ WALK_GAIT = GaitParams(double_support_ratio=0.1, foot_lift=0.02, swing_ramp=0.25
 swing's raised-cosine speed profile with 25 % ramps (top speed 1.33 of the mean against the
 quintic's 1.875: at 0.2 m/s the hip pitch's back-EMF alone took 0.7 of the AX-12's 1 N·m)
 and two steps to speed up and two to slow down."""
+FALL_DETECT_TILT = math.radians(35.0)
+"""The tilt estimate (roll or pitch) over which the controller declares a fall."""
+SAFE_SLOPE = 254 * RAD_PER_TICK
+"""The compliance slope of the safe pose after a fall (rad): the AX-12's largest (254 ticks,
+74°), so that the servos hold the pose they are in with a few per cent of their torque."""
 MAX_CORRECTION = math.radians(20.0)
 """The largest tilt correction the stabiliser commands (rad): beyond it the robot is falling
 and the fall detector's business, and the legs' IK stays in reach."""
@@ -98,6 +103,10 @@ class WalkController:
         The open-loop :class:`WalkPattern`.
     tilt
         The last tilt estimate (roll, pitch) (rad).
+    fell_at
+        When the fall detector fired (s of the run), or ``None``: the tilt estimate beyond
+        :data:`FALL_DETECT_TILT`. From then on the controller commands the safe pose: the
+        servos' present positions at :data:`SAFE_SLOPE` (limp, but not dropped: torque on).
     """
 
     def __init__(
@@ -137,6 +146,8 @@ class WalkController:
         self._sag = np.zeros(N_SERVOS)
         self._q_start: FloatArray | None = None
         self._lean = np.zeros(2)
+        self.fell_at: float | None = None
+        self._safe = np.full(N_SERVOS, SAFE_SLOPE)
 
     def _sample(self) -> None:
         n = round(self.pattern.duration / self.ts) + 1
@@ -183,6 +194,7 @@ class WalkController:
         self._sag[:] = 0.0
         self._q_start = None
         self._lean[:] = 0.0
+        self.fell_at = None
 
     def index(self, t: float) -> int:
         """The pattern's sample for time ``t`` of the run (the first during the settling,
@@ -198,6 +210,10 @@ class WalkController:
             self.ts, meas.gyro, meas.accel, self.acc_body[k], tau=quick
         )
         rate = self._estimator.rate
+        if self.fell_at is None and float(np.max(np.abs(self.tilt))) > FALL_DETECT_TILT:
+            self.fell_at = t
+        if self.fell_at is not None:
+            return PoseCommand(goal=np.asarray(meas.q, dtype=float).copy(), slope=self._safe)
         fade = 1.0 if self.settle == 0 else min(1.0, max(0.0, t / self.settle))
         tilt = fade * np.clip(self.tilt, -MAX_CORRECTION, MAX_CORRECTION)
         rate = fade * rate
