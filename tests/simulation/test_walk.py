@@ -210,3 +210,43 @@ def test_the_fall_detector_goes_limp() -> None:
     after = [(c, m) for t, _, c, m in seen if t >= ctrl.fell_at]
     assert all(np.all(c.slope == SAFE_SLOPE) and np.array_equal(c.goal, m.q) for c, m in after)
     assert late and max(late) < 0.2
+
+
+@pytest.mark.slow
+def test_fall_get_up_and_walk_again() -> None:
+    """Shoved forward (10 N for 0.4 s) while walking at 0.1 m/s, the robot falls face down,
+    goes limp, gets up with the stock F getup page and walks on: standing (torso origin
+    over 0.26 m, tilt under 10°) and 0.2 m further at the end."""
+    from bioloid.simulation.getup import WalkWithGetUp
+
+    plant = HumanoidPlant(seed=0)
+    ctrl = WalkWithGetUp(VelocityCommand(vx=0.1), 12)
+    torso = plant.model.body("torso").id
+
+    def shove(p: HumanoidPlant) -> None:
+        p.data.xfrc_applied[torso, 0] = 10.0 if 2.0 <= p.t < 2.4 else 0.0
+
+    x: dict[str, float] = {}
+
+    def sample(meas: BodyMeasurement, cmd: PoseCommand) -> None:
+        if ctrl.phase == "walk again" and "again" not in x:
+            x["again"] = float(plant.torso_position()[0])
+            x["height"] = plant.torso_height()
+
+    run_pose_loop(plant, ctrl, 16.0, sample, shove)
+    assert [p for _, p in ctrl.events] == ["walk", "limp", "getup", "walk again"]
+    assert x["height"] > 0.26  # stood up by the page's end
+    assert plant.torso_height() > 0.26 and math.degrees(plant.torso_tilt()) < 10.0
+    assert plant.torso_position()[0] - x["again"] > 0.2
+
+
+def test_face_down_from_the_accelerometer() -> None:
+    from bioloid.simulation.getup import WalkWithGetUp
+
+    g = 9.81
+    assert WalkWithGetUp.face_down(np.array([-g, 0.0, 0.0]))  # forward axis down: prone
+    assert not WalkWithGetUp.face_down(np.array([g, 0.0, 0.0]))  # supine
+    assert not WalkWithGetUp.face_down(np.array([0.0, g, 0.0]))  # standing
+    assert not WalkWithGetUp.face_down(np.array([0.0, 0.0, g]))  # on its side
+    tilted = np.array([-math.cos(0.6), math.sin(0.6), 0.0]) * g  # 56° down of forward
+    assert WalkWithGetUp.face_down(tilted)
