@@ -149,6 +149,9 @@ def register(app: typer.Typer) -> None:
 
     @app.command("robustness")
     def robustness(
+        task: str = typer.Option(
+            "handstand", "--task", help="handstand (the gymnast) or walk (the humanoid, 2 m)."
+        ),
         controller: str = typer.Option("identified", "--controller", help="Controller to test."),
         samples: int = typer.Option(100, "--samples", help="Monte Carlo samples."),
         workers: int = typer.Option(1, "--workers", help="Worker processes."),
@@ -190,8 +193,19 @@ def register(app: typer.Typer) -> None:
         so a stopped run keeps what it finished and never touches an earlier ``FILE``;
         ``--resume`` with the same options goes on from there.
 
+        ``--task walk``: the humanoid's closed-loop walk, 2 m at 0.2 m/s on draws of its
+        masses, inertias, leg lengths (±10 %) and soles' friction (0.4–1.0)
+        (:mod:`bioloid.studies.walk_robustness`); the success rate with its Wilson 95 %
+        interval (--samples, --seed, --workers, --engine, --json apply).
+
         Example: bioloid robustness --controller identified --samples 200 --workers 2 --json
         """
+        if task not in ("handstand", "walk"):
+            raise InputError(f"--task must be handstand or walk, got {task!r}")
+        if task == "walk":
+            _check_engine(engine, scheduler)
+            _walk_robustness(samples, seed, workers, engine, scheduler, json_out)
+            return
         from bioloid.studies.basin import basin_sweeps
         from bioloid.studies.montecarlo import (
             MonteCarloConfig,
@@ -425,6 +439,48 @@ def register(app: typer.Typer) -> None:
         console.print(t)
         if result["unsolved"]:
             console.print(f"{result['unsolved']} draw(s) unsolved within the solver's time limit")
+
+
+def _walk_robustness(
+    samples: int, seed: int, workers: int, engine: str, scheduler: str | None, json_out: bool
+) -> None:
+    from bioloid.studies.montecarlo import dask_client
+    from bioloid.studies.walk_robustness import walk_montecarlo
+    from bioloid.viz.plots import success_rate
+
+    if samples < 1 or workers < 1:
+        raise InputError(f"--samples and --workers must be >= 1, got {samples}, {workers}")
+    with dask_client(workers, scheduler) if engine == "dask" else nullcontext() as client:
+        runs = walk_montecarlo(
+            samples,
+            seed,
+            workers=workers,
+            engine=engine,
+            client=client,  # type: ignore[arg-type]
+        )
+    rate, low, high = success_rate([r.walked for r in runs])
+    result = {
+        "task": "walk",
+        "samples": samples,
+        "seed": seed,
+        "walked": sum(r.walked for r in runs),
+        "success_rate": rate,
+        "wilson_95": [low, high],
+        "outcomes": [
+            {"index": r.index, "walked": r.walked, "fell_at": r.fell_at, "distance": r.distance,
+             "mean_speed": r.mean_speed, "friction": r.friction}
+            for r in runs
+        ],
+    }  # fmt: skip
+    if json_out:
+        emit_json(result)
+        return
+    t = new_table(f"walk Monte Carlo: {samples} draws, 2 m at 0.2 m/s", ("measure", "value"))
+    t.add_row("walked 2 m", f"{result['walked']}/{samples}")
+    t.add_row(
+        "success rate (Wilson 95 %)", f"{100 * rate:.1f} % ({100 * low:.1f}–{100 * high:.1f})"
+    )
+    console.print(t)
 
 
 def read_outcomes(path: str, controller: str, samples: int, seed: int) -> list[bool]:

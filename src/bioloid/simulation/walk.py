@@ -27,7 +27,7 @@ Measures (see docs/locomotion.md):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -247,6 +247,7 @@ def simulate_walk(
     sensor_noise: bool = True,
     robot: HumanoidRobot | None = None,
     record: bool = True,
+    perturb: Callable[[Any], None] | None = None,
 ) -> WalkOutcome:
     """Walk ``command`` for a ``distance`` (m) or a ``duration`` (s) on the twin, measured.
 
@@ -269,6 +270,10 @@ def simulate_walk(
         The plant's options (:class:`~bioloid.simulation.humanoid.HumanoidPlant`).
     record
         Keep the :class:`WalkRecord` (for plots and videos).
+    perturb
+        Called with the plant's MuJoCo model before the run (a Monte Carlo draw's masses,
+        inertias, lengths, friction); the model's constants are then recomputed and the robot
+        laid at its start again. The controller keeps the nominal robot.
     """
     gait = params if params is not None else WALK_GAIT
     if ts is not None:
@@ -279,6 +284,11 @@ def simulate_walk(
     ter = parse_terrain(terrain) if isinstance(terrain, str) else terrain
     xml = terrain_mjcf(humanoid_mjcf(bot), ter, seed=seed)
     plant = HumanoidPlant(bot, seed=seed, sensor_noise=sensor_noise, deadzone=deadzone, mjcf=xml)
+    if perturb is not None:
+        perturb(plant.model)
+        mujoco.mj_setConst(plant.model, plant.data)
+        plant.reset("standing")
+        _settle_on_floor(plant)
     meter = _Meter(plant)
     up = -np.asarray(plant.model.opt.gravity, dtype=float)
     up /= np.linalg.norm(up)
@@ -323,7 +333,7 @@ def simulate_walk(
     run_pose_loop(plant, ctrl, ctrl.duration, sample, physics)
     t_end = plant.t
     t0 = ctrl.settle + ctrl.pattern.plan.steps[0].start
-    walked_time = max(t_end - t0, 1e-9)
+    walked_time = t_end - t0
     if travel is None:
         drift = float(np.hypot(*(plant.torso_position()[:2] - start[:2])))
         along = 0.0
@@ -337,7 +347,7 @@ def simulate_walk(
         walked=state["fell"] is None,
         fell_at=state["fell"],
         distance=along,
-        mean_speed=along / walked_time,
+        mean_speed=along / walked_time if walked_time > 0 else 0.0,
         lateral_drift=drift,
         heading_error_deg=heading_error,
         zmp_margin_min=float(meter.margin) if math.isfinite(meter.margin) else float("nan"),
@@ -348,6 +358,21 @@ def simulate_walk(
         record=rec,
         meta={"command": cmd, "terrain": ter.spec, "n_steps": n_steps, "ts": ctrl.ts},
     )
+
+
+def _settle_on_floor(plant: HumanoidPlant) -> None:
+    """Move the robot up or down so that its lowest sole corner is 0.5 mm over the floor (a
+    perturbed model's legs are not the robot data's that placed it)."""
+    m, d = plant.model, plant.data
+    mujoco.mj_kinematics(m, d)
+    low = np.inf
+    for side in _SIDES:
+        g = m.geom(f"{side}_foot_sole").id
+        rot = d.geom_xmat[g].reshape(3, 3)
+        for corner in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+            low = min(low, float((d.geom_xpos[g] + rot @ (m.geom_size[g] * corner))[2]))
+    d.qpos[2] += 0.0005 - low
+    mujoco.mj_forward(m, d)
 
 
 def _record(rows: list[tuple[Any, ...]], ctrl: WalkController, xml: str) -> WalkRecord:
