@@ -455,8 +455,8 @@ def _walk_robustness(
             samples,
             seed,
             workers=workers,
-            engine=engine,
-            client=client,  # type: ignore[arg-type]
+            engine="dask" if engine == "dask" else "local",
+            client=client,
         )
     rate, low, high = success_rate([r.walked for r in runs])
     result = {
