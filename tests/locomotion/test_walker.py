@@ -214,3 +214,27 @@ def test_a_forward_lean_turns_the_torso_back_through_the_legs(controller: WalkCo
         assert_allclose(turn, rpy_matrix(0.0, c.gains.hip_pitch * c.tilt[1], 0.0), atol=1e-6)
     arms = [ids.index(s) for s in range(1, 7)]
     assert_allclose(goals["lean"][arms], goals["up"][arms], atol=0)
+
+
+def test_swing_yaw_delay_turns_the_foot_in_the_middle_of_the_swing() -> None:
+    a, b = np.array([0.0, 0.1, 0.0]), np.array([0.05, 0.12, 0.4])
+    t0, t1, d = 1.0, 1.3, 0.25
+    for t in (t0 + 0.01, t0 + d * 0.3 - 1e-6):  # still at the lift-off heading
+        assert swing_state(a, b, t0, t1, 0.02, t, 0.25, d).pose[3] == 0.0
+    for t in (t1 - d * 0.3 + 1e-6, t1 - 0.01):  # already at the landing heading
+        assert swing_state(a, b, t0, t1, 0.02, t, 0.25, d).pose[3] == pytest.approx(0.4)
+    mid = swing_state(a, b, t0, t1, 0.02, (t0 + t1) / 2, 0.25, d)
+    assert mid.pose[3] == pytest.approx(0.2, abs=1e-12)
+    same = swing_state(a, b, t0, t1, 0.02, (t0 + t1) / 2, 0.25)  # x, y, z untouched
+    assert_allclose(mid.pose[:3], same.pose[:3], atol=0)
+    h = 1e-6
+    for t in np.linspace(t0 + 0.08, t1 - 0.08, 7):
+        fd = (
+            swing_state(a, b, t0, t1, 0.02, t + h, 0.25, d).pose[3]
+            - swing_state(a, b, t0, t1, 0.02, t - h, 0.25, d).pose[3]
+        ) / (2 * h)
+        assert swing_state(a, b, t0, t1, 0.02, t, 0.25, d).velocity[3] == pytest.approx(
+            fd, rel=1e-5
+        )
+    with pytest.raises(InputError, match="yaw_delay must lie"):
+        swing_state(a, b, t0, t1, 0.02, t0, 0.25, 0.5)

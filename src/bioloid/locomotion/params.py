@@ -84,6 +84,9 @@ class GaitParams:
         The swing foot's horizontal speed profile (:func:`~bioloid.locomotion.swing.swing_state`):
         0 the minimum-jerk quintic, r in (0, 0.5] a cruise between raised-cosine ramps of r
         of the swing each.
+    swing_yaw_delay
+        Fraction of the swing at each end during which the swing foot does not turn (0..0.5;
+        0: it turns with its horizontal motion).
     """
 
     step_period: float = 0.30
@@ -106,6 +109,7 @@ class GaitParams:
     zmp_inset: float = 0.0
     ramp_steps: int = 0
     swing_ramp: float = 0.0
+    swing_yaw_delay: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.ramp_steps, int) or self.ramp_steps < 0:
@@ -115,10 +119,13 @@ class GaitParams:
                 continue
             v = getattr(self, f.name)
             if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                if not (f.name in ("max_step_backward", "zmp_inset", "swing_ramp") and v == 0):
+                zero_ok = ("max_step_backward", "zmp_inset", "swing_ramp", "swing_yaw_delay")
+                if not (f.name in zero_ok and v == 0):
                     raise InputError(
                         f"gait parameter {f.name} must be a positive number, got {v!r}"
                     )
+        if not self.swing_yaw_delay < 0.5:
+            raise InputError(f"swing_yaw_delay must lie in [0, 0.5), got {self.swing_yaw_delay!r}")
         if not self.swing_ramp <= 0.5:
             raise InputError(f"swing_ramp must lie in [0, 0.5], got {self.swing_ramp!r}")
         if not self.double_support_ratio < 1:

@@ -177,6 +177,7 @@ class WalkPattern:
                     self.params.foot_lift,
                     t,
                     self.params.swing_ramp,
+                    self.params.swing_yaw_delay,
                 )
                 feet[s.side] = st.pose
                 break

@@ -6,7 +6,9 @@ Over the swing's phase τ = (t − lift_off)/(touch_down − lift_off) ∈ [0, 1
   from the lift-off footprint to the landing one (heading along the shorter way round), or,
   with ``ramp`` r in (0, ½], a cruise between raised-cosine speed ramps of r of the swing
   each: its top speed 1/(1 − r) of the mean against the quintic's 1.875, which suits the
-  AX-12, whose torque falls with its speed (the back-EMF), better;
+  AX-12, whose torque falls with its speed (the back-EMF), better; with ``yaw_delay`` d the
+  heading turns over τ ∈ [d, 1 − d] only (the same profile, squeezed): the foot is off the
+  floor before it turns and does not twist the robot on its stance sole;
 * vertically z(τ) = h·64·τ³(1 − τ)³, up to the apex h = ``foot_lift`` at τ = ½.
 
 Both start and end with zero velocity and zero acceleration, so the foot leaves and meets
@@ -59,6 +61,7 @@ def swing_state(
     lift: float,
     t: float,
     ramp: float = 0.0,
+    yaw_delay: float = 0.0,
 ) -> SwingState:
     """The swing foot at time ``t`` between footprints ``start`` and ``end`` ((x, y, yaw)).
 
@@ -77,14 +80,20 @@ def swing_state(
         raise InputError(f"lift must be >= 0 m, got {lift!r}")
     if not 0.0 <= ramp <= 0.5:
         raise InputError(f"swing ramp must lie in [0, 0.5] of the swing, got {ramp!r}")
+    if not 0.0 <= yaw_delay < 0.5:
+        raise InputError(f"swing yaw_delay must lie in [0, 0.5) of the swing, got {yaw_delay!r}")
     tau = min(max((t - lift_off) / span, 0.0), 1.0)
     s, ds = _profile(tau, float(ramp))
     ds /= span
     z = lift * 64.0 * tau**3 * (1.0 - tau) ** 3
     dz = lift * 192.0 * tau * tau * (1.0 - tau) ** 2 * (1.0 - 2.0 * tau) / span
     delta = np.array([b[0] - a[0], b[1] - a[1], _angle_step(a[2], b[2])])
-    pose = np.array([a[0] + s * delta[0], a[1] + s * delta[1], z, a[2] + s * delta[2]])
-    vel = np.array([ds * delta[0], ds * delta[1], dz, ds * delta[2]])
+    squeeze = 1.0 - 2.0 * yaw_delay  # the heading turns over the middle of the swing only
+    ty = min(max((tau - yaw_delay) / squeeze, 0.0), 1.0)
+    sy, dsy = _profile(ty, float(ramp))
+    dsy = dsy / (span * squeeze) if 0.0 < ty < 1.0 else 0.0
+    pose = np.array([a[0] + s * delta[0], a[1] + s * delta[1], z, a[2] + sy * delta[2]])
+    vel = np.array([ds * delta[0], ds * delta[1], dz, dsy * delta[2]])
     if t <= lift_off or t >= touch_down:
         vel = np.zeros(4)
     return SwingState(pose, vel)
