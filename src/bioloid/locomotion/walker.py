@@ -43,7 +43,9 @@ __all__ = ["FALL_DETECT_TILT", "SAFE_SLOPE", "WALK_GAIT", "WalkController", "wal
 
 _SIDES: tuple[Side, Side] = ("left", "right")
 
-WALK_GAIT = GaitParams(double_support_ratio=0.1, foot_lift=0.02, swing_ramp=0.25, ramp_steps=1)
+WALK_GAIT = GaitParams(
+    double_support_ratio=0.1, foot_lift=0.02, swing_ramp=0.25, ramp_steps=1, swing_yaw_delay=0.25
+)
 """The gait the closed-loop walk uses (tuned on the twin, docs/locomotion.md): the defaults of
 :class:`GaitParams` but a 20 mm foot lift (with 15 mm the lagging swing foot scuffs), the
 swing's raised-cosine speed profile with 25 % ramps (top speed 1.33 of the mean against the
