@@ -26,6 +26,7 @@ from bioloid.simulation.terrain import (
     terrain_mjcf,
 )
 from bioloid.simulation.walk import WalkOutcome, _hull, simulate_walk, support_margin
+from bioloid.units import RAD_PER_TICK
 
 KEYS = {
     "walked", "fell_at", "distance", "mean_speed", "lateral_drift", "heading_error_deg",
@@ -55,29 +56,32 @@ class Hold:
 def test_the_loop_measures_present_positions_and_writes_the_command() -> None:
     plant = HumanoidPlant(seed=1)
     ctrl = Hold()
-    assert run_pose_loop(plant, ctrl, 0.2) == 20
+    assert run_pose_loop(plant, ctrl, 0.2).t.size == 20
     assert plant.t == pytest.approx(0.2)
     m = ctrl.seen[-1]
     ticks = [plant.present_ticks()[i] for i in plant.ids]
-    assert_allclose(measure(plant).q, plant.robot.ticks_to_q(ticks))
+    assert_allclose(measure(plant, 0.2)[0].q, plant.robot.ticks_to_q(ticks))
     assert m.t == pytest.approx(0.19) and m.gyro.shape == (3,) and m.accel.shape == (3,)
     assert m.gyro[1] == 0.0  # no yaw gyroscope on the kit (gyros about x and z)
-    assert_allclose(plant.servos.cw_slope, 0.08)
+    assert_allclose(plant.servos.cw_slope, round(0.08 / RAD_PER_TICK) * RAD_PER_TICK)
     goal = plant.robot.zeros + plant.robot.directions * ctrl.q0
-    assert_allclose(plant.servos.goal_position, goal)
-    # stepping one h at a time (on_physics) is the same motion
+    assert_allclose(plant.servos.goal_position, goal, atol=RAD_PER_TICK / 2)  # whole ticks
+    # stepping one h at a time (on_physics) is the same motion; on_sample can stop it
     a, b = HumanoidPlant(seed=2), HumanoidPlant(seed=2)
     run_pose_loop(a, Hold(), 0.1)
     calls = []
     run_pose_loop(b, Hold(), 0.1, on_physics=lambda p: calls.append(p.t))
     assert len(calls) == 100
     assert_allclose(a.data.qpos, b.data.qpos, atol=0)
+    stopped = run_pose_loop(HumanoidPlant(), Hold(), 0.1, on_sample=lambda k, m, c: k == 4)
+    assert stopped.t.size == 5
 
     class Odd(Hold):
         ts = 0.0105
 
-    with pytest.raises(InputError, match="whole multiple of h"):
-        run_pose_loop(HumanoidPlant(), Odd(), 0.1)
+    for kw in ({}, {"on_physics": lambda p: None}):
+        with pytest.raises(InputError, match="whole multiple of"):
+            run_pose_loop(HumanoidPlant(), Odd(), 0.1, **kw)  # type: ignore[arg-type]
 
 
 def test_terrain_specs_and_models() -> None:
@@ -199,7 +203,7 @@ def test_the_fall_detector_goes_limp() -> None:
         if ctrl.fell_at is not None and p.t > ctrl.fell_at + 0.3:
             late.append(float(np.abs(p.servos.torque).max()))
 
-    def sample(meas: BodyMeasurement, cmd: PoseCommand) -> None:
+    def sample(_k: int, meas: BodyMeasurement, cmd: PoseCommand) -> None:
         seen.append((meas.t, plant.torso_tilt(), cmd, meas))
 
     run_pose_loop(plant, ctrl, 3.5, sample, shove)
@@ -228,7 +232,7 @@ def test_fall_get_up_and_walk_again() -> None:
 
     x: dict[str, float] = {}
 
-    def sample(meas: BodyMeasurement, cmd: PoseCommand) -> None:
+    def sample(_k: int, meas: BodyMeasurement, cmd: PoseCommand) -> None:
         if ctrl.phase == "walk again" and "again" not in x:
             x["again"] = float(plant.torso_position()[0])
             x["height"] = plant.torso_height()

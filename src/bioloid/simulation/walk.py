@@ -309,7 +309,7 @@ def simulate_walk(
                 force += push.force
         p.data.xfrc_applied[torso_id, :3] = force
 
-    def sample(meas: BodyMeasurement, command_: PoseCommand) -> bool:
+    def sample(_k: int, meas: BodyMeasurement, command_: PoseCommand) -> bool:
         pos = plant.torso_position()
         k = ctrl.index(meas.t)
         step = pos[:2] - state["prev"]
