@@ -52,7 +52,7 @@ swing's raised-cosine speed profile with 25 % ramps (top speed 1.33 of the mean 
 quintic's 1.875: at 0.2 m/s the hip pitch's back-EMF alone took 0.7 of the AX-12's 1 N·m)
 one step to speed up and one to slow down (at half the command), and the swing foot turning
 over the middle half of its swing only (``swing_yaw_delay``: a turn on the spot then turns
-82 % of its command instead of 70 %)."""
+about 80 % of its command instead of 70 %)."""
 FALL_DETECT_TILT = math.radians(35.0)
 """The tilt estimate (roll or pitch) over which the controller declares a fall."""
 SAFE_SLOPE = 254 * RAD_PER_TICK
