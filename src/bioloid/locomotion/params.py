@@ -74,6 +74,19 @@ class GaitParams:
         Double support after the last step, the CoM coming back over the feet (s): 0.60.
     gravity
         g (m/s²): 9.81, the robot data's.
+    zmp_inset
+        The single-support ZMP reference's offset from the support sole's centre towards
+        the other foot (m, in the foot's axes; 0 by default: the sole point).
+    ramp_steps
+        Steps over which a walk speeds up at its start and slows down at its end, step
+        ``k`` taking ``(k+1)/(ramp_steps+1)`` of the command (0: the full command at once).
+    swing_ramp
+        The swing foot's horizontal speed profile (:func:`~bioloid.locomotion.swing.swing_state`):
+        0 the minimum-jerk quintic, r in (0, 0.5] a cruise between raised-cosine ramps of r
+        of the swing each.
+    swing_yaw_delay
+        Fraction of the swing at each end during which the swing foot does not turn (0..0.5;
+        0: it turns with its horizontal motion).
     """
 
     step_period: float = 0.30
@@ -93,15 +106,28 @@ class GaitParams:
     start_time: float = 0.60
     end_time: float = 0.60
     gravity: float = 9.81
+    zmp_inset: float = 0.0
+    ramp_steps: int = 0
+    swing_ramp: float = 0.0
+    swing_yaw_delay: float = 0.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.ramp_steps, int) or self.ramp_steps < 0:
+            raise InputError(f"ramp_steps must be an integer >= 0, got {self.ramp_steps!r}")
         for f in fields(self):
+            if f.name == "ramp_steps":
+                continue
             v = getattr(self, f.name)
             if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                if not (f.name == "max_step_backward" and v == 0):
+                zero_ok = ("max_step_backward", "zmp_inset", "swing_ramp", "swing_yaw_delay")
+                if not (f.name in zero_ok and v == 0):
                     raise InputError(
                         f"gait parameter {f.name} must be a positive number, got {v!r}"
                     )
+        if not self.swing_yaw_delay < 0.5:
+            raise InputError(f"swing_yaw_delay must lie in [0, 0.5), got {self.swing_yaw_delay!r}")
+        if not self.swing_ramp <= 0.5:
+            raise InputError(f"swing_ramp must lie in [0, 0.5], got {self.swing_ramp!r}")
         if not self.double_support_ratio < 1:
             raise InputError(
                 f"double_support_ratio must lie in (0, 1), got {self.double_support_ratio!r}"

@@ -158,7 +158,8 @@ def run_pose_loop(
     plant: HumanoidPlant,
     controller: PoseController,
     duration: float,
-    on_sample: Callable[[int, BodyMeasurement, PoseCommand], None] | None = None,
+    on_sample: Callable[[int, BodyMeasurement, PoseCommand], bool | None] | None = None,
+    on_physics: Callable[[HumanoidPlant], None] | None = None,
 ) -> PoseLoopResult:
     """Run ``controller`` on ``plant`` for ``round(duration / ts)`` samples (module docstring).
 
@@ -172,7 +173,11 @@ def run_pose_loop(
     duration
         Seconds to run (the last sample's command is held until ``n·ts``).
     on_sample
-        Called with ``(k, measurement, command)`` after each command.
+        Called with ``(k, measurement, command)`` after each command; returning ``True``
+        stops the loop there (a fall, a goal reached: the log ends with that sample).
+    on_physics
+        Called with the plant before every physics step ``h`` (an applied force, a torque
+        record); the sample's ``ts`` is then stepped one ``h`` at a time (the same motion).
 
     Raises
     ------
@@ -200,9 +205,20 @@ def run_pose_loop(
             rows, (t, ticks, meas.q, meas.gyro, meas.accel, goals, cmd.torque), strict=True
         ):
             rows[key].append(v)
-        if on_sample is not None:
-            on_sample(k, meas, cmd)
-        plant.step(ts)
+        if on_sample is not None and on_sample(k, meas, cmd):
+            n = k + 1
+            break
+        if on_physics is None:
+            plant.step(ts)
+            continue
+        n_h = round(ts / plant.h)
+        if n_h < 1 or abs(n_h * plant.h - ts) > 1e-9 * max(ts, 1.0):
+            raise InputError(
+                f"controller ts = {ts!r} s must be a whole multiple of h = {plant.h!r} s"
+            )
+        for _ in range(n_h):
+            on_physics(plant)
+            plant.step()
     return PoseLoopResult(
         t=np.array(rows["t"], dtype=float),
         ticks=np.array(rows["ticks"], dtype=np.int64).reshape(n, N_SERVOS),
