@@ -22,7 +22,7 @@ from bioloid.bus.cm5pose import (
     encode_control_request,
     encode_pose_request,
 )
-from bioloid.cli.run_walk_cmd import open_loop_walk
+from bioloid.cli.run_walk_cmd import closed_loop_walk, open_loop_walk
 from bioloid.control.body import BodyMeasurement, PoseCommand
 from bioloid.errors import ProtocolError
 from bioloid.locomotion import VelocityCommand
@@ -205,8 +205,9 @@ def test_the_pose_endpoint_refuses_a_corrupt_request_and_writes_nothing() -> Non
     assert ans.gyro_counts == tuple(imu.gyro_counts) and ans.accel == tuple(imu.accel_counts)
 
 
-def _open_loop(duration: float, ts: float) -> PoseLoopResult:
-    ctrl = open_loop_walk(VelocityCommand(0.2), duration, ts)
+def _walk(duration: float, ts: float) -> PoseLoopResult:
+    """The direct loop of ``run walk``'s default controller, the closed-loop walk."""
+    ctrl = closed_loop_walk(VelocityCommand(0.2), duration, ts)
     return _direct(ctrl, duration)[0]
 
 
@@ -233,8 +234,8 @@ def test_pty_lockstep_run_walk_equals_the_direct_loop(link: str, ts: float, tmp_
         srv.output()
     assert run.returncode == 0, run.stderr
     rep = json.loads(run.stdout)
-    assert rep["controller"] == "open-loop pattern" and rep["cycles"] == round(duration / ts)
-    ref = _open_loop(duration, ts)
+    assert rep["controller"] == "walk" and rep["cycles"] == round(duration / ts)
+    ref = _walk(duration, ts)
     true = np.loadtxt(rec, delimiter=",", skiprows=1, ndmin=2)
     np.testing.assert_allclose(true, ref.state, rtol=0, atol=TOL)
     cols, _ = read_log(log)

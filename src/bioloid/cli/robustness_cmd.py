@@ -457,7 +457,7 @@ def register(app: typer.Typer) -> None:
 def _walk_robustness(
     samples: int, seed: int, workers: int, engine: str, scheduler: str | None, json_out: bool
 ) -> None:
-    from bioloid.studies.montecarlo import dask_client
+    from bioloid.studies.engine import dask_client
     from bioloid.studies.walk_robustness import walk_montecarlo
     from bioloid.viz.plots import success_rate
 

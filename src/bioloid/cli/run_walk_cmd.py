@@ -24,6 +24,7 @@ from bioloid.cli.run_cmd import (
     RETRIES,
     _exit_if_interrupted,
 )
+from bioloid.control.base import controller_name
 from bioloid.control.body import PoseController
 from bioloid.errors import InputError, RunFailed
 from bioloid.locomotion.footsteps import VelocityCommand
@@ -39,8 +40,20 @@ def open_loop_walk(command: VelocityCommand, duration: float, ts: float) -> Pose
     return PatternPlayer.from_command(command, duration, ts)
 
 
-WALK_CONTROLLER: WalkFactory = open_loop_walk
-"""The controller ``bioloid run walk`` runs (the closed-loop walk replaces the baseline here)."""
+def closed_loop_walk(command: VelocityCommand, duration: float, ts: float) -> PoseController:
+    """The closed-loop walk (:class:`~bioloid.locomotion.walker.WalkController`, the gait
+    :data:`~bioloid.locomotion.walker.WALK_GAIT` at the loop's ``ts``), planned for as many
+    steps as fit in ``duration``: what ``bioloid simulate walk --duration`` runs."""
+    from dataclasses import replace
+
+    from bioloid.locomotion.walker import WALK_GAIT, WalkController, walk_steps
+
+    gait = replace(WALK_GAIT, dt=ts)
+    return WalkController(command, walk_steps(gait, command, duration=duration), gait)
+
+
+WALK_CONTROLLER: WalkFactory = closed_loop_walk
+"""The controller ``bioloid run walk`` runs (``open_loop_walk`` is the open-loop baseline)."""
 
 LINKS = ("dxl", "cm5")
 
@@ -99,8 +112,8 @@ def register(app: typer.Typer) -> None:
         Each cycle measures the 18 positions and the torso's IMU, computes the walk's 18
         goals and writes them: on the 1 Mbps bus (--link dxl: 18 READs, an IMU READ, one SYNC
         WRITE) or through the CM-5 at 57600 baud (--link cm5: one pose request and its
-        answer). Until the closed-loop walk is in, the controller is the open-loop baseline
-        (the walk pattern played as goals). Any failure, SIGTERM or Ctrl-C disables torque.
+        answer). The controller is the closed-loop walk of `bioloid simulate walk` (the
+        gait at the loop's rate). Any failure, SIGTERM or Ctrl-C disables torque.
         Exit 0: ran its duration; 1: stopped early; 130: Ctrl-C.
 
         Example: bioloid run walk --port /tmp/bioloid-bus --vx 0.2 --duration 10 --log run.csv
@@ -138,7 +151,7 @@ def register(app: typer.Typer) -> None:
             rep = runner.run(duration, log)
         finally:
             transport.close()
-        name = getattr(ctrl, "name", type(ctrl).__name__)
+        name = controller_name(ctrl)
         if json_out:
             emit_json(
                 {

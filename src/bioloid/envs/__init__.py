@@ -1,8 +1,8 @@
 """The twin as Gymnasium environments on the AX-12 robot: the gymnast's handstand and swing-up,
-the humanoid standing.
+the humanoid standing and walking.
 
-Importing this package registers ``bioloid/Handstand-v0``, ``bioloid/Swingup-v0`` and
-``bioloid/HumanoidStand-v0``
+Importing this package registers ``bioloid/Handstand-v0``, ``bioloid/Swingup-v0``,
+``bioloid/HumanoidStand-v0`` and ``bioloid/HumanoidWalk-v0``
 (:func:`~bioloid.envs.registration.register_envs`), and so does ``import gymnasium`` once
 bioloid is installed (the plugin hook, :mod:`bioloid._gymnasium_hook`). The classes are
 imported on first use. See docs/envs.md.
@@ -24,6 +24,8 @@ _LAZY = {
     "measurement": "gymnast",
     "observation": "gymnast",
     "HumanoidStandEnv": "humanoid",
+    "HumanoidWalkEnv": "humanoid_walk",
+    "PosePolicy": "humanoid_walk",
     "GymnastOptions": "options",
     "resolve_options": "options",
     "GymnastVectorEnv": "vector",
@@ -49,7 +51,9 @@ __all__ = [
     "HandstandEnv",
     "HandstandVectorEnv",
     "HumanoidStandEnv",
+    "HumanoidWalkEnv",
     "PolicyController",
+    "PosePolicy",
     "SwingupEnv",
     "SwingupVectorEnv",
     "measurement",

@@ -268,7 +268,12 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
         p.set_compliance(margin=self.margin, slope=slope, punch=self.punch)
         p.set_torque_limit(self.torque_limit)
         p.sensors = TorsoSensors(self.real, seed=sensor_seed, noise=self.sensor_noise)
-        self.draw = {"mass_scale": scale, "friction": friction, "slope": slope}
+        self.draw = {
+            "mass_scale": scale,
+            "friction": friction,
+            "slope": slope,
+            "sensor_seed": sensor_seed,
+        }
         self._k = 0
         self._done = False
         self._upright = p.torso_tilt() < UPRIGHT_TILT and p.torso_height() > UPRIGHT_HEIGHT
@@ -299,7 +304,7 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
         tilt, height = p.torso_tilt(), p.torso_height()
         if not self._upright and tilt < UPRIGHT_TILT and height > UPRIGHT_HEIGHT:
             self._upright = True
-        terminated = self._upright and tilt > FALL_TILT
+        terminated = self._fell(tilt, height)
         truncated = not terminated and self._k >= self.steps
         obs = self._observe()
         info = self._info()
@@ -308,14 +313,21 @@ class HumanoidStandEnv(gym.Env[FloatArray, FloatArray]):
             info["fell_at"] = t if terminated else None
             info["is_success"] = not terminated
             info["reason"] = (
-                f"fell at {t:.2f} s: torso tilted {math.degrees(tilt):.0f}° "
-                f"(limit {math.degrees(FALL_TILT):.0f}°)"
-                if terminated
-                else f"stood for {t:g} s"
+                self._fall_reason(t, tilt, height) if terminated else f"stood for {t:g} s"
             )
         if self.render_mode == "human":
             self.render()
         return obs, self._reward(tilt), bool(terminated), bool(truncated), info
+
+    def _fell(self, tilt: float, height: float) -> bool:
+        """The fall rule: tilted over ``FALL_TILT`` after having been upright."""
+        return self._upright and tilt > FALL_TILT
+
+    def _fall_reason(self, t: float, tilt: float, height: float) -> str:
+        return (
+            f"fell at {t:.2f} s: torso tilted {math.degrees(tilt):.0f}° "
+            f"(limit {math.degrees(FALL_TILT):.0f}°)"
+        )
 
     # ------------------------------------------------------------------ what it senses
 

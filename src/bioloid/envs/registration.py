@@ -1,12 +1,12 @@
 """Registration of the environments with Gymnasium.
 
 :func:`register_envs` registers ``bioloid/Handstand-v0`` and ``bioloid/Swingup-v0`` (and
-their vector entry points) and ``bioloid/HumanoidStand-v0``; importing :mod:`bioloid.envs`
-calls it. Gymnasium 1.x makes a third-party environment after importing its module, which
-``gymnasium.make`` does itself for an id written ``"bioloid.envs:bioloid/Handstand-v0"``.
-The package also declares the entry point ``[project.entry-points."gymnasium.envs"]
-bioloid = "bioloid.envs.registration:register_envs"``, which Gymnasium 0.26-0.29 called on
-``import gymnasium``; Gymnasium 1.0 removed that plugin loader (docs/envs.md).
+their vector entry points), ``bioloid/HumanoidStand-v0`` and ``bioloid/HumanoidWalk-v0``;
+importing :mod:`bioloid.envs` calls it, and so does ``import gymnasium`` once the package is
+installed (:mod:`bioloid._gymnasium_hook`; Gymnasium 1.0 removed the plugin loader that read
+the entry point ``[project.entry-points."gymnasium.envs"] bioloid =
+"bioloid.envs.registration:register_envs"``, which the package still declares for 0.26-0.29).
+The id written ``"bioloid.envs:bioloid/Handstand-v0"`` works too (docs/envs.md).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ ENVS = {
     "bioloid/Handstand-v0": "bioloid.envs.gymnast:HandstandEnv",
     "bioloid/Swingup-v0": "bioloid.envs.gymnast:SwingupEnv",
     "bioloid/HumanoidStand-v0": "bioloid.envs.humanoid:HumanoidStandEnv",
+    "bioloid/HumanoidWalk-v0": "bioloid.envs.humanoid_walk:HumanoidWalkEnv",
 }
 VECTOR_ENVS = {
     "bioloid/Handstand-v0": "bioloid.envs.vector:HandstandVectorEnv",

@@ -101,6 +101,8 @@ class WalkController:
 
     Attributes
     ----------
+    name
+        ``"walk"`` (run records and reports).
     ts
         Sample time (s).
     pattern
@@ -112,6 +114,8 @@ class WalkController:
         :data:`FALL_DETECT_TILT`. From then on the controller commands the safe pose: the
         servos' present positions at :data:`SAFE_SLOPE` (limp, but not dropped: torque on).
     """
+
+    name = "walk"
 
     def __init__(
         self,
