@@ -30,7 +30,7 @@ def test_registered_with_the_command_in_the_observation() -> None:
     env = gym.make("bioloid/HumanoidWalk-v0", command=(0.1, 0.0, 0.2), duration=0.2)
     assert isinstance(env.unwrapped, HumanoidWalkEnv)
     assert env.observation_space.shape == (26,) and env.action_space.shape == (18,)
-    obs, info = env.reset(seed=0)
+    obs, _ = env.reset(seed=0)
     assert obs in env.observation_space
     np.testing.assert_array_equal(obs[23:], [0.1, 0.0, 0.2])
     obs, _ = env.reset(seed=0, options={"command": (0.0, 0.05, 0.0)})
@@ -88,7 +88,7 @@ def _second_half_reward(command: tuple[float, float, float], walk: bool) -> floa
     policy.reset()
     rewards = []
     for _ in range(env.steps):
-        obs, r, term, trunc, _ = env.step(policy(obs) if walk else env.ready_action)
+        obs, r, term, _, _ = env.step(policy(obs) if walk else env.ready_action)
         rewards.append(r)
         assert not term
     return float(np.mean(rewards[len(rewards) // 2 :]))

@@ -14,12 +14,13 @@ frame, ω_z its turn rate, c the command, tilt from the vertical, τ the 18 moto
         − tilt_cost · (tilt / FALL_TILT)² − torque_cost · mean((τ / 1 N·m)²)
 
 with σ_v = 0.15 m/s and σ_ω = 0.5 rad/s (velocity tracking as legged-robot RL commonly
-rewards it; σ_v the size of the torso's velocity swing within a step). Ends (``terminated``) on the walk's own fall rule
-(:data:`bioloid.simulation.walk.FALL_TILT`, :data:`~bioloid.simulation.walk.FALL_HEIGHT`:
-the torso over 45° from the vertical or its origin under 0.18 m); ``truncated`` after
-``duration``; ``info["is_success"]``: no fall. The servos' compliance slope defaults to the
-walk's (:class:`~bioloid.locomotion.stabilizer.StabilizerGains`, 16 ticks), so
-:class:`PosePolicy` (any :class:`~bioloid.control.body.PoseController`, the closed-loop
+rewards it; σ_v the size of the torso's velocity swing within a step). Ends (``terminated``)
+on the walk's own fall rule (:data:`bioloid.simulation.walk.FALL_TILT`,
+:data:`~bioloid.simulation.walk.FALL_HEIGHT`: the torso over 45° from the vertical or its
+origin under 0.18 m); ``truncated`` after ``duration``; ``info["is_success"]``: no fall. The
+servos' compliance slope defaults to the walk's
+(:class:`~bioloid.locomotion.stabilizer.StabilizerGains`, 16 ticks), so :class:`PosePolicy`
+(any :class:`~bioloid.control.body.PoseController`, the closed-loop
 :class:`~bioloid.locomotion.walker.WalkController` among them) steps the environment as
 ``run_pose_loop`` steps the plant (tested bit for bit).
 """
