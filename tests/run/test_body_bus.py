@@ -211,8 +211,7 @@ def _walk(duration: float, ts: float) -> PoseLoopResult:
     return _direct(ctrl, duration)[0]
 
 
-@pytest.mark.serial
-@pytest.mark.slow
+@pytest.mark.slow  # lockstep: no wall clock, so not serial
 @pytest.mark.parametrize(("link", "ts"), [("dxl", 0.01), ("cm5", 0.02)])
 def test_pty_lockstep_run_walk_equals_the_direct_loop(link: str, ts: float, tmp_path: Path) -> None:
     duration = 2.0
@@ -242,8 +241,7 @@ def test_pty_lockstep_run_walk_equals_the_direct_loop(link: str, ts: float, tmp_
     np.testing.assert_array_equal(np.column_stack([cols[f"pos_{i}"] for i in IDS]), ref.ticks)
 
 
-@pytest.mark.serial
-@pytest.mark.slow
+@pytest.mark.slow  # lockstep: no wall clock, so not serial
 def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path) -> None:
     log = tmp_path / "run.csv"
     srv = start_server(

@@ -364,7 +364,8 @@ def test_monte_carlo_the_identified_controller_beats_the_baseline() -> None:
     these 40 (Wilson 91.2–100 %; 38 before them), `dlqr` 0 of 40 (0–8.8 %). 40 samples keep
     the two intervals apart at under half the time of 100 (about 2.5 min on 2 cores)."""
     cfg = MonteCarloConfig(samples=40, seed=0, duration=HORIZON)
-    mc = run_montecarlo(("identified", "dlqr"), cfg, workers=2)
+    # batched: the same per-draw results as one simulate a draw (test_batch_robust.py)
+    mc = run_montecarlo(("identified", "dlqr"), cfg, workers=2, batched=True)
     ours, base = mc.summary["identified"], mc.summary["dlqr"]
     assert ours.samples == base.samples == 40
     # Wilson 95 % intervals do not overlap: the difference is not sampling noise
