@@ -48,11 +48,6 @@ class Endpoint(Protocol):
         ...
 
 
-#: How long :meth:`SerialTransport.read` polls before it sleeps (s): a few replies' time at
-#: 1 Mbps (an 8-byte READ answer is 80 µs on the wire).
-SPIN_S = 200e-6
-
-
 class SerialTransport:
     """A pyserial port: a device, a pty path or a ``socket://host:port`` URL.
 
@@ -73,10 +68,6 @@ class SerialTransport:
             raise InputError(f"cannot open port {url!r}: {exc}") from None
         self.url = url
         self._timeout: float | None = 0.0
-        #: Seconds a read polls the descriptor (yielding the CPU between polls) before it
-        #: sleeps in ``select``: a servo's answer over a pty or at 1 Mbps comes within tens
-        #: of microseconds, sooner than a sleeping process wakes up.
-        self.spin = SPIN_S
         # a POSIX port (a device or a pty): its descriptor directly, without pyserial's
         # per-call objects (pyserial still opens, configures, flushes and closes it)
         fd = getattr(self._port, "fd", None)
@@ -120,7 +111,6 @@ class SerialTransport:
         # pyserial's timeout=0 sets VMIN = VTIME = 0: a read with nothing there returns b""
         out = b""
         deadline = None
-        spin_until = 0.0
         ready = False
         while True:
             try:
@@ -140,11 +130,7 @@ class SerialTransport:
             now = time.monotonic()
             if deadline is None:
                 deadline = now + timeout
-                spin_until = now + min(timeout, self.spin)
             left = deadline - now
-            if now < spin_until:  # a reply due within microseconds: poll, as the SDK does
-                os.sched_yield()
-                continue
             if left <= 0 or not select.select([fd], [], [], left)[0]:
                 return out
             ready = True
