@@ -38,6 +38,7 @@ ROBUSTNESS = [
     "--no-basin",
     "--workers",
     "2",
+    "--per-sample",  # a chunk at a time, as the stop needs (batched, 40 draws take one go)
 ]
 
 # 120 draws with a short horizon (~0.03 s each): 12 chunks of 10, about 2 s on 2 workers
