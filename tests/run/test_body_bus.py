@@ -278,8 +278,9 @@ def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path
     assert took < 5.0
     cols, stop = read_log(log)
     assert stop.startswith("bus-error: bus failed:") and "torque off: failed" in stop
-    # every cycle up to the kill (a slot is skipped only when the loop ran a period late)
-    assert len(cols["cycle"]) > 20 and np.all(np.diff(cols["cycle"]) >= 1)
+    # every cycle up to the kill (a slot is skipped only when the loop ran a period late):
+    # at least the 20 rows seen under the header before the kill
+    assert len(cols["cycle"]) >= 20 and np.all(np.diff(cols["cycle"]) >= 1)
     np.testing.assert_allclose(cols["t"], cols["cycle"] * 0.02, rtol=1e-12)
 
 
