@@ -13,7 +13,7 @@ import bioloid.envs
 from bioloid.envs import HumanoidWalkEnv, PosePolicy
 from bioloid.errors import InputError
 from bioloid.locomotion.footsteps import VelocityCommand
-from bioloid.locomotion.walker import WALK_GAIT, WalkController, walk_steps
+from bioloid.locomotion.walker import WalkController
 from bioloid.simulation.bodyloop import run_pose_loop
 from bioloid.simulation.humanoid import HumanoidPlant
 from bioloid.simulation.humanoid_sensors import TorsoSensors
@@ -21,8 +21,7 @@ from bioloid.simulation.walk import FALL_HEIGHT
 
 
 def walker(vx: float, duration: float) -> WalkController:
-    cmd = VelocityCommand(vx)
-    return WalkController(cmd, walk_steps(WALK_GAIT, cmd, duration=duration))
+    return WalkController.planned(VelocityCommand(vx), duration=duration)
 
 
 def test_registered_with_the_command_in_the_observation() -> None:

@@ -29,6 +29,7 @@ servo torque law are injected (``bioloid bus serve --physics`` builds them).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Generic, Protocol, TypeVar
@@ -144,7 +145,7 @@ class ClockedWorld(Protocol):
 _W = TypeVar("_W", bound=ClockedWorld)
 
 
-class WorldServoModel(Generic[_W]):
+class WorldServoModel(ABC, Generic[_W]):
     """The :class:`~bioloid.servo.interface.ServoModel` of a servo on a world's body.
 
     The world integrates the body; stepping the servo only tells the world how far this
@@ -163,9 +164,9 @@ class WorldServoModel(Generic[_W]):
         return self.state
 
     @property
+    @abstractmethod
     def state(self) -> ServoState:
         """What the servo senses of the body now."""
-        raise NotImplementedError
 
 
 class JointServoModel(WorldServoModel["GymnastWorld"]):

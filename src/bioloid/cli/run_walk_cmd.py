@@ -44,12 +44,9 @@ def closed_loop_walk(command: VelocityCommand, duration: float, ts: float) -> Po
     """The closed-loop walk (:class:`~bioloid.locomotion.walker.WalkController`, the gait
     :data:`~bioloid.locomotion.walker.WALK_GAIT` at the loop's ``ts``), planned for as many
     steps as fit in ``duration``: what ``bioloid simulate walk --duration`` runs."""
-    from dataclasses import replace
+    from bioloid.locomotion.walker import WalkController
 
-    from bioloid.locomotion.walker import WALK_GAIT, WalkController, walk_steps
-
-    gait = replace(WALK_GAIT, dt=ts)
-    return WalkController(command, walk_steps(gait, command, duration=duration), gait)
+    return WalkController.planned(command, duration=duration, ts=ts)
 
 
 WALK_CONTROLLER: WalkFactory = closed_loop_walk

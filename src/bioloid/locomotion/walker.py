@@ -24,6 +24,7 @@ After the plan it holds the final stance.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -103,6 +104,8 @@ class WalkController:
     ----------
     name
         ``"walk"`` (run records and reports).
+    n_steps
+        The steps planned.
     ts
         Sample time (s).
     pattern
@@ -131,6 +134,7 @@ class WalkController:
             raise InputError(f"settle must be a number of seconds >= 0, got {settle!r}")
         if not isinstance(n_steps, int) or n_steps < 1:
             raise InputError(f"n_steps must be a positive integer, got {n_steps!r}")
+        self.n_steps = n_steps
         self.params = params if params is not None else WALK_GAIT
         self.gains = gains if gains is not None else StabilizerGains()
         self.ts = self.params.dt
@@ -156,6 +160,27 @@ class WalkController:
         self._lean = np.zeros(2)
         self.fell_at: float | None = None
         self._safe = np.full(N_SERVOS, SAFE_SLOPE)
+
+    @classmethod
+    def planned(
+        cls,
+        command: VelocityCommand,
+        *,
+        distance: float | None = None,
+        duration: float | None = None,
+        ts: float | None = None,
+        params: GaitParams | None = None,
+        gains: StabilizerGains | None = None,
+        robot: HumanoidRobot | None = None,
+    ) -> WalkController:
+        """The walk of ``command`` for a ``distance`` (m) or a walking ``duration`` (s)
+        (:func:`walk_steps`), the gait (default :data:`WALK_GAIT`) at sample time ``ts``
+        (default the gait's ``dt``)."""
+        gait = params if params is not None else WALK_GAIT
+        if ts is not None:
+            gait = replace(gait, dt=ts)
+        n_steps = walk_steps(gait, command, distance=distance, duration=duration)
+        return cls(command, n_steps, gait, gains, robot)
 
     def _sample(self) -> None:
         n = round(self.pattern.duration / self.ts) + 1

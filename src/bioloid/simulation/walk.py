@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
@@ -38,7 +38,7 @@ from bioloid.control.body import BodyMeasurement, PoseCommand
 from bioloid.locomotion.footsteps import VelocityCommand
 from bioloid.locomotion.params import GaitParams
 from bioloid.locomotion.stabilizer import StabilizerGains
-from bioloid.locomotion.walker import WALK_GAIT, WalkController, walk_steps
+from bioloid.locomotion.walker import WalkController
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.humanoid_mjcf import humanoid_mjcf
 from bioloid.simulation.bodyloop import run_pose_loop
@@ -275,12 +275,10 @@ def simulate_walk(
         inertias, lengths, friction); the model's constants are then recomputed and the robot
         laid at its start again. The controller keeps the nominal robot.
     """
-    gait = params if params is not None else WALK_GAIT
-    if ts is not None:
-        gait = replace(gait, dt=ts)
-    n_steps = walk_steps(gait, command, distance=distance, duration=duration)
     bot = robot if robot is not None else load_humanoid()
-    ctrl = WalkController(command, n_steps, gait, gains, bot)
+    ctrl = WalkController.planned(
+        command, distance=distance, duration=duration, ts=ts, params=params, gains=gains, robot=bot
+    )
     ter = parse_terrain(terrain) if isinstance(terrain, str) else terrain
     xml = terrain_mjcf(humanoid_mjcf(bot), ter, seed=seed)
     plant = HumanoidPlant(bot, seed=seed, sensor_noise=sensor_noise, deadzone=deadzone, mjcf=xml)
@@ -356,7 +354,7 @@ def simulate_walk(
         saturation=meter.saturated / max(meter.steps, 1),
         duration=t_end,
         record=rec,
-        meta={"command": cmd, "terrain": ter.spec, "n_steps": n_steps, "ts": ctrl.ts},
+        meta={"command": cmd, "terrain": ter.spec, "n_steps": ctrl.n_steps, "ts": ctrl.ts},
     )
 
 
