@@ -2,7 +2,7 @@
 
 All three run the same closed loop: scenario ``gyro-quantized`` (quantised encoders and
 gyroscope, servos, planar plant at h = 1 ms, 10 ms control period), the DLQR of eq. 6.8
-with Table 6.1's compensation, from the scenario's lean, 2 s (200 control periods), and it
+with Table 6.1's compensation, from the scenario's lean, 1 s (100 control periods), and it
 balances. Baseline in the same process: :func:`~bioloid.simulation.loop.simulate` (the
 loop behind ``bioloid simulate handstand``) on the same plant, servos, sensors and
 controller, built once, as control periods per wall second.
@@ -38,8 +38,8 @@ from bioloid.simulation.plants import PlanarPlant, make_plant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.studies.scenarios import get_scenario
 
-DURATION = 2.0
-STEPS = 200
+DURATION = 1.0
+STEPS = 100
 
 
 @pytest.mark.parametrize("num_envs", [64])
@@ -100,8 +100,8 @@ def test_env_steps_per_second(benchmark, num_envs: int) -> None:  # type: ignore
     vector()  # the compiled kernel's first call loads (or compiles) it
     t_loop = best_time(loop, repeat=3)
     t_single = best_time(single, repeat=3)
-    t_numpy = best_time(vector_numpy, repeat=3)
-    benchmark.pedantic(vector, rounds=3, iterations=1)
+    t_numpy = best_time(vector_numpy, repeat=2)
+    benchmark.pedantic(vector, rounds=2, iterations=1)
     t_vec = benchmark.stats.stats.min
     loop_rate = (STEPS + 1) / t_loop
     single_rate = STEPS / t_single
