@@ -1,23 +1,29 @@
-"""Shared helpers of the command line: JSON output, progress, number lists, controller names.
+"""Shared helpers of the command line: JSON output, progress, number lists, controller names,
+option groups.
 
 (Atomic files: :mod:`bioloid.io`.)
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import inspect
 import json
 import math
 import os
 import sys
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, get_type_hints
 
 import numpy as np
 from rich.console import Console
 from rich.table import Table
 
 from bioloid.errors import InputError
+
+_F = TypeVar("_F", bound=Callable[..., Any])
 
 console = Console()
 err_console = Console(stderr=True)
@@ -105,3 +111,49 @@ def check_controller_name(
     if name not in names:
         raise InputError(message.format(name=name, names=names))
     return name
+
+
+def option_groups(command: _F) -> _F:
+    """Let ``command`` take options declared once, in a dataclass, as one argument.
+
+    A parameter of ``command`` annotated with a dataclass (an *option group*: each field a
+    typer option, ``Annotated`` or with a ``typer.Option`` default) stands, for typer, for
+    the group's fields in its place; the command is called with one instance of the group
+    built from them. So options that several commands share (a bus link, an output file)
+    are written once, with their defaults and checks, and read as ``link.port``.
+
+    Parameters
+    ----------
+    command
+        A typer command function; its parameter names and the groups' field names must
+        all differ.
+
+    Returns
+    -------
+    callable
+        The command, with the signature typer reads (every option keyword-only).
+    """
+    own = inspect.signature(command, eval_str=True)
+    keyword = inspect.Parameter.KEYWORD_ONLY
+    groups: dict[str, Any] = {}
+    params: list[inspect.Parameter] = []
+    for p in own.parameters.values():
+        if not (dataclasses.is_dataclass(p.annotation) and isinstance(p.annotation, type)):
+            params.append(p.replace(kind=keyword))
+            continue
+        groups[p.name] = p.annotation
+        hints = get_type_hints(p.annotation, include_extras=True)
+        for f in dataclasses.fields(p.annotation):
+            default = inspect.Parameter.empty if f.default is dataclasses.MISSING else f.default
+            params.append(inspect.Parameter(f.name, keyword, default=default))
+            params[-1] = params[-1].replace(annotation=hints[f.name])
+
+    @functools.wraps(command)
+    def run(**given: Any) -> Any:
+        for name, group in groups.items():
+            fields = [f.name for f in dataclasses.fields(group)]
+            given[name] = group(**{f: given.pop(f) for f in fields})
+        return command(**given)
+
+    run.__signature__ = own.replace(parameters=params)  # type: ignore[attr-defined]
+    return run  # type: ignore[return-value]

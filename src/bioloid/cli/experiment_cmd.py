@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Protocol, TypeVar
 
 import typer
 
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import console, emit_json, option_groups
 from bioloid.errors import InputError
 
 if TYPE_CHECKING:
@@ -28,21 +29,6 @@ def _outputs(out: Path, plot: Path | None) -> Path:
     return p
 
 
-def _open(port: str, baud: int, latency: float) -> Bus:
-    from bioloid.bus import Bus, SerialTransport
-
-    if not (math.isfinite(latency) and 0 <= latency <= 5):
-        raise InputError(f"--latency {latency!r}: expected seconds in 0..5")
-    if baud <= 0:
-        raise InputError(f"--baud {baud!r}: expected a positive bit rate")
-    return Bus(SerialTransport(port, baud), baud=baud, latency=latency)
-
-
-def _check_id(ident: int) -> None:
-    if not 0 <= ident <= 253:
-        raise InputError(f"--id {ident}: expected a servo id in 0..253")
-
-
 R = TypeVar("R", bound="_Recorded")
 
 
@@ -50,46 +36,58 @@ class _Recorded(Protocol):
     def to_csv_text(self) -> str: ...
 
 
-def _record(
-    out: Path,
-    plot: Path | None,
-    port: str,
-    baud: int,
-    latency: float,
-    experiment: Callable[[Bus], R],
-    draw: Callable[[R, Path], object],
-) -> tuple[R, Path]:
-    """Check the outputs, run ``experiment`` on the bus, write its CSV and its figure."""
-    from bioloid.io import atomic_write_text
+@dataclass(frozen=True)
+class ServoLink:
+    """The options every experiment takes, declared once: the servo, its bus, the figure,
+    the output form (an option group, :func:`~bioloid.cli.common.option_groups`)."""
 
-    plot_path = _outputs(out, plot)
-    with _open(port, baud, latency) as bus:
-        res = experiment(bus)
-    atomic_write_text(out, res.to_csv_text())
-    draw(res, plot_path)
-    return res, plot_path
+    port: Annotated[
+        str, typer.Option("--port", help="Serial port, pty path or socket://host:port.")
+    ]
+    ident: Annotated[int, typer.Option("--id", help="Servo id.")]
+    baud: Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")] = 1_000_000
+    latency: Annotated[
+        float, typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS).")
+    ] = 0.02
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
+    ] = None
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False
 
+    def __post_init__(self) -> None:
+        if not 0 <= self.ident <= 253:
+            raise InputError(f"--id {self.ident}: expected a servo id in 0..253")
 
-# the options every experiment takes, declared once
-Port = Annotated[str, typer.Option("--port", help="Serial port, pty path or socket://host:port.")]
-ServoId = Annotated[int, typer.Option("--id", help="Servo id.")]
-Baud = Annotated[int, typer.Option("--baud", help="Line speed (bit/s).")]
-Latency = Annotated[
-    float, typer.Option("--latency", help="Seconds added to each reply timeout (adapter, OS).")
-]
-Plot = Annotated[
-    Path | None, typer.Option("--plot", help="Figure (default: the CSV's name, .png).")
-]
-JsonOut = Annotated[bool, typer.Option("--json", help="Print JSON.")]
+    def _open(self) -> Bus:
+        from bioloid.bus import Bus, SerialTransport
+
+        if not (math.isfinite(self.latency) and 0 <= self.latency <= 5):
+            raise InputError(f"--latency {self.latency!r}: expected seconds in 0..5")
+        if self.baud <= 0:
+            raise InputError(f"--baud {self.baud!r}: expected a positive bit rate")
+        return Bus(SerialTransport(self.port, self.baud), baud=self.baud, latency=self.latency)
+
+    def record(
+        self, out: Path, experiment: Callable[[Bus], R], draw: Callable[[R, Path], object]
+    ) -> tuple[R, Path]:
+        """Check the outputs, run ``experiment`` on the bus, write its CSV and its figure."""
+        from bioloid.io import atomic_write_text
+
+        plot_path = _outputs(out, self.plot)
+        with self._open() as bus:
+            res = experiment(bus)
+        atomic_write_text(out, res.to_csv_text())
+        draw(res, plot_path)
+        return res, plot_path
 
 
 def register(app: typer.Typer) -> None:
     """Add ``servo-id``, ``deadzone`` and ``torque-speed`` to the ``experiment`` group."""
 
     @app.command("servo-id")
+    @option_groups
     def servo_id(
-        port: Port,
-        ident: ServoId,
+        link: ServoLink,
         out: Annotated[
             Path, typer.Option("-o", "--output", help="CSV to write (t, u, y, position, ...).")
         ],
@@ -101,10 +99,6 @@ def register(app: typer.Typer) -> None:
             float, typer.Option("--amplitude", help="Wheel command amplitude (fraction of 1023).")
         ] = 0.4,
         seed: Annotated[int, typer.Option("--seed", help="PRBS seed.")] = 0,
-        baud: Baud = 1_000_000,
-        latency: Latency = 0.02,
-        plot: Plot = None,
-        json_out: JsonOut = False,
     ) -> None:
         """Drive one servo in wheel mode at 100 Hz (Fig. 3.15) and log reference speed u
         (rad/s), eq. 3.4 velocity y (rad/s), position and the online-filtered velocity.
@@ -115,17 +109,12 @@ def register(app: typer.Typer) -> None:
         from bioloid.identification.plots import plot_servo_id
         from bioloid.identification.signals import SIGNALS
 
-        _check_id(ident)
         if signal not in SIGNALS:
             raise InputError(f"--signal {signal!r}: expected one of {', '.join(SIGNALS)}")
-        data, plot_path = _record(
+        data, plot_path = link.record(
             out,
-            plot,
-            port,
-            baud,
-            latency,
             lambda bus: servo_id_experiment(
-                bus, ident, signal=signal, duration=duration, amplitude=amplitude, seed=seed
+                bus, link.ident, signal=signal, duration=duration, amplitude=amplitude, seed=seed
             ),
             plot_servo_id,
         )
@@ -145,7 +134,7 @@ def register(app: typer.Typer) -> None:
                 "refuses its t column (give --ts to override)",
                 err=True,
             )
-        if json_out:
+        if link.json_out:
             emit_json(summary)
             return
         console.print(
@@ -154,19 +143,15 @@ def register(app: typer.Typer) -> None:
         )
 
     @app.command("deadzone")
+    @option_groups
     def deadzone(
-        port: Port,
-        ident: ServoId,
+        link: ServoLink,
         out: Annotated[Path, typer.Option("-o", "--output", help="CSV to write (command, speed).")],
         amplitude: Annotated[
             float, typer.Option("--amplitude", help="Sweep from +A to -A (fraction of 1023).")
         ] = 0.3,
         steps: Annotated[int, typer.Option("--steps", help="Command levels in the sweep.")] = 61,
         hold: Annotated[float, typer.Option("--hold", help="Seconds at each level.")] = 0.3,
-        baud: Baud = 1_000_000,
-        latency: Latency = 0.02,
-        plot: Plot = None,
-        json_out: JsonOut = False,
     ) -> None:
         """The stiction sweep of Fig. 3.11: the wheel slowed from +A through 0 to -A; the
         band of commands with no motion is the dead zone.
@@ -176,15 +161,10 @@ def register(app: typer.Typer) -> None:
         from bioloid.identification.experiments import deadzone_experiment
         from bioloid.identification.plots import plot_deadzone
 
-        _check_id(ident)
-        res, plot_path = _record(
+        res, plot_path = link.record(
             out,
-            plot,
-            port,
-            baud,
-            latency,
             lambda bus: deadzone_experiment(
-                bus, ident, amplitude=amplitude, steps=steps, hold=hold
+                bus, link.ident, amplitude=amplitude, steps=steps, hold=hold
             ),
             plot_deadzone,
         )
@@ -195,7 +175,7 @@ def register(app: typer.Typer) -> None:
             "upper": res.upper,
             "deadzone_fraction": res.width,
         }
-        if json_out:
+        if link.json_out:
             emit_json(summary)
             return
         console.print(
@@ -204,9 +184,9 @@ def register(app: typer.Typer) -> None:
         )
 
     @app.command("torque-speed")
+    @option_groups
     def torque_speed(
-        port: Port,
-        ident: ServoId,
+        link: ServoLink,
         out: Annotated[
             Path, typer.Option("-o", "--output", help="CSV to write (Table 3.1's columns).")
         ],
@@ -222,10 +202,6 @@ def register(app: typer.Typer) -> None:
         settle: Annotated[
             float, typer.Option("--settle", help="Seconds to settle at each command.")
         ] = 3.0,
-        baud: Baud = 1_000_000,
-        latency: Latency = 0.02,
-        plot: Plot = None,
-        json_out: JsonOut = False,
     ) -> None:
         """Table 3.1: the servo lifts a leg at each wheel command; the angle it holds gives
         the torque (eq. 3.2) and a line through them eq. 3.3.
@@ -235,7 +211,6 @@ def register(app: typer.Typer) -> None:
         from bioloid.identification.experiments import leg_mgl, torque_speed_experiment
         from bioloid.identification.plots import plot_torque_speed
 
-        _check_id(ident)
         try:
             cmds = [float(c) for c in commands.split(",") if c.strip()]
         except ValueError:
@@ -243,13 +218,11 @@ def register(app: typer.Typer) -> None:
         load = leg_mgl() if mgl is None else mgl
         if not math.isfinite(load) or load <= 0:
             raise InputError(f"--mgl {mgl!r}: expected a positive torque in N·m")
-        res, plot_path = _record(
+        res, plot_path = link.record(
             out,
-            plot,
-            port,
-            baud,
-            latency,
-            lambda bus: torque_speed_experiment(bus, ident, load, commands=cmds, settle=settle),
+            lambda bus: torque_speed_experiment(
+                bus, link.ident, load, commands=cmds, settle=settle
+            ),
             plot_torque_speed,
         )
         summary: dict[str, Any] = {
@@ -263,7 +236,7 @@ def register(app: typer.Typer) -> None:
                 for c, a, t in zip(res.command_units, res.angle, res.torque, strict=True)
             ],
         }
-        if json_out:
+        if link.json_out:
             emit_json(summary)
             return
         for c, a, t in summary["rows"]:

@@ -11,13 +11,17 @@ import inspect
 import math
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
-from bioloid.cli.common import check_controller_name, console, emit_json, floats
+from bioloid.cli.common import check_controller_name, console, emit_json, floats, option_groups
 from bioloid.errors import InputError, RunFailed
+
+if TYPE_CHECKING:
+    from bioloid.bus import Bus
 
 
 def physics_bus(
@@ -100,6 +104,29 @@ PACE = typer.Option(
     help="Keep the rate by the wall clock; --no-pace for a lockstep virtual bus.",
 )
 JSON_OUT = typer.Option(False, "--json", help="Print the report as JSON.")
+
+
+@dataclass(frozen=True)
+class BusLoop:
+    """The options of a loop through the bus, shared by ``run handstand`` and ``run
+    hangtest`` (an option group, :func:`~bioloid.cli.common.option_groups`: typer fills
+    every field from the command line)."""
+
+    port: str = PORT
+    log: str | None = LOG
+    baud: int = BAUD
+    retries: int = RETRIES
+    latency: float = LATENCY
+    board_id: int = BOARD_ID
+    pace: bool = PACE
+    json_out: bool = JSON_OUT
+
+    def open(self) -> Bus:
+        """The bus on ``port`` at ``baud``, with the retries and the latency allowance."""
+        from bioloid.bus import Bus, SerialTransport
+
+        transport = SerialTransport(self.port, self.baud)
+        return Bus(transport, baud=self.baud, retries=self.retries, latency=self.latency)
 
 
 def _check_loop(rate: float, duration: float, board_id: int, hands: str) -> None:
@@ -193,8 +220,9 @@ def register(app: typer.Typer) -> None:
     """Add ``run handstand`` to the ``run`` group (``app``)."""
 
     @app.command("handstand")
+    @option_groups
     def handstand(
-        port: str = PORT,
+        link: BusLoop,
         rate: float = typer.Option(100.0, "--rate", help="Loop rate (Hz); the controller's 1/ts."),
         controller: str = typer.Option("dlqr", "--controller", help="Controller: lqr, dlqr, …"),
         compensation: str = typer.Option(
@@ -203,22 +231,15 @@ def register(app: typer.Typer) -> None:
             help="Angle compensation (if the controller takes one): none, hands, table, 'a,b,c'.",
         ),
         duration: float = typer.Option(10.0, "--duration", help="Run time (s)."),
-        log: str | None = LOG,
-        baud: int = BAUD,
-        retries: int = RETRIES,
-        latency: float = LATENCY,
-        board_id: int = BOARD_ID,
         hands: str = HANDS,
         hands_start: float = typer.Option(
             0.08, "--hands-start", help="--hands gyro: q1 − π/2 at the start (rad)."
         ),
-        pace: bool = PACE,
         identification: str | None = typer.Option(
             None,
             "--identification",
             help="--controller identified: the estimate saved by bioloid run hangtest --save.",
         ),
-        json_out: bool = JSON_OUT,
     ) -> None:
         """Run the handstand controller through the bus against a virtual or a real gymnast.
 
@@ -232,12 +253,11 @@ def register(app: typer.Typer) -> None:
         Example: bioloid run handstand --port /tmp/bioloid-bus --controller identified
         --identification hang.json (the estimate of bioloid run hangtest)
         """
-        from bioloid.bus import Bus, SerialTransport
         from bioloid.control.registry import CONTROLLERS, NEEDS_IDENTIFICATION, make_controller
         from bioloid.robots import load_chain_robot
         from bioloid.run import HandstandRunner
 
-        _check_loop(rate, duration, board_id, hands)
+        _check_loop(rate, duration, link.board_id, hands)
         check_controller_name(controller)
         robot = load_chain_robot("gymnast")
         options: dict[str, Any] = {"ts": 1.0 / rate}
@@ -260,27 +280,27 @@ def register(app: typer.Typer) -> None:
                 comp = floats(compensation, 3, "--compensation")
             options["compensation"] = comp
         ctrl = make_controller(controller, robot, **options)
-        if log is not None:
+        if link.log is not None:
             from bioloid.io import check_writable
 
-            check_writable(Path(log))
-        bus = Bus(SerialTransport(port, baud), baud=baud, retries=retries, latency=latency)
+            check_writable(Path(link.log))
+        bus = link.open()
         try:
             runner = HandstandRunner(
                 bus,
                 ctrl,
                 robot,
                 rate=rate,
-                board_id=board_id,
-                pace=pace,
+                board_id=link.board_id,
+                pace=link.pace,
                 hands="gyro" if hands == "gyro" else "board",
                 hands_start=math.pi / 2 + hands_start,
             )
-            rep = runner.run(duration, log)
+            rep = runner.run(duration, link.log)
         finally:
             bus.close()
-        if json_out:
-            emit_json({"port": port, "controller": controller, "rate": rate, **rep.to_dict()})
+        if link.json_out:
+            emit_json({"port": link.port, "controller": controller, "rate": rate, **rep.to_dict()})
         else:
             _print_report(rep, rate)
         _exit_if_interrupted(rep)
@@ -288,20 +308,14 @@ def register(app: typer.Typer) -> None:
             raise RunFailed(f"handstand stopped: {rep.reason} (torque off: {rep.torque_off})")
 
     @app.command("hangtest")
+    @option_groups
     def hangtest(
-        port: str = PORT,
+        link: BusLoop,
         save: str = typer.Option(
             ..., "--save", help="Write the estimate here (JSON, for --identification)."
         ),
         rate: float = typer.Option(100.0, "--rate", help="Loop rate (Hz)."),
         duration: float = typer.Option(10.0, "--duration", help="Length of the excitation (s)."),
-        log: str | None = LOG,
-        baud: int = BAUD,
-        retries: int = RETRIES,
-        latency: float = LATENCY,
-        board_id: int = BOARD_ID,
-        pace: bool = PACE,
-        json_out: bool = JSON_OUT,
     ) -> None:
         """Identify the hanging gymnast through the bus (the experiment of `identified`).
 
@@ -317,37 +331,36 @@ def register(app: typer.Typer) -> None:
 
         Example: bioloid run hangtest --port /tmp/bioloid-bus --save hang.json --json
         """
-        from bioloid.bus import Bus, SerialTransport
         from bioloid.io import check_writable
         from bioloid.robots import load_chain_robot
         from bioloid.run import run_hanging_experiment_bus
         from bioloid.studies.hangtest import HangingExperiment
 
-        _check_loop(rate, duration, board_id, "board")
+        _check_loop(rate, duration, link.board_id, "board")
         check_writable(Path(save))
-        if log is not None:
-            check_writable(Path(log))
+        if link.log is not None:
+            check_writable(Path(link.log))
         robot = load_chain_robot("gymnast")
         experiment = HangingExperiment(duration=duration, ts=1.0 / rate)
-        bus = Bus(SerialTransport(port, baud), baud=baud, retries=retries, latency=latency)
+        bus = link.open()
         try:
             rep, record = run_hanging_experiment_bus(
                 bus,
                 robot,
                 experiment=experiment,
                 rate=rate,
-                board_id=board_id,
-                pace=pace,
-                log=log,
+                board_id=link.board_id,
+                pace=link.pace,
+                log=link.log,
             )
         finally:
             bus.close()
         if record is not None:
-            save_identification(Path(save), record, robot.name, port, rate)
-        if json_out:
+            save_identification(Path(save), record, robot.name, link.port, rate)
+        if link.json_out:
             emit_json(
                 {
-                    "port": port,
+                    "port": link.port,
                     "rate": rate,
                     **rep.to_dict(),
                     "saved": save if record is not None else None,
