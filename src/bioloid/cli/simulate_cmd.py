@@ -16,15 +16,55 @@ from bioloid.cli.common import check_controller_name, console, emit_json, floats
 from bioloid.errors import InputError
 from bioloid.io import check_writable
 
-# the kind of value each option takes in an experiment file (bioloid.config.OptionType)
-_OPTION_TYPES = {
-    **dict.fromkeys(("duration", "ts", "deadzone", "bar_friction"), "float"),
-    "seed": "int",
-    **dict.fromkeys(("friction", "encoder", "gyro"), "bool"),
-    **dict.fromkeys(("scenario", "controller", "plant", "plot", "out", "video", "html"), "str"),
-    "compensation": "numbers",
-    "x0": "numbers",
-}
+#: The options of ``simulate handstand`` a ``--config`` file may set, declared once: the
+#: name, the kind of value it takes there (:data:`bioloid.config.OptionType`), the flags and
+#: the help. On the command line each is a string, number or flag, ``None`` when not given.
+HANDSTAND_OPTIONS: tuple[tuple[str, str, str, str], ...] = (
+    ("scenario", "str", "--scenario -s",
+     "Scenario (bioloid simulate scenarios); default dlqr-10ms."),
+    ("duration", "float", "--duration", "Simulated time (s); default 10."),
+    ("seed", "int", "--seed", "Seed of the sensor noise (default 0)."),
+    ("controller", "str", "--controller", "Controller: lqr, dlqr, …"),
+    ("ts", "float", "--ts", "Controller sample time (s)."),
+    ("compensation", "numbers", "--compensation",
+     "Angle compensation: none, hands, table or 'a1,a2,a3' (rad)."),
+    ("deadzone", "float", "--deadzone",
+     "Servo dead zone, fraction of the speed range (thesis 0.1)."),
+    ("friction", "bool", "--friction/--no-friction", "Hand-bar friction 0.3 N·m·s/rad."),
+    ("bar_friction", "float", "--bar-friction",
+     "Hand-bar friction (N·m·s/rad); implies --friction."),
+    ("encoder", "bool", "--encoder/--no-encoder", "Quantised encoders (0.293°)."),
+    ("gyro", "bool", "--gyro/--no-gyro", "Quantised gyro (10 °/s)."),
+    ("plant", "str", "--plant", "Plant: planar or mujoco."),
+    ("x0", "numbers", "--x0", "Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."),
+    ("plot", "str", "--plot", "Write the angles/rates/torques plot (.png/.pdf/.svg)."),
+    ("out", "str", "--out", "Write the trajectory CSV (and a .json beside it)."),
+    ("video", "str", "--video", "Render a video (.mp4/.gif)."),
+    ("html", "str", "--html", "Write an interactive HTML animation."),
+)  # fmt: skip
+
+#: The options of ``simulate handstand`` a ``--config`` file may set: all but --config, --json.
+CONFIG_OPTIONS = tuple(name for name, *_ in HANDSTAND_OPTIONS)
+_OPTION_TYPES = {name: kind for name, kind, *_ in HANDSTAND_OPTIONS}
+# the type of each kind of value on the command line (a list of numbers: its text)
+_CLI_TYPES: dict[str, type] = {"float": float, "int": int, "bool": bool, "str": str, "numbers": str}
+
+
+def _handstand_signature() -> inspect.Signature:
+    keyword = inspect.Parameter.KEYWORD_ONLY
+
+    def option(name: str, kind: type, flags: str, text: str, default: Any = None) -> Any:
+        typ = kind if default is not None else kind | None
+        ann = Annotated[typ, typer.Option(*flags.split(), help=text)]  # type: ignore[valid-type]
+        return inspect.Parameter(name, keyword, annotation=ann, default=default)
+
+    return inspect.Signature(
+        [
+            *(option(n, _CLI_TYPES[k], f, h) for n, k, f, h in HANDSTAND_OPTIONS),
+            option("config", str, "--config", "TOML file with these options."),
+            option("json_out", bool, "--json", "Print the outcome as JSON.", default=False),
+        ]
+    )
 
 
 def _compensation(text: str) -> Any:
@@ -124,80 +164,15 @@ def _run_handstand(opts: dict[str, Any], json_out: bool) -> None:
     console.print(t)
 
 
-def handstand(
-    scenario: Annotated[
-        str | None,
-        typer.Option(
-            "--scenario", "-s", help="Scenario (bioloid simulate scenarios); default dlqr-10ms."
-        ),
-    ] = None,
-    duration: Annotated[
-        float | None, typer.Option("--duration", help="Simulated time (s); default 10.")
-    ] = None,
-    seed: Annotated[
-        int | None, typer.Option("--seed", help="Seed of the sensor noise (default 0).")
-    ] = None,
-    controller: Annotated[
-        str | None, typer.Option("--controller", help="Controller: lqr, dlqr, …")
-    ] = None,
-    ts: Annotated[float | None, typer.Option("--ts", help="Controller sample time (s).")] = None,
-    compensation: Annotated[
-        str | None,
-        typer.Option(
-            "--compensation", help="Angle compensation: none, hands, table or 'a1,a2,a3' (rad)."
-        ),
-    ] = None,
-    deadzone: Annotated[
-        float | None,
-        typer.Option(
-            "--deadzone", help="Servo dead zone, fraction of the speed range (thesis 0.1)."
-        ),
-    ] = None,
-    friction: Annotated[
-        bool | None,
-        typer.Option("--friction/--no-friction", help="Hand-bar friction 0.3 N·m·s/rad."),
-    ] = None,
-    bar_friction: Annotated[
-        float | None,
-        typer.Option("--bar-friction", help="Hand-bar friction (N·m·s/rad); implies --friction."),
-    ] = None,
-    encoder: Annotated[
-        bool | None, typer.Option("--encoder/--no-encoder", help="Quantised encoders (0.293°).")
-    ] = None,
-    gyro: Annotated[
-        bool | None, typer.Option("--gyro/--no-gyro", help="Quantised gyro (10 °/s).")
-    ] = None,
-    plant: Annotated[str | None, typer.Option("--plant", help="Plant: planar or mujoco.")] = None,
-    x0: Annotated[
-        str | None,
-        typer.Option("--x0", help="Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."),
-    ] = None,
-    plot: Annotated[
-        str | None,
-        typer.Option("--plot", help="Write the angles/rates/torques plot (.png/.pdf/.svg)."),
-    ] = None,
-    out: Annotated[
-        str | None, typer.Option("--out", help="Write the trajectory CSV (and a .json beside it).")
-    ] = None,
-    video: Annotated[
-        str | None, typer.Option("--video", help="Render a video (.mp4/.gif).")
-    ] = None,
-    html: Annotated[
-        str | None, typer.Option("--html", help="Write an interactive HTML animation.")
-    ] = None,
-    config: Annotated[
-        str | None, typer.Option("--config", help="TOML file with these options.")
-    ] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the outcome as JSON.")] = False,
-) -> None:
+def handstand(**given: Any) -> None:
     """Run a chapter-6 handstand scenario; report whether the gymnast stays up.
 
     Exit code 0 when the run completed, whether it balanced or not.
 
     Example: bioloid simulate handstand --scenario dlqr-10ms --plot fig64a.png --json
     """
-    given = dict(locals())  # the options as the command line gave them (None: not given)
-    opts: dict[str, Any] = {k: given[k] for k in CONFIG_OPTIONS}
+    opts: dict[str, Any] = {k: given[k] for k in CONFIG_OPTIONS}  # None: not given
+    config = given["config"]
     if config is not None:
         from bioloid.config import load_config
 
@@ -206,13 +181,10 @@ def handstand(
         ).items():
             if opts.get(k) is None:
                 opts[k] = v
-    _run_handstand(opts, json_out)
+    _run_handstand(opts, given["json_out"])
 
 
-#: The options of ``simulate handstand`` a ``--config`` file may set: all but these two.
-CONFIG_OPTIONS = tuple(
-    n for n in inspect.signature(handstand).parameters if n not in ("config", "json_out")
-)
+handstand.__signature__ = _handstand_signature()  # type: ignore[attr-defined]
 
 
 def register(app: typer.Typer) -> None:
