@@ -140,6 +140,11 @@ class RunFailed(BioloidError):
     """A run finished but did not reach its goal."""
 
 
+def _is_number(value: object) -> bool:
+    """A finite int or float (a bool is not a number here)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def check_nonnegative(
     name: str, value: object, *, what: str = "a finite number", unit: str = ""
 ) -> float:
@@ -157,8 +162,25 @@ def check_nonnegative(
     Raises
     ------
     InputError
-        Naming ``name`` and ``value`` when it is not a finite int or float >= 0.
+        Naming ``name`` and ``value`` when it is not a finite int or float >= 0 (a bool is
+        not).
     """
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+    if not (_is_number(value) and value >= 0):  # type: ignore[operator]
         raise InputError(f"{name} must be {what} >= 0{unit}, got {value!r}")
-    return float(value)
+    return float(value)  # type: ignore[arg-type]
+
+
+def check_positive(name: str, value: object, *, what: str = "a positive number") -> float:
+    """``value`` as a float, if it is a finite real number > 0.
+
+    Parameters are those of :func:`check_nonnegative`; the message reads ``"{name} must be
+    {what}, got {value!r}"``.
+
+    Raises
+    ------
+    InputError
+        When ``value`` is not a finite int or float > 0 (a bool is not).
+    """
+    if not (_is_number(value) and value > 0):  # type: ignore[operator]
+        raise InputError(f"{name} must be {what}, got {value!r}")
+    return float(value)  # type: ignore[arg-type]

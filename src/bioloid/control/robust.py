@@ -52,7 +52,7 @@ from bioloid.control.uncertainty import (
     uncontrollable_friction,
 )
 from bioloid.dynamics import PlanarChain, linearize
-from bioloid.errors import InputError, check_nonnegative
+from bioloid.errors import InputError, check_nonnegative, check_positive
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.servo.ax12 import JointActuator
 from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT, FloatArray
@@ -71,12 +71,6 @@ DEFAULT_POSTURE = (0.0, 0.1)
 def _fraction(name: str, value: float, upper: float = 1.0) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value < upper):
         raise InputError(f"{name} must be a fraction in [0, {upper:g}), got {value!r}")
-    return float(value)
-
-
-def _positive(name: str, value: float) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise InputError(f"{name} must be a positive number, got {value!r}")
     return float(value)
 
 
@@ -211,7 +205,7 @@ class RobustBalance:
         setpoint, torque_noise = o.setpoint, o.torque_noise
         mpc_horizon, mpc_box = o.mpc_horizon, o.mpc_box
         mpc_margin, mpc_soft = o.mpc_margin, o.mpc_soft
-        self.ts = _positive("ts", ts)
+        self.ts = check_positive("ts", ts)
         self.name = name
         #: The process-noise model's name (:data:`ESTIMATORS`, or ``"custom"``).
         self.estimator = estimator
@@ -225,9 +219,9 @@ class RobustBalance:
             raise InputError(f"Qi must be a finite weight >= 0, got {Qi!r}")
         self.kalman = bool(kalman)
         self.integral = bool(integral)
-        self.smoothing = _positive("smoothing", smoothing)
+        self.smoothing = check_positive("smoothing", smoothing)
         self.deadzone = _fraction("deadzone", deadzone)
-        self.process_noise = _positive("process_noise", process_noise)
+        self.process_noise = check_positive("process_noise", process_noise)
         self.torque_noise = check_nonnegative("torque_noise", torque_noise, unit=" N·m")
         self.n = n
         self.posture = post
@@ -358,7 +352,7 @@ class RobustBalance:
             )
         # Kalman filter on δx; measurement noise = quantisation variances
         rn = np.diag(
-            [quantization_variance(_positive("encoder_resolution", o.encoder_resolution))] * n
+            [quantization_variance(check_positive("encoder_resolution", o.encoder_resolution))] * n
             + [
                 quantization_variance(robot.gyro_resolution)
                 + quantization_variance(RADS_PER_SPEED_UNIT)

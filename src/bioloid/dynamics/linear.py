@@ -16,7 +16,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from bioloid.dynamics.chain import PlanarChain
-from bioloid.errors import InputError, ModelError
+from bioloid.errors import InputError, ModelError, check_positive
 from bioloid.units import FloatArray
 
 MAX_CONDITION = 1e13
@@ -51,12 +51,6 @@ def check_analysis_size(n: int, what: str = "the chain") -> None:
             "(the Riccati and rank computations grow as n³: about 20 s at 200 links, "
             "minutes and gigabytes beyond)"
         )
-
-
-def _check_ts(ts: float) -> float:
-    if not isinstance(ts, (int, float)) or isinstance(ts, bool) or not np.isfinite(ts) or ts <= 0:
-        raise InputError(f"sample time Ts must be a positive number of seconds, got {ts!r}")
-    return float(ts)
 
 
 @dataclass(frozen=True)
@@ -150,7 +144,7 @@ class LinearModel:
 
 def c2d(model: LinearModel, ts: float) -> LinearModel:
     """Zero-order-hold discretisation: Ad = e^{A·Ts}, Bd = ∫₀^Ts e^{Aτ}dτ·B (eq. 5.33)."""
-    ts = _check_ts(ts)
+    ts = check_positive("sample time Ts", ts, what="a positive number of seconds")
     m, l_in = model.B.shape
     aug = np.zeros((m + l_in, m + l_in))
     aug[:m, :m] = model.A

@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 
 from bioloid.envs._checks import Range, value_range
-from bioloid.errors import InputError
+from bioloid.errors import InputError, check_nonnegative, check_positive
 from bioloid.robots import ChainRobot
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.task import FALL_ANGLE
@@ -44,22 +44,6 @@ def _flag(name: str, value: Any) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise InputError(f"{name} must be True or False, got {value!r}")
     return bool(value)
-
-
-def _positive(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{name} must be a positive number, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise InputError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
-
-
-def _nonneg(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{name} must be a number >= 0, got {value!r}")
-    if not (math.isfinite(value) and value >= 0):
-        raise InputError(f"{name} must be a number >= 0, got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -235,14 +219,22 @@ def resolve_options(
         fr = (value, value)
     else:
         fr = _range("friction", friction)
-    spread_v = (_MC.spread if rand else 0.0) if spread is None else _nonneg("spread", spread)
+    spread_v = (
+        (_MC.spread if rand else 0.0)
+        if spread is None
+        else check_nonnegative("spread", spread, what="a number")
+    )
     if spread_v >= 1:
         raise InputError(f"spread must be a fraction in [0, 1), got {spread!r}")
-    lean_v = (_MC.lean if rand else 0.0) if lean is None else _nonneg("lean", lean)
+    lean_v = (
+        (_MC.lean if rand else 0.0)
+        if lean is None
+        else check_nonnegative("lean", lean, what="a number")
+    )
     offs_v = (
         (_MC.joint_offset if rand else 0.0)
         if joint_offset is None
-        else _nonneg("joint_offset", joint_offset)
+        else check_nonnegative("joint_offset", joint_offset, what="a number")
     )
     start: tuple[float, ...] | None
     if x0 is not None:
@@ -257,9 +249,9 @@ def resolve_options(
         raise InputError(f"fall_angle must be in (0, π] rad, got {fall_angle!r}")
     opts = GymnastOptions(
         plant=kind,  # type: ignore[arg-type]
-        plant_step=_positive("plant_step", sc_or(plant_step, 1e-3)),
-        ts=_positive("ts", sc_or(ts, sc.ts)),
-        duration=_positive("duration", sc_or(duration, sc.duration)),
+        plant_step=check_positive("plant_step", sc_or(plant_step, 1e-3)),
+        ts=check_positive("ts", sc_or(ts, sc.ts)),
+        duration=check_positive("duration", sc_or(duration, sc.duration)),
         sensors=sensors,
         deadzone=dz,
         friction=fr,
@@ -269,8 +261,8 @@ def resolve_options(
         x0=start,
         fall_angle=float(fall_angle),
         check_limits=_flag("check_limits", check_limits),
-        max_torque=_positive("max_torque", max_torque),
-        torque_cost=_nonneg("torque_cost", torque_cost),
+        max_torque=check_positive("max_torque", max_torque),
+        torque_cost=check_nonnegative("torque_cost", torque_cost, what="a number"),
     )
     k = round(opts.ts / opts.plant_step)
     if k < 1 or abs(k * opts.plant_step - opts.ts) > 1e-9 * max(opts.ts, 1.0):

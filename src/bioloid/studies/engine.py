@@ -34,17 +34,10 @@ def chunks(indices: Sequence[int], parts: int, size: int | None = None) -> list[
     return [tuple(indices[k::parts]) for k in range(parts)]
 
 
-def map_local(
-    fn: Callable[..., _T],
-    jobs: Sequence[tuple[Any, ...]],
-    workers: int,
-    each: Callable[[_T], None] | None = None,
-) -> list[_T]:
-    """``fn(*job)`` for every job, returned in the jobs' order: in this process for one
-    worker, else on worker processes; ``each(result)`` is called in this process as each
-    job finishes (in any order). Ctrl-C and SIGTERM stop it within a second, keeping what
-    ``each`` was given (:func:`bioloid.simulation.workers.map_jobs`)."""
-    return map_worker_jobs(fn, jobs, workers, each)
+#: ``fn(*job)`` for every job, in the jobs' order, on local processes (one worker: in this
+#: process); Ctrl-C and SIGTERM stop it within a second: the simulator's
+#: :func:`bioloid.simulation.workers.map_jobs` itself, the ``"local"`` engine.
+map_local = map_worker_jobs
 
 
 def local_cluster(workers: int) -> Any:
