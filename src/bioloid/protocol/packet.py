@@ -48,6 +48,16 @@ def _check_byte(name: str, value: int, hi: int = 0xFF) -> None:
         raise ProtocolError(f"{name} must be an integer in 0..{hi}, got {value!r}")
 
 
+def _params(ident: tuple[str, int], code: tuple[str, int], params: bytes) -> bytes:
+    """Check a packet's id and code byte (each ``(name, value)``); its parameters as bytes."""
+    _check_byte(ident[0], ident[1], 0xFE)
+    _check_byte(*code)
+    params = bytes(params)
+    if len(params) > MAX_PARAMS:
+        raise ProtocolError(f"at most {MAX_PARAMS} parameters, got {len(params)}")
+    return params
+
+
 def _encode(ident: int, code: int, params: bytes) -> bytes:
     body = bytes([ident, len(params) + 2, code]) + params
     return HEADER + body + bytes([checksum(body)])
@@ -96,11 +106,8 @@ class InstructionPacket:
     params: bytes = b""
 
     def __post_init__(self) -> None:
-        _check_byte("packet id", self.id, 0xFE)
-        _check_byte("instruction", self.instruction)
-        object.__setattr__(self, "params", bytes(self.params))
-        if len(self.params) > MAX_PARAMS:
-            raise ProtocolError(f"at most {MAX_PARAMS} parameters, got {len(self.params)}")
+        params = _params(("packet id", self.id), ("instruction", self.instruction), self.params)
+        object.__setattr__(self, "params", params)
 
     def encode(self) -> bytes:
         """The packet's bytes on the wire."""
@@ -187,11 +194,8 @@ class StatusPacket:
     params: bytes = b""
 
     def __post_init__(self) -> None:
-        _check_byte("status id", self.id, 0xFE)
-        _check_byte("error byte", self.error)
-        object.__setattr__(self, "params", bytes(self.params))
-        if len(self.params) > MAX_PARAMS:
-            raise ProtocolError(f"at most {MAX_PARAMS} parameters, got {len(self.params)}")
+        params = _params(("status id", self.id), ("error byte", self.error), self.params)
+        object.__setattr__(self, "params", params)
 
     def encode(self) -> bytes:
         """The packet's bytes on the wire."""
