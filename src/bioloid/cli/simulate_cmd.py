@@ -17,52 +17,56 @@ from bioloid.errors import InputError
 from bioloid.io import check_writable
 
 #: The options of ``simulate handstand`` a ``--config`` file may set, declared once: the
-#: name, the kind of value it takes there (:data:`bioloid.config.OptionType`), the flags and
-#: the help. On the command line each is a string, number or flag, ``None`` when not given.
-HANDSTAND_OPTIONS: tuple[tuple[str, str, str, str], ...] = (
-    ("scenario", "str", "--scenario -s",
-     "Scenario (bioloid simulate scenarios); default dlqr-10ms."),
-    ("duration", "float", "--duration", "Simulated time (s); default 10."),
-    ("seed", "int", "--seed", "Seed of the sensor noise (default 0)."),
-    ("controller", "str", "--controller", "Controller: lqr, dlqr, …"),
-    ("ts", "float", "--ts", "Controller sample time (s)."),
-    ("compensation", "numbers", "--compensation",
-     "Angle compensation: none, hands, table or 'a1,a2,a3' (rad)."),
-    ("deadzone", "float", "--deadzone",
-     "Servo dead zone, fraction of the speed range (thesis 0.1)."),
-    ("friction", "bool", "--friction/--no-friction", "Hand-bar friction 0.3 N·m·s/rad."),
-    ("bar_friction", "float", "--bar-friction",
-     "Hand-bar friction (N·m·s/rad); implies --friction."),
-    ("encoder", "bool", "--encoder/--no-encoder", "Quantised encoders (0.293°)."),
-    ("gyro", "bool", "--gyro/--no-gyro", "Quantised gyro (10 °/s)."),
-    ("plant", "str", "--plant", "Plant: planar or mujoco."),
-    ("x0", "numbers", "--x0", "Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."),
-    ("plot", "str", "--plot", "Write the angles/rates/torques plot (.png/.pdf/.svg)."),
-    ("out", "str", "--out", "Write the trajectory CSV (and a .json beside it)."),
-    ("video", "str", "--video", "Render a video (.mp4/.gif)."),
-    ("html", "str", "--html", "Write an interactive HTML animation."),
-)  # fmt: skip
+#: name (the flag is ``--name``, a switch ``--name/--no-name``), the kind of value it takes
+#: in the file (:data:`bioloid.config.OptionType`) and the help. On the command line each is
+#: a string, number or switch, ``None`` when not given.
+HANDSTAND_OPTIONS: tuple[tuple[str, str, str], ...] = (
+    ("scenario", "str", "Scenario (bioloid simulate scenarios); default dlqr-10ms."),
+    ("duration", "float", "Simulated time (s); default 10."),
+    ("seed", "int", "Seed of the sensor noise (default 0)."),
+    ("controller", "str", "Controller: lqr, dlqr, …"),
+    ("ts", "float", "Controller sample time (s)."),
+    ("compensation", "numbers", "Angle compensation: none, hands, table or 'a1,a2,a3' (rad)."),
+    ("deadzone", "float", "Servo dead zone, fraction of the speed range (thesis 0.1)."),
+    ("friction", "bool", "Hand-bar friction 0.3 N·m·s/rad."),
+    ("bar_friction", "float", "Hand-bar friction (N·m·s/rad); implies --friction."),
+    ("encoder", "bool", "Quantised encoders (0.293°)."),
+    ("gyro", "bool", "Quantised gyro (10 °/s)."),
+    ("plant", "str", "Plant: planar or mujoco."),
+    ("x0", "numbers", "Initial state 'q1-π/2,q2,q3,q̇1,q̇2,q̇3' (rad, rad/s)."),
+    ("plot", "str", "Write the angles/rates/torques plot (.png/.pdf/.svg)."),
+    ("out", "str", "Write the trajectory CSV (and a .json beside it)."),
+    ("video", "str", "Render a video (.mp4/.gif)."),
+    ("html", "str", "Write an interactive HTML animation."),
+)
+_SHORT = {"scenario": "-s"}
 
 #: The options of ``simulate handstand`` a ``--config`` file may set: all but --config, --json.
 CONFIG_OPTIONS = tuple(name for name, *_ in HANDSTAND_OPTIONS)
-_OPTION_TYPES = {name: kind for name, kind, *_ in HANDSTAND_OPTIONS}
+_OPTION_TYPES = {name: kind for name, kind, _ in HANDSTAND_OPTIONS}
 # the type of each kind of value on the command line (a list of numbers: its text)
 _CLI_TYPES: dict[str, type] = {"float": float, "int": int, "bool": bool, "str": str, "numbers": str}
+
+
+def _flags(name: str, kind: str) -> list[str]:
+    flag = "--" + name.replace("_", "-")
+    flags = [f"{flag}/--no-{flag[2:]}" if kind == "bool" else flag]
+    return [*flags, _SHORT[name]] if name in _SHORT else flags
 
 
 def _handstand_signature() -> inspect.Signature:
     keyword = inspect.Parameter.KEYWORD_ONLY
 
-    def option(name: str, kind: type, flags: str, text: str, default: Any = None) -> Any:
+    def option(name: str, kind: type, flags: list[str], text: str, default: Any = None) -> Any:
         typ = kind if default is not None else kind | None
-        ann = Annotated[typ, typer.Option(*flags.split(), help=text)]  # type: ignore[valid-type]
+        ann = Annotated[typ, typer.Option(*flags, help=text)]  # type: ignore[valid-type]
         return inspect.Parameter(name, keyword, annotation=ann, default=default)
 
     return inspect.Signature(
         [
-            *(option(n, _CLI_TYPES[k], f, h) for n, k, f, h in HANDSTAND_OPTIONS),
-            option("config", str, "--config", "TOML file with these options."),
-            option("json_out", bool, "--json", "Print the outcome as JSON.", default=False),
+            *(option(n, _CLI_TYPES[k], _flags(n, k), h) for n, k, h in HANDSTAND_OPTIONS),
+            option("config", str, ["--config"], "TOML file with these options."),
+            option("json_out", bool, ["--json"], "Print the outcome as JSON.", default=False),
         ]
     )
 
