@@ -184,3 +184,19 @@ def check_positive(name: str, value: object, *, what: str = "a positive number")
     if not (_is_number(value) and value > 0):  # type: ignore[operator]
         raise InputError(f"{name} must be {what}, got {value!r}")
     return float(value)  # type: ignore[arg-type]
+
+
+def check_fraction(name: str, value: object) -> float:
+    """``value`` as a float, if it is a finite real number in [0, 1).
+
+    Parameters are those of :func:`check_nonnegative`; the message reads ``"{name} must be a
+    fraction in [0, 1), got {value!r}"``.
+
+    Raises
+    ------
+    InputError
+        When ``value`` is not a finite int or float in [0, 1) (a bool is not).
+    """
+    if not (_is_number(value) and 0 <= value < 1):  # type: ignore[operator]
+        raise InputError(f"{name} must be a fraction in [0, 1), got {value!r}")
+    return float(value)  # type: ignore[arg-type]

@@ -52,7 +52,7 @@ from bioloid.control.uncertainty import (
     uncontrollable_friction,
 )
 from bioloid.dynamics import PlanarChain, linearize
-from bioloid.errors import InputError, check_nonnegative, check_positive
+from bioloid.errors import InputError, check_fraction, check_nonnegative, check_positive
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.servo.ax12 import JointActuator
 from bioloid.units import RAD_PER_TICK, RADS_PER_SPEED_UNIT, FloatArray
@@ -66,12 +66,6 @@ _GAINS: dict[tuple[object, ...], FloatArray] = {}
 #: Default posture of the shoulders and hips in the handstand (rad): hips bent 0.1 rad
 #: forward keeps a margin from their −11.7° stop (§4.1).
 DEFAULT_POSTURE = (0.0, 0.1)
-
-
-def _fraction(name: str, value: float, upper: float = 1.0) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value < upper):
-        raise InputError(f"{name} must be a fraction in [0, {upper:g}), got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -220,7 +214,7 @@ class RobustBalance:
         self.kalman = bool(kalman)
         self.integral = bool(integral)
         self.smoothing = check_positive("smoothing", smoothing)
-        self.deadzone = _fraction("deadzone", deadzone)
+        self.deadzone = check_fraction("deadzone", deadzone)
         self.process_noise = check_positive("process_noise", process_noise)
         self.torque_noise = check_nonnegative("torque_noise", torque_noise, unit=" N·m")
         self.n = n

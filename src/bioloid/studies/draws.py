@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bioloid.dynamics import PlanarChain, upright_equilibrium
-from bioloid.errors import InputError
+from bioloid.errors import InputError, check_fraction
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.units import RAD_PER_TICK, FloatArray
 
@@ -105,8 +105,7 @@ class MonteCarloConfig:
             raise InputError(
                 f"duration must be a positive number of seconds, got {self.duration!r}"
             )
-        if not (0 <= self.spread < 1):
-            raise InputError(f"spread must be a fraction in [0, 1), got {self.spread!r}")
+        check_fraction("spread", self.spread)
         lo, hi = self.friction
         if not (0 <= lo <= hi):
             raise InputError(f"friction range must satisfy 0 <= low <= high, got {self.friction!r}")

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from bioloid.control.controllers import Compensation
-from bioloid.errors import InputError
+from bioloid.errors import InputError, check_fraction
 from bioloid.robots import ChainRobot, load_chain_robot
 from bioloid.simulation.actuators import ServoActuator
 from bioloid.simulation.loop import SimResult, simulate
@@ -123,8 +123,7 @@ class Scenario:
             raise InputError(
                 f"duration must be a positive number of seconds, got {self.duration!r}"
             )
-        if not (0.0 <= self.deadzone < 1.0):
-            raise InputError(f"deadzone must be a fraction in [0, 1), got {self.deadzone!r}")
+        check_fraction("deadzone", self.deadzone)
         if self.bar_friction is not None and not (
             math.isfinite(self.bar_friction) and self.bar_friction >= 0
         ):
