@@ -109,7 +109,7 @@ class Bus:
         self.retries = retries
         self.latency = latency
         self._parser = PacketParser()
-        self._reads: dict[tuple[int, int, int], InstructionPacket] = {}
+        self._reads: dict[tuple[int, int, int], bytes] = {}  # READ packets' bytes
         self._n = self._retries = self._timeouts = self._tx = self._rx = 0
 
     @classmethod
@@ -145,14 +145,16 @@ class Bus:
         self._tx += len(data)
         self._n += 1
 
-    def _receive(self, ident: int, n_params: int, timeout: float) -> StatusPacket:
+    def _receive(
+        self, ident: int, n_params: int, timeout: float, deadline: float, chunk: bytes
+    ) -> StatusPacket:
+        """The answer of servo ``ident``, from ``chunk`` (already read) and what follows.
+
+        Noise, other ids' answers and partial packets go through the parser, within
+        ``deadline`` (monotonic s).
+        """
         want = 6 + n_params
-        deadline = time.monotonic() + timeout
-        self._parser.reset()
         while True:
-            left = deadline - time.monotonic()
-            chunk = self.transport.read(max(1, want - self._parser.pending), max(0.0, left))
-            self._rx += len(chunk)
             for frame in self._parser.feed(chunk):
                 if not frame.valid:
                     raise ChecksumError(f"corrupt status packet from the bus: {frame.raw.hex(' ')}")
@@ -162,6 +164,64 @@ class Bus:
                 raise BusTimeoutError(
                     f"no status packet from servo {ident} within {1000 * timeout:.1f} ms"
                 )
+            left = deadline - time.monotonic()
+            chunk = self.transport.read(max(1, want - self._parser.pending), max(0.0, left))
+            self._rx += len(chunk)
+
+    def _exchange(
+        self, data: bytes, ident: int, n_params: int, check: bool, tries: int, limit: float
+    ) -> tuple[int, bytes]:
+        """Send ``data`` to ``ident`` (retrying) and return its answer's error byte and
+        parameters; see :meth:`transact`.
+
+        The usual answer, exactly one status packet of ``ident`` with ``n_params`` bytes and
+        a good checksum, is read in one transport read and taken from the bytes; anything
+        else goes on through the parser (:meth:`_receive`), which finds the same packet.
+        """
+        want = 6 + n_params
+        head = bytes((0xFF, 0xFF, ident, n_params + 2)) if n_params <= 253 else None
+        transport, parser = self.transport, self._parser
+        last: Exception | None = None
+        for attempt in range(tries):
+            if attempt:
+                self._retries += 1
+            transport.reset_input_buffer()
+            transport.write(data)
+            self._tx += len(data)
+            self._n += 1
+            if parser.pending:
+                parser.reset()
+            deadline = time.monotonic() + limit
+            chunk = transport.read(want, limit)
+            self._rx += len(chunk)
+            if (
+                len(chunk) == want
+                and chunk[:4] == head
+                and ~sum(chunk[2:-1]) & 0xFF == chunk[-1]
+                and not chunk[4]
+            ):
+                return 0, bytes(chunk[5:-1])
+            try:
+                status = self._receive(ident, n_params, limit, deadline, chunk)
+            except BusTimeoutError as exc:
+                self._timeouts += 1
+                last = exc
+                continue
+            except ChecksumError as exc:
+                last = exc
+                continue
+            if len(status.params) != n_params and not status.error:
+                last = ProtocolError(
+                    f"servo {ident} answered {len(status.params)} bytes, expected {n_params}"
+                )
+                continue
+            if check and status.error:
+                raise ServoError(ident, status.error)
+            return status.error, status.params
+        assert last is not None
+        if isinstance(last, BusTimeoutError) and tries > 1:
+            raise BusTimeoutError(f"{last} ({tries} tries)")
+        raise last
 
     def transact(
         self,
@@ -199,35 +259,8 @@ class Bus:
         data = packet.encode()
         tries = 1 + (self.retries if retries is None else retries)
         limit = self.timeout_for(len(data), 6 + n_params) if timeout is None else timeout
-        last: Exception | None = None
-        for attempt in range(tries):
-            if attempt:
-                self._retries += 1
-            self.transport.reset_input_buffer()
-            self.transport.write(data)
-            self._tx += len(data)
-            self._n += 1
-            try:
-                status = self._receive(packet.id, n_params, limit)
-            except BusTimeoutError as exc:
-                self._timeouts += 1
-                last = exc
-                continue
-            except ChecksumError as exc:
-                last = exc
-                continue
-            if len(status.params) != n_params and not status.error:
-                last = ProtocolError(
-                    f"servo {packet.id} answered {len(status.params)} bytes, expected {n_params}"
-                )
-                continue
-            if check and status.error:
-                raise ServoError(packet.id, status.error)
-            return status
-        assert last is not None
-        if isinstance(last, BusTimeoutError) and tries > 1:
-            raise BusTimeoutError(f"{last} ({tries} tries)")
-        raise last
+        error, params = self._exchange(data, packet.id, n_params, check, tries, limit)
+        return StatusPacket(packet.id, error, params)
 
     # ------------------------------------------------------------------ instructions
     def ping(self, ident: int, *, retries: int | None = None, timeout: float | None = None) -> int:
@@ -262,14 +295,14 @@ class Bus:
     def read_bytes(self, ident: int, address: int, length: int) -> bytes:
         """READ ``length`` raw bytes from ``address``."""
         key = (ident, address, length)
-        packet = self._reads.get(key)
-        if packet is None:
+        data = self._reads.get(key)
+        if data is None:
             _check_id(ident)
-            packet = InstructionPacket.read(ident, address, length)
+            data = InstructionPacket.read(ident, address, length).encode()
             if len(self._reads) < 4096:
-                self._reads[key] = packet  # the same few reads, over and over
-        st = self.transact(packet, length)
-        return st.params
+                self._reads[key] = data  # the same few reads, over and over
+        limit = self.timeout_for(len(data), 6 + length)
+        return self._exchange(data, ident, length, True, 1 + self.retries, limit)[1]
 
     def write_bytes(self, ident: int, address: int, data: bytes) -> int:
         """WRITE raw bytes at ``address``; returns the answer's error byte (0)."""

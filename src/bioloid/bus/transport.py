@@ -108,32 +108,29 @@ class SerialTransport:
             raise BusError(f"read from {self.url} failed: {exc}") from None
 
     def _read_fd(self, fd: int, n: int, timeout: float) -> bytes:
-        # pyserial's timeout=0 sets VMIN = VTIME = 0: a read with nothing there returns b""
+        # Sleep in select until the descriptor is readable, then take what is there: a
+        # waiting reader costs no CPU (no busy wait). Select comes first, as a read follows
+        # a write and an answer is not there before the other end has run; with no time
+        # left, select still says whether bytes are there. pyserial's timeout=0 sets
+        # VMIN = VTIME = 0: a read with nothing there returns b"".
         out = b""
-        deadline = None
-        ready = False
+        deadline = time.monotonic() + timeout
+        left = timeout
         while True:
+            if not select.select([fd], [], [], max(0.0, left))[0]:
+                return out
             try:
                 chunk = os.read(fd, n - len(out))
             except BlockingIOError:
                 chunk = b""
             except OSError as exc:
                 raise BusError(f"read from {self.url} failed: {exc}") from None
-            if chunk:
-                out += chunk
-                if len(out) >= n:
-                    return out
-                ready = False
-                continue
-            if ready:  # select said readable, yet nothing came: the other end hung up
+            if not chunk:  # select said readable, yet nothing came: the other end hung up
                 raise BusError(f"read from {self.url} failed: the device reports no data")
-            now = time.monotonic()
-            if deadline is None:
-                deadline = now + timeout
-            left = deadline - now
-            if left <= 0 or not select.select([fd], [], [], left)[0]:
+            out += chunk
+            if len(out) >= n:
                 return out
-            ready = True
+            left = deadline - time.monotonic()
 
     def reset_input_buffer(self) -> None:
         """Discard unread input."""
