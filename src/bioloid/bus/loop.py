@@ -91,12 +91,9 @@ class LoopReport:
 
 
 def loop_statistics(
-    starts: Sequence[float],
-    latencies: Sequence[float],
-    nominal: float | None,
-    missed: int = 0,
-    elapsed: float | None = None,
-) -> LoopReport:
+    starts: Sequence[float], latencies: Sequence[float], nominal: float | None,
+    missed: int = 0, elapsed: float | None = None,
+) -> LoopReport:  # fmt: skip
     """What a loop achieved, from its cycles' start times and round-trip latencies.
 
     Parameters
