@@ -1,14 +1,20 @@
 """The endpoint's fast path (whole packets dispatched from the bytes, a READ answered by
 ``VirtualAX12.read_reply``) answers exactly what the parser and the packet objects answer,
-on random streams of requests, noise, corrupt packets and arbitrary chunking."""
+on random streams of requests, noise, corrupt packets and arbitrary chunking; and the
+client's READ, which takes the usual answer from the bytes, returns or raises what its
+parser path does."""
 
 from __future__ import annotations
 
 import random
+import time
+from collections.abc import Callable
 
 import pytest
 
-from bioloid.bus import DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
+from bioloid.bus import Bus, DynamixelEndpoint, Reply, VirtualAX12, VirtualBus
+from bioloid.errors import BusTimeoutError, ChecksumError, ProtocolError, ServoError
+from bioloid.protocol.packet import InstructionPacket
 from bioloid.protocol.parser import PacketParser
 from bioloid.servo.simple import SimpleServo
 
@@ -105,3 +111,119 @@ def test_the_fast_path_answers_what_the_parser_path_answers(seed: int) -> None:
     for a, b in zip(fast_bus.devices, ref_bus.devices, strict=True):
         assert isinstance(a, VirtualAX12) and isinstance(b, VirtualAX12)
         assert a.mem == b.mem  # the same writes took effect
+
+
+# ----------------------------------------------------------------------------- the client
+class _Script:
+    """A transport whose answer to each write is the next byte string of a script (read
+    back in whatever pieces are asked for; a short read is a timeout, with no waiting)."""
+
+    def __init__(self, answers: list[bytes]) -> None:
+        self.answers = list(answers)
+        self.rx = bytearray()
+
+    def write(self, data: bytes) -> None:
+        self.rx += self.answers.pop(0) if self.answers else b""
+
+    def read(self, n: int, timeout: float) -> bytes:
+        out = bytes(self.rx[:n])
+        del self.rx[:n]
+        return out
+
+    def reset_input_buffer(self) -> None:
+        self.rx.clear()
+
+    def close(self) -> None:
+        pass
+
+
+def _reference_read(tr: _Script, ident: int, n: int, tries: int, limit: float) -> object:
+    """The client's READ as it was: every answer byte through the parser."""
+    parser = PacketParser()
+    data = InstructionPacket.read(ident, 36, n).encode()
+    last: Exception | None = None
+    for _ in range(tries):
+        tr.reset_input_buffer()
+        tr.write(data)
+        parser.reset()
+        deadline = time.monotonic() + limit
+        status = None
+        try:
+            while status is None:
+                chunk = tr.read(max(1, 6 + n - parser.pending), 0.0)
+                for frame in parser.feed(chunk):
+                    if not frame.valid:
+                        raise ChecksumError(
+                            f"corrupt status packet from the bus: {frame.raw.hex(' ')}"
+                        )
+                    if frame.id == ident:
+                        status = frame.status()
+                        break
+                if status is None and not chunk and time.monotonic() >= deadline:
+                    raise BusTimeoutError(
+                        f"no status packet from servo {ident} within {1000 * limit:.1f} ms"
+                    )
+        except (BusTimeoutError, ChecksumError) as exc:
+            last = exc
+            continue
+        if len(status.params) != n and not status.error:
+            last = ProtocolError(f"servo {ident} answered {len(status.params)} bytes, expected {n}")
+            continue
+        if status.error:
+            raise ServoError(ident, status.error)
+        return status.params
+    assert last is not None
+    if isinstance(last, BusTimeoutError) and tries > 1:
+        raise BusTimeoutError(f"{last} ({tries} tries)")
+    raise last
+
+
+def _answer(rng: random.Random, ident: int, n: int) -> bytes:
+    """A servo's answer, or something else on the line: noise, another id, a corrupt or
+    short packet, an error byte, the wrong length, nothing."""
+    kind = rng.choice(["ok"] * 6 + ["error", "other", "noise", "corrupt", "short", "len", "none"])
+    err = rng.choice([0x08, 0x20, 0x40]) if kind == "error" else 0
+    params = bytes(rng.randrange(256) for _ in range(n + (kind == "len") * rng.choice([-1, 1])))
+    who = rng.choice([ident + 1, 0]) if kind == "other" else ident
+    body = bytes([who, len(params) + 2, err]) + params
+    pkt = b"\xff\xff" + body + bytes([~sum(body) & 0xFF])
+    if kind == "corrupt":
+        pkt = pkt[:-1] + bytes([pkt[-1] ^ 0x10])
+    if kind == "short":
+        pkt = pkt[: rng.randrange(1, len(pkt))]
+    if kind == "none":
+        pkt = b""
+    if kind == "noise":
+        pkt = bytes(rng.choice([0x00, 0xFF, 0x13]) for _ in range(rng.randrange(1, 4))) + pkt
+    if kind == "other":  # another servo's answer, then (sometimes) the one asked for
+        good = bytes([ident, n + 2, 0]) + bytes(n)
+        pkt += (b"\xff\xff" + good + bytes([~sum(good) & 0xFF])) * rng.randrange(2)
+    return pkt
+
+
+def _outcome(fn: Callable[..., bytes], *args: object) -> object:
+    """What ``fn(*args)`` returns, or the type and message of what it raises."""
+    try:
+        return fn(*args)
+    except Exception as exc:
+        return type(exc), str(exc)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_the_clients_read_answers_what_the_parser_path_answers(seed: int) -> None:
+    """``Bus.read_bytes`` takes the usual answer from the bytes; on every other answer
+    (noise, another id, corrupt, short, error bits, wrong length, none, with retries) it
+    returns or raises exactly what the parser alone gives."""
+    rng = random.Random(seed)
+    outcomes = set()
+    for _ in range(120):
+        ident, n = rng.choice([1, 7, 200]), rng.choice([1, 2, 4])
+        retries = rng.choice([0, 1, 2])
+        script = [_answer(rng, ident, n) for _ in range(retries + 1)]
+        bus = Bus(_Script(script), retries=retries, latency=0.0)
+        limit = bus.timeout_for(8, 6 + n)
+        got = _outcome(bus.read_bytes, ident, 36, n)
+        want = _outcome(_reference_read, _Script(script), ident, n, retries + 1, limit)
+        assert got == want
+        outcomes.add(type(got) if isinstance(got, bytes) else got[0])
+    assert len(outcomes) >= 4  # answers, and timeouts, corrupt, servo and protocol errors
