@@ -6,7 +6,8 @@ same official ROBOTIS SDK client.
 * ``test_bench_sdk_over_pty``: the SDK's ``read2ByteTxRx`` against our server (target
   10,000/s) and against the responder; ``ratio_to_responder``.
 * ``test_bench_ours_over_pty``: our ``Bus.read_raw`` against our server (target 15,000/s),
-  with the SDK on the responder as its baseline; ``ratio_to_sdk_on_responder``.
+  with the SDK on the responder as its baseline (``ratio_to_sdk_on_responder``), and our
+  client on the responder (``ratio_to_ours_on_responder``: what our server costs it).
 * ``test_bench_ours_in_memory``: our client and the virtual bus with no OS in between.
 
 Run: ``.venv/bin/pytest benchmarks/test_bench_bus.py -q`` (figures in ``extra_info``).
@@ -118,21 +119,25 @@ def _rate(fn: Callable[[], object], n: int = N) -> float:
 
 
 def _interleaved(
-    benchmark: pytest.FixtureRequest, fn: Callable[[], object], baseline: Callable[[], object]
-) -> tuple[float, float]:
-    """Best rates of ``fn`` (timed by pytest-benchmark) and ``baseline`` (a round of it
-    before each of ``fn``'s, untimed by the benchmark): on a shared machine the load moves
-    between rounds, and interleaving gives both the same conditions."""
-    base: list[float] = []
+    benchmark: pytest.FixtureRequest, fn: Callable[[], object], *baselines: Callable[[], object]
+) -> tuple[float, ...]:
+    """Best rates of ``fn`` (timed by pytest-benchmark) and of each baseline (a round of
+    each before each of ``fn``'s, untimed by the benchmark): on a shared machine the load
+    moves between rounds, and interleaving gives them all the same conditions."""
+    base: list[list[float]] = [[] for _ in baselines]
+
+    def setup() -> None:
+        for rates, baseline in zip(base, baselines, strict=True):
+            rates.append(_rate(baseline))
 
     def rounds() -> None:
         for _ in range(N):
             fn()
 
     benchmark.pedantic(  # type: ignore[attr-defined]
-        rounds, setup=lambda: base.append(_rate(baseline)), rounds=ROUNDS, iterations=1
+        rounds, setup=setup, rounds=ROUNDS, iterations=1
     )
-    return N / benchmark.stats.stats.min, max(base)  # type: ignore[attr-defined]
+    return (N / benchmark.stats.stats.min, *(max(r) for r in base))  # type: ignore[attr-defined]
 
 
 def _sdk_reader(path: str) -> tuple[object, Callable[[], None]]:
@@ -167,14 +172,21 @@ def test_bench_ours_over_pty(
 ) -> None:
     base_port, base_read = _sdk_reader(responder_pty)
     try:
-        with Bus.open(server_pty) as bus:
-            rate, base = _interleaved(
-                benchmark, lambda: bus.read_raw(1, "present_position"), base_read
+        with Bus.open(server_pty) as bus, Bus.open(responder_pty) as on_responder:
+            rate, base, ours_base = _interleaved(
+                benchmark,
+                lambda: bus.read_raw(1, "present_position"),
+                base_read,
+                lambda: on_responder.read_raw(1, "present_position"),
             )
     finally:
         base_port.closePort()  # type: ignore[attr-defined]
     benchmark.extra_info.update(  # type: ignore[attr-defined]
-        reads_per_s=rate, sdk_on_responder_per_s=base, ratio_to_sdk_on_responder=rate / base
+        reads_per_s=rate,
+        sdk_on_responder_per_s=base,
+        ratio_to_sdk_on_responder=rate / base,
+        ours_on_responder_per_s=ours_base,
+        ratio_to_ours_on_responder=rate / ours_base,
     )
 
 
