@@ -7,7 +7,9 @@ same official ROBOTIS SDK client.
   10,000/s) and against the responder; ``ratio_to_responder``.
 * ``test_bench_ours_over_pty``: our ``Bus.read_raw`` against our server (target 15,000/s),
   with the SDK on the responder as its baseline (``ratio_to_sdk_on_responder``), and our
-  client on the responder (``ratio_to_ours_on_responder``: what our server costs it).
+  client on the responder (``ratio_to_ours_on_responder``: what our server costs it), and
+  our client with the transport's polling off (``spin=0``, it sleeps in ``select`` at once:
+  ``ratio_to_ours_without_polling``).
 * ``test_bench_ours_in_memory``: our client and the virtual bus with no OS in between.
 
 Run: ``.venv/bin/pytest benchmarks/test_bench_bus.py -q`` (figures in ``extra_info``).
@@ -25,6 +27,7 @@ from pathlib import Path
 import pytest
 
 from bioloid.bus import Bus, DynamixelEndpoint, MemoryTransport, VirtualAX12, VirtualBus
+from bioloid.bus.transport import SerialTransport
 from bioloid.servo.simple import SimpleServo
 
 sdk = pytest.importorskip("dynamixel_sdk", reason="the ROBOTIS SDK (test extra) is not installed")
@@ -172,13 +175,21 @@ def test_bench_ours_over_pty(
 ) -> None:
     base_port, base_read = _sdk_reader(responder_pty)
     try:
-        with Bus.open(server_pty) as bus, Bus.open(responder_pty) as on_responder:
-            rate, base, ours_base = _interleaved(
+        with (
+            Bus.open(server_pty) as bus,
+            Bus.open(responder_pty) as on_responder,
+            Bus(SerialTransport(server_pty, spin=0.0)) as sleeping,
+        ):
+            rate, base, ours_base, sleeping_base = _interleaved(
                 benchmark,
                 lambda: bus.read_raw(1, "present_position"),
                 base_read,
                 lambda: on_responder.read_raw(1, "present_position"),
+                lambda: sleeping.read_raw(1, "present_position"),
             )
+            tr = bus.transport
+            polled = tr.polled_hits + tr.polled_misses  # type: ignore[attr-defined]
+            hits = tr.polled_hits / max(1, polled)  # type: ignore[attr-defined]
     finally:
         base_port.closePort()  # type: ignore[attr-defined]
     benchmark.extra_info.update(  # type: ignore[attr-defined]
@@ -187,6 +198,10 @@ def test_bench_ours_over_pty(
         ratio_to_sdk_on_responder=rate / base,
         ours_on_responder_per_s=ours_base,
         ratio_to_ours_on_responder=rate / ours_base,
+        ours_without_polling_per_s=sleeping_base,
+        ratio_to_ours_without_polling=rate / sleeping_base,
+        polled_reads=polled,
+        polled_hit_fraction=hits,
     )
 
 

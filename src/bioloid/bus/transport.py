@@ -14,6 +14,16 @@ from typing import Any, Protocol, runtime_checkable
 
 from bioloid.errors import BusError, InputError
 
+#: How long a read first polls for its answer without sleeping (s), when answers have been
+#: coming that fast: a process asleep on an idle (virtual) CPU costs a wake-up of tens of
+#: microseconds, the whole answer's time on a virtual bus that answers at once.
+SPIN_S = 100e-6
+#: Reads in a row that polled in vain before the polling stops (answers come later: a real
+#: line, a real-time server, a loaded machine) ...
+SPIN_MISSES = 4
+#: ... for this many reads, after which it is tried again.
+SPIN_PAUSE = 1000
+
 
 @runtime_checkable
 class Transport(Protocol):
@@ -57,16 +67,29 @@ class SerialTransport:
         What to open.
     baud
         Line speed (bit/s); ignored by pseudo-terminals and sockets.
+    spin
+        How long a read first polls for bytes without sleeping (s; 0: never). The polling
+        is adaptive: after :data:`SPIN_MISSES` reads in a row whose bytes came later than
+        that, it stops for :data:`SPIN_PAUSE` reads, so a real line or a real-time server
+        (answers a line time away, 160 µs and more at 1 Mbps) costs it almost nothing.
     """
 
-    def __init__(self, url: str, baud: int = 1_000_000) -> None:
+    def __init__(self, url: str, baud: int = 1_000_000, *, spin: float = SPIN_S) -> None:
         import serial
 
+        if not (isinstance(spin, (int, float)) and 0.0 <= spin <= 0.01):
+            raise InputError(f"spin must be a time from 0 to 0.01 s, got {spin!r}")
         try:
             self._port: Any = serial.serial_for_url(url, baudrate=baud, timeout=0)
         except (serial.SerialException, ValueError, OSError) as exc:
             raise InputError(f"cannot open port {url!r}: {exc}") from None
         self.url = url
+        self.spin = float(spin)
+        self._misses = 0
+        self._pause = 0
+        #: reads whose bytes came while polling, and reads that polled in vain
+        self.polled_hits = 0
+        self.polled_misses = 0
         self._timeout: float | None = 0.0
         # a POSIX port (a device or a pty): its descriptor directly, without pyserial's
         # per-call objects (pyserial still opens, configures, flushes and closes it)
@@ -108,14 +131,19 @@ class SerialTransport:
             raise BusError(f"read from {self.url} failed: {exc}") from None
 
     def _read_fd(self, fd: int, n: int, timeout: float) -> bytes:
-        # Sleep in select until the descriptor is readable, then take what is there: a
-        # waiting reader costs no CPU (no busy wait). Select comes first, as a read follows
+        # Poll for at most `spin` (adaptive, see the class), then sleep in select until the
+        # descriptor is readable, and take what is there. Select comes first, as a read follows
         # a write and an answer is not there before the other end has run; with no time
         # left, select still says whether bytes are there. pyserial's timeout=0 sets
         # VMIN = VTIME = 0: a read with nothing there returns b"".
         out = b""
         deadline = time.monotonic() + timeout
         left = timeout
+        if self.spin > 0.0:
+            if self._pause:
+                self._pause -= 1
+            else:
+                self._poll(fd, min(self.spin, timeout))
         while True:
             if not select.select([fd], [], [], max(0.0, left))[0]:
                 return out
@@ -131,6 +159,25 @@ class SerialTransport:
             if len(out) >= n:
                 return out
             left = deadline - time.monotonic()
+
+    @property
+    def spinning(self) -> bool:
+        """Whether reads poll before they sleep (False while the polling is paused)."""
+        return self.spin > 0.0 and self._pause == 0
+
+    def _poll(self, fd: int, window: float) -> None:
+        # Poll (select with no timeout, a system call that never sleeps) until bytes are
+        # there or the window is over; count the reads that polled in vain.
+        end = time.perf_counter() + window
+        while not select.select([fd], [], [], 0.0)[0]:
+            if time.perf_counter() >= end:
+                self.polled_misses += 1
+                self._misses += 1
+                if self._misses >= SPIN_MISSES:
+                    self._misses, self._pause = 0, SPIN_PAUSE
+                return
+        self.polled_hits += 1
+        self._misses = 0
 
     def reset_input_buffer(self) -> None:
         """Discard unread input."""
