@@ -5,7 +5,7 @@ at 57600 baud the loop can run at ``57600 / (20 × 2 × 10) = 144 Hz``. The huma
 whole-body exchanges are counted the same way: ``pose`` (the PC on the 1 Mbps bus: a SYNC
 WRITE of the goals, a READ of every position and of the sensor board's IMU block) and
 ``cm5-pose`` (:mod:`bioloid.bus.cm5pose`: one request of every goal, one answer of every
-position and the IMU).
+position and the IMU; ``cm5-pose10``: the same in the packed 10-bit frame).
 """
 
 from __future__ import annotations
@@ -15,11 +15,15 @@ from typing import Literal
 
 from bioloid import units
 from bioloid.bus.cm5 import reply_size
-from bioloid.bus.cm5pose import IMU_LENGTH, pose_reply_size, pose_request_size
+from bioloid.bus.cm5frames import IMU_LENGTH, pose_reply_size, pose_request_size
 from bioloid.errors import InputError
 
-Exchange = Literal["cm5", "cm5-telemetry", "cm5-pose", "sync-write-read", "read", "pose"]
-EXCHANGES: tuple[str, ...] = ("cm5", "cm5-telemetry", "cm5-pose", "sync-write-read", "read", "pose")
+Exchange = Literal[
+    "cm5", "cm5-telemetry", "cm5-pose", "cm5-pose10", "sync-write-read", "read", "pose"
+]
+EXCHANGES: tuple[str, ...] = (
+    "cm5", "cm5-telemetry", "cm5-pose", "cm5-pose10", "sync-write-read", "read", "pose"
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -71,7 +75,7 @@ def budget(
         ``cm5``: the thesis's relay, positions of every servo (eq. 2.1);
         ``cm5-telemetry``: Appendix B's one-servo answer (12 bytes);
         ``cm5-pose``: the humanoid's pose exchange (every goal out, every position and the
-        IMU back, :mod:`bioloid.bus.cm5pose`);
+        IMU back, :mod:`bioloid.bus.cm5pose`); ``cm5-pose10``: the same, packed 10-bit words;
         ``sync-write-read``: one SYNC_WRITE of ``write_bytes`` per servo plus one READ of
         ``read_bytes`` per servo on the half-duplex Dynamixel bus;
         ``read``: the READs alone;
@@ -89,7 +93,7 @@ def budget(
         (one request kept ahead, as eq. 2.1 assumes): a cycle is the longer of the two
         frames; False adds the request's bytes (a loop that waits for each answer).
     slopes
-        ``cm5-pose`` only: every request carries the compliance slopes too.
+        ``cm5-pose`` and ``cm5-pose10`` only: every request carries the compliance slopes too.
     """
     if not baud > 0:
         raise InputError(f"baud rate must be positive, got {baud!r}")
@@ -104,11 +108,16 @@ def budget(
     elif exchange == "cm5-telemetry":
         n = reply_size("telemetry", 1) + (0 if overlap else 2)
         formula = f"FF FF + 10 data bytes{'' if overlap else ' + 2 request bytes'} = {n} bytes"
-    elif exchange == "cm5-pose":
-        req, ans = pose_request_size(servos, slopes), pose_reply_size(servos)
+    elif exchange in ("cm5-pose", "cm5-pose10"):
+        packed = exchange == "cm5-pose10"
+        req, ans = pose_request_size(servos, slopes, packed), pose_reply_size(servos, packed)
         n = max(req, ans) if overlap else req + ans
-        what = "3N + 4" if slopes else "2N + 4"
-        formula = f"request {what} = {req} bytes, answer 2N + 14 = {ans} bytes; " + (
+        if packed:
+            what = "ceil(10N / 8) + 4" + (" + N" if slopes else "")
+            words = "ceil(10(N + 5) / 8) + 4"
+        else:
+            what, words = ("3N + 4" if slopes else "2N + 4"), "2N + 14"
+        formula = f"request {what} = {req} bytes, answer {words} = {ans} bytes; " + (
             f"full duplex, one request ahead: max = {n} bytes" if overlap else f"sum = {n} bytes"
         )
     elif exchange in ("sync-write-read", "read", "pose"):

@@ -50,6 +50,15 @@ def reply_size(exchange: CM5Exchange, n_servos: int) -> int:
     raise InputError(f"CM-5 exchange must be 'positions' or 'telemetry', got {exchange!r}")
 
 
+def read_data(bus: VirtualBus, ident: int, address: int, length: int) -> bytes | None:
+    """What the CM-5 reads on its Dynamixel bus: ``length`` bytes at ``address`` of servo
+    ``ident`` (``None``: no whole answer)."""
+    for r in bus.handle(InstructionPacket.read(ident, address, length)):
+        if len(r.data) == 6 + length:
+            return r.data[5:-1]
+    return None
+
+
 def encode_request(goal: int | None = None, slot: int = 0) -> bytes:
     """The PC's 2-byte request: a goal (ticks) for ``slot``, or a poll (``goal=None``)."""
     if goal is None:
@@ -86,10 +95,7 @@ class CM5Endpoint:
         self._buf = bytearray()
 
     def _read(self, ident: int, address: int, length: int) -> bytes | None:
-        for r in self.bus.handle(InstructionPacket.read(ident, address, length)):
-            if len(r.data) == 6 + length:
-                return r.data[5:-1]
-        return None
+        return read_data(self.bus, ident, address, length)
 
     def _request(self, word: int) -> bytes:
         if self.exchange == "positions":

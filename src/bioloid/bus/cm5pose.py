@@ -37,164 +37,78 @@ carry them (sign-magnitude counts, bit 10 negative); the accelerometer's int16 c
 sent offset by 512 (the ±2 g 10-bit part reads −512..511, sent 0..1023), so every data word's
 high byte is at most 0x07 and ``FF FF`` is again only the sync.
 
-Budget (eq. 2.1's counting, :func:`bioloid.bus.budget`, exchange ``cm5-pose``): RS-232 is full
-duplex, so with one request kept ahead a cycle costs the longer of the two frames, the
-50-byte answer: 57600 / 500 = 115.2 Hz (58-byte requests with slopes: 99.3 Hz). A closed
-loop that waits for each answer before it sends pays both: 90 bytes, 64.0 Hz (108 with
-slopes: 53.3 Hz). The CM-5's own 1 Mbps traffic (378 bytes, 3.8 ms with Return Delay 0) is
-not charged, as eq. 2.1 does not charge it.
+The packed frame (``pose10``): flags bit 4 ``PACKED`` asks for the same exchange with every
+word packed into 10 bits, a little-endian bit stream (word k in bits 10k..10k+9, the last
+byte's spare bits zero): a request of ``4 + ceil(10N / 8)`` bytes (N = 18: 27; the slopes,
+if any, follow as N bytes: 45), an answer of ``4 + ceil(10(N + 5) / 8)`` bytes (33)::
+
+    FF FF  flags|10  goal_1 ... goal_N (10 bits each)  [slope_1 ... slope_N]  checksum
+    FF FF  status|10  pos_1 ... pos_N  roll  pitch  ax  ay  az (10 bits each)  checksum
+
+The IMU words are the signed counts offset by 512 (the gyros' ±278 counts and the ±2 g
+part's −512..511 fit); a word the CM-5 could not read (a servo, the board, or a count outside
+−512..511) reads 1023, with its status bit set. ``POLL | PACKED`` and ``LIMP | PACKED`` are
+the 4-byte requests whose answer is packed; a request is answered in its own frame. In a
+packed frame ``FF FF`` may occur inside the data (a run of ones), so a receiver that lost
+the frame resynchronises on a sync whose flags or status byte is valid and whose checksum
+holds; the stream in step (one answer per request) always starts at a sync.
+
+Budget (eq. 2.1's counting, :func:`bioloid.bus.budget`, exchanges ``cm5-pose`` and
+``cm5-pose10``): RS-232 is full duplex, so with one request kept ahead a cycle costs the
+longer of the two frames, the 50-byte answer: 57600 / 500 = 115.2 Hz (58-byte requests with
+slopes: 99.3 Hz). A closed loop that waits for each answer before it sends pays both: 90
+bytes, 64.0 Hz (108 with slopes: 53.3 Hz). Packed: 33 bytes ahead, 174.5 Hz; 27 + 33 = 60
+bytes waiting, 96.0 Hz (10.4 ms of line time a round trip). The CM-5's own 1 Mbps traffic
+(378 bytes, 3.8 ms with Return Delay 0) is not charged, as eq. 2.1 does not charge it.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 
 from bioloid import units
+from bioloid.bus.cm5 import read_data
+from bioloid.bus.cm5frames import (
+    ACCEL_OFFSET,
+    ACCEL_X,
+    ACCEL_Y,
+    ACCEL_Z,
+    BAD_REQUEST,
+    BOARD_MISSING,
+    GOAL_ADDRESS,
+    IMU_ADDRESS,
+    IMU_LENGTH,
+    LIMP,
+    MISSING_WORD,
+    PACKED,
+    PACKED_MISSING,
+    PITCH_RATE,
+    POLL,
+    PRESENT_ADDRESS,
+    ROLL_RATE,
+    SERVO_MISSING,
+    SLOPE_ADDRESS,
+    SLOPES,
+    SYNC,
+    TORQUE,
+    TORQUE_ADDRESS,
+    PoseReply,
+    checksum,
+    decode_pose_reply,
+    encode_control_request,
+    encode_pose_reply,
+    encode_pose_request,
+    pack_words,
+    packed_size,
+    pose_reply_size,
+    pose_request_size,
+    unpack_words,
+)
 from bioloid.bus.transport import Transport
 from bioloid.bus.virtual import Reply, VirtualBus
 from bioloid.errors import BusTimeoutError, ChecksumError, InputError, ProtocolError
 from bioloid.protocol.packet import BROADCAST_ID, InstructionPacket
-
-SYNC = b"\xff\xff"
-TORQUE, SLOPES, POLL, LIMP = 0x01, 0x02, 0x04, 0x08
-SERVO_MISSING, BOARD_MISSING, BAD_REQUEST = 0x01, 0x02, 0x04
-MISSING_WORD = 0x07FF
-"""A word the CM-5 could not read (a servo or the board did not answer)."""
-ACCEL_OFFSET = 512
-"""Added to the accelerometer's int16 counts on the wire (0..1023 for the 10-bit part)."""
-
-IMU_ADDRESS = 26
-"""The sensor board's IMU block read by the CM-5 every cycle: 26..39."""
-IMU_LENGTH = 14
-ACCEL_X, ACCEL_Y, ACCEL_Z, ROLL_RATE, PITCH_RATE = 26, 28, 30, 32, 38
-"""The humanoid board's registers: accelerometer x, y, z (int16 counts), torso roll rate
-(about x) and pitch rate (about z) (sign-magnitude KRG-3 counts)."""
-
-GOAL_ADDRESS, SLOPE_ADDRESS, TORQUE_ADDRESS, PRESENT_ADDRESS = 30, 28, 24, 36
-
-
-def pose_request_size(n_servos: int, slopes: bool = False) -> int:
-    """Bytes of a pose request for ``n_servos`` (sync, flags, goals, [slopes], checksum)."""
-    return 4 + (3 if slopes else 2) * n_servos
-
-
-def pose_reply_size(n_servos: int) -> int:
-    """Bytes of the CM-5's answer: sync, status, N positions, 5 IMU words, checksum."""
-    return 2 + 1 + 2 * n_servos + 2 * 5 + 1
-
-
-def _checksum(body: bytes | bytearray) -> int:
-    return ~sum(body) & 0xFF
-
-
-def encode_pose_request(
-    goals: Sequence[int], *, torque: bool = True, slopes: Sequence[int] | None = None
-) -> bytes:
-    """A pose request: ``goals`` (ticks, slot order), Torque Enable, optional slopes (1..254).
-
-    Raises
-    ------
-    InputError
-        A goal outside 0..1023, a slope outside 1..254, or a slope count unlike the goals'.
-    """
-    if not goals:
-        raise InputError("a pose request needs at least one goal")
-    body = bytearray([(TORQUE if torque else 0) | (SLOPES if slopes is not None else 0)])
-    for k, g in enumerate(goals):
-        if not isinstance(g, int) or isinstance(g, bool) or not 0 <= g <= 1023:
-            raise InputError(f"goal {k} must be 0..1023 ticks, got {g!r}")
-        body += g.to_bytes(2, "little")
-    if slopes is not None:
-        if len(slopes) != len(goals):
-            raise InputError(f"expected {len(goals)} slopes (one a goal), got {len(slopes)}")
-        for k, s in enumerate(slopes):
-            if not isinstance(s, int) or isinstance(s, bool) or not 1 <= s <= 254:
-                raise InputError(f"slope {k} must be 1..254 ticks, got {s!r}")
-        body += bytes(slopes)
-    return SYNC + bytes(body) + bytes([_checksum(body)])
-
-
-def encode_control_request(flags: int) -> bytes:
-    """A 4-byte request without goals: :data:`POLL` or :data:`LIMP`."""
-    if flags not in (POLL, LIMP):
-        raise InputError(f"a request without goals is POLL (4) or LIMP (8), got {flags!r}")
-    return SYNC + bytes([flags, _checksum(bytes([flags]))])
-
-
-@dataclass(frozen=True)
-class PoseReply:
-    """One answer of the CM-5, in the registers' units.
-
-    Attributes
-    ----------
-    status
-        The status byte (:data:`SERVO_MISSING`, :data:`BOARD_MISSING`, :data:`BAD_REQUEST`).
-    positions
-        Present Position of each servo (ticks), slot order.
-    roll, pitch
-        The board's rate registers (sign-magnitude counts, as read).
-    accel
-        The accelerometer's counts (x, y, z, signed).
-    """
-
-    status: int
-    positions: tuple[int, ...]
-    roll: int
-    pitch: int
-    accel: tuple[int, int, int]
-
-    @property
-    def gyro_counts(self) -> tuple[int, int]:
-        """The roll (about x) and pitch (about z) rates in signed counts."""
-        return units.decode_signed(self.roll), units.decode_signed(self.pitch)
-
-
-def encode_pose_reply(
-    status: int, positions: Sequence[int], roll: int, pitch: int, accel: Sequence[int]
-) -> bytes:
-    """The CM-5's answer (``MISSING_WORD`` for what could not be read)."""
-    body = bytearray([status])
-    for w in positions:
-        body += int(w).to_bytes(2, "little")
-    body += int(roll).to_bytes(2, "little") + int(pitch).to_bytes(2, "little")
-    for a in accel:
-        w = int(a) + ACCEL_OFFSET if a != MISSING_WORD else MISSING_WORD
-        body += (w if 0 <= w <= 1023 else MISSING_WORD).to_bytes(2, "little")
-    return SYNC + bytes(body) + bytes([_checksum(body)])
-
-
-def decode_pose_reply(frame: bytes, n_servos: int) -> PoseReply:
-    """Decode one whole answer (sync included).
-
-    Raises
-    ------
-    ChecksumError
-        The checksum does not match.
-    ProtocolError
-        Wrong length or sync, a request the CM-5 refused, a servo or the board that did
-        not answer.
-    """
-    if len(frame) != pose_reply_size(n_servos) or frame[:2] != SYNC:
-        raise ProtocolError(f"not a CM-5 pose answer of {n_servos} servos: {frame.hex(' ')}")
-    body = frame[2:-1]
-    if _checksum(body) != frame[-1]:
-        raise ChecksumError(f"corrupt CM-5 pose answer: {frame.hex(' ')}")
-    status = body[0]
-    words = [body[k] | body[k + 1] << 8 for k in range(1, len(body), 2)]
-    if status & BAD_REQUEST:
-        raise ProtocolError("CM-5 relay: the request arrived corrupt (nothing was written)")
-    bad = [k for k, w in enumerate(words[:n_servos]) if w == MISSING_WORD]
-    if status & SERVO_MISSING or bad:
-        raise ProtocolError(f"CM-5 relay: servo slot(s) {bad} did not answer")
-    if status & BOARD_MISSING or MISSING_WORD in words[n_servos:]:
-        raise ProtocolError("CM-5 relay: the sensor board did not answer (or read out of range)")
-    pos = tuple(words[:n_servos])
-    roll, pitch, ax, ay, az = words[n_servos:]
-    return PoseReply(
-        status, pos, roll, pitch, (ax - ACCEL_OFFSET, ay - ACCEL_OFFSET, az - ACCEL_OFFSET)
-    )
 
 
 class CM5PoseEndpoint:
@@ -233,21 +147,23 @@ class CM5PoseEndpoint:
         self._buf = bytearray()
 
     def _read(self, ident: int, address: int, length: int) -> bytes | None:
-        for r in self.bus.handle(InstructionPacket.read(ident, address, length)):
-            if len(r.data) == 6 + length:
-                return r.data[5:-1]
-        return None
+        return read_data(self.bus, ident, address, length)
 
     def _torque(self, on: bool) -> None:
         self.bus.handle(InstructionPacket.write(BROADCAST_ID, TORQUE_ADDRESS, bytes([int(on)])))
 
     def _pose(self, flags: int, data: bytes) -> None:
         n = self._n
-        goals = [data[2 * k : 2 * k + 2] for k in range(n)]
+        if flags & PACKED:
+            nb = packed_size(n)
+            goals = [w.to_bytes(2, "little") for w in unpack_words(data[:nb], n)]
+        else:
+            nb = 2 * n
+            goals = [data[2 * k : 2 * k + 2] for k in range(n)]
         self._torque(bool(flags & TORQUE))
         per: Mapping[int, bytes]
         if flags & SLOPES:
-            slopes = data[2 * n :]
+            slopes = data[nb:]
             per = {i: bytes([slopes[k], slopes[k]]) + goals[k] for k, i in enumerate(self.ids)}
             self.bus.handle(InstructionPacket.sync_write(SLOPE_ADDRESS, 4, dict(per)))
         else:
@@ -256,7 +172,7 @@ class CM5PoseEndpoint:
         if self.after_sync_write is not None:
             self.after_sync_write()
 
-    def _answer(self, status: int) -> Reply:
+    def _answer(self, status: int, packed: bool) -> Reply:
         pos = []
         for ident in self.ids:
             raw = self._read(ident, PRESENT_ADDRESS, 2)
@@ -281,7 +197,7 @@ class CM5PoseEndpoint:
                 int.from_bytes(imu[a - IMU_ADDRESS : a - IMU_ADDRESS + 2], "little", signed=True)
                 for a in (ACCEL_X, ACCEL_Y, ACCEL_Z)
             ]
-        return Reply(encode_pose_reply(status, pos, roll, pitch, accel), 0.0)
+        return Reply(encode_pose_reply(status, pos, roll, pitch, accel, packed), 0.0)
 
     def _next(self) -> Reply | None:
         """One request off the buffer (None: not whole yet); drops bytes before a sync."""
@@ -297,23 +213,28 @@ class CM5PoseEndpoint:
             if len(buf) < 3:
                 return None
             flags = buf[2]
-            if flags & (POLL | LIMP) or flags & ~0x0F:
+            packed = bool(flags & PACKED)
+            if flags & (POLL | LIMP) or flags & ~0x1F:
                 size = 4
             else:
-                size = pose_request_size(self._n, bool(flags & SLOPES))
+                size = pose_request_size(self._n, bool(flags & SLOPES), packed)
             if len(buf) < size:
                 return None
             frame = bytes(buf[:size])
             del buf[:size]
             body = frame[2:-1]
             control = flags & (POLL | LIMP)
-            if _checksum(body) != frame[-1] or flags & ~0x0F or (control and flags != control):
-                return self._answer(BAD_REQUEST)
+            bad = checksum(body) != frame[-1] or flags & ~0x1F
+            if bad or (control and flags & ~PACKED != control):
+                return self._answer(BAD_REQUEST, packed)
             if flags & LIMP:
                 self._torque(False)
             elif not flags & POLL:
-                self._pose(flags, body[1:])
-            return self._answer(0)
+                try:
+                    self._pose(flags, body[1:])
+                except ProtocolError:  # spare bits set: not a packed request
+                    return self._answer(BAD_REQUEST, packed)
+            return self._answer(0, packed)
 
     def feed(self, data: bytes) -> list[Reply]:
         """Request bytes from the PC; one answer per complete request."""
@@ -340,17 +261,25 @@ class CM5PoseClient:
         Servos in the relay's slot list.
     baud, latency
         For the timeout: twice the two frames' line time, plus ``latency``.
+    packed
+        Use the packed (10-bit) frame, ``pose10``.
     """
 
     def __init__(
-        self, transport: Transport, n_servos: int, baud: float = 57600, latency: float = 0.25
+        self,
+        transport: Transport,
+        n_servos: int,
+        baud: float = 57600,
+        latency: float = 0.25,
+        packed: bool = False,
     ) -> None:
         if not isinstance(n_servos, int) or n_servos < 1:
             raise InputError(f"n_servos must be a positive integer, got {n_servos!r}")
         self.transport = transport
         self.n_servos = n_servos
-        self.size = pose_reply_size(n_servos)
-        line = pose_request_size(n_servos, True) + self.size
+        self.packed = bool(packed)
+        self.size = pose_reply_size(n_servos, self.packed)
+        line = pose_request_size(n_servos, True, self.packed) + self.size
         self.timeout = 2 * units.line_time_s(line, baud) + latency
         self._buf = bytearray()
         self.resyncs = 0
@@ -363,22 +292,23 @@ class CM5PoseClient:
         """Send a pose request."""
         if len(goals) != self.n_servos:
             raise InputError(f"expected {self.n_servos} goals (slot order), got {len(goals)}")
-        self._write(encode_pose_request(goals, torque=torque, slopes=slopes))
+        self._write(encode_pose_request(goals, torque=torque, slopes=slopes, packed=self.packed))
 
     def send_poll(self) -> None:
         """Send a POLL (read and answer, nothing written)."""
-        self._write(encode_control_request(POLL))
+        self._write(encode_control_request(POLL, self.packed))
 
     def send_limp(self) -> None:
         """Send LIMP (Torque Enable = 0 on every servo)."""
-        self._write(encode_control_request(LIMP))
+        self._write(encode_control_request(LIMP, self.packed))
 
     def _write(self, data: bytes) -> None:
         self.transport.write(data)
         self.tx_bytes += len(data)
 
     def receive(self) -> PoseReply:
-        """Wait for one whole answer, resynchronising on ``FF FF`` (and on a bad checksum).
+        """Wait for one whole answer, resynchronising on ``FF FF`` followed by a status byte
+        of this frame (and on a bad checksum).
 
         Raises
         ------
@@ -399,10 +329,14 @@ class CM5PoseClient:
             elif start < 0 and len(buf) > 1:
                 del buf[:-1]
                 self.resyncs += 1
+            if buf[:2] == SYNC and len(buf) > 2 and not self._status_ok(buf[2]):
+                del buf[:1]  # a false sync inside a packed frame's data
+                self.resyncs += 1
+                continue
             if buf[:2] == SYNC and len(buf) >= self.size:
                 frame = bytes(buf[: self.size])
                 try:
-                    reply = decode_pose_reply(frame, self.n_servos)
+                    reply = decode_pose_reply(frame, self.n_servos, self.packed)
                 except ChecksumError:
                     del buf[:1]  # a false sync or a corrupt answer: look for the next
                     self.resyncs += 1
@@ -412,13 +346,17 @@ class CM5PoseClient:
             left = deadline - time.monotonic()
             if left <= 0:
                 ms = 1000 * self.timeout
+                what = "packed (10-bit) " if self.packed else ""
                 raise BusTimeoutError(
-                    f"no complete CM-5 pose answer ({self.size} B) in {ms:.1f} ms"
+                    f"no complete CM-5 {what}pose answer ({self.size} B) in {ms:.1f} ms"
                 )
             need = self.size - len(buf) if buf[:2] == SYNC else self.size
             chunk = self.transport.read(max(1, need), left)
             self.rx_bytes += len(chunk)
             buf += chunk
+
+    def _status_ok(self, status: int) -> bool:
+        return not status & ~0x1F and bool(status & PACKED) == self.packed
 
     def reset_input_buffer(self) -> None:
         """Forget bytes received and not decoded (before a request whose answer matters)."""
@@ -433,23 +371,34 @@ __all__ = [
     "ACCEL_Z",
     "BAD_REQUEST",
     "BOARD_MISSING",
+    "GOAL_ADDRESS",
     "IMU_ADDRESS",
     "IMU_LENGTH",
     "LIMP",
     "MISSING_WORD",
+    "PACKED",
+    "PACKED_MISSING",
     "PITCH_RATE",
     "POLL",
+    "PRESENT_ADDRESS",
     "ROLL_RATE",
     "SERVO_MISSING",
     "SLOPES",
+    "SLOPE_ADDRESS",
+    "SYNC",
     "TORQUE",
+    "TORQUE_ADDRESS",
     "CM5PoseClient",
     "CM5PoseEndpoint",
     "PoseReply",
+    "checksum",
     "decode_pose_reply",
     "encode_control_request",
     "encode_pose_reply",
     "encode_pose_request",
+    "pack_words",
+    "packed_size",
     "pose_reply_size",
     "pose_request_size",
+    "unpack_words",
 ]

@@ -139,7 +139,8 @@ def register(app: typer.Typer) -> None:
             "positions",
             "--exchange",
             help="cm5 mode: positions (eq. 2.1), telemetry (App. B) or pose (the humanoid's "
-            "whole-body exchange; with --robot humanoid --physics mujoco).",
+            "whole-body exchange, either frame, pose or pose10; with --robot humanoid --physics "
+            "mujoco).",
         ),
         bad_packets: str = typer.Option(
             "reply", "--bad-packets", help="reply (checksum error bit) or drop."
@@ -388,8 +389,8 @@ def register(app: typer.Typer) -> None:
             list[str] | None,
             typer.Option(
                 "--exchange",
-                help="One of cm5, cm5-telemetry, cm5-pose, sync-write-read, read, pose; "
-                "repeatable (default: cm5 and sync-write-read).",
+                help="One of cm5, cm5-telemetry, cm5-pose, cm5-pose10, sync-write-read, read, "
+                "pose; repeatable (default: cm5 and sync-write-read).",
             ),
         ] = None,
         return_delay_us: float = typer.Option(
@@ -403,7 +404,7 @@ def register(app: typer.Typer) -> None:
             False, "--no-overlap", help="CM-5: count the PC's request bytes too."
         ),
         slopes: bool = typer.Option(
-            False, "--slopes", help="cm5-pose: every request carries the compliance slopes."
+            False, "--slopes", help="cm5-pose(10): every request carries the compliance slopes."
         ),
         json_out: bool = typer.Option(False, "--json", help="Print JSON."),
     ) -> None:
@@ -453,7 +454,8 @@ def register(app: typer.Typer) -> None:
         exchange: str = typer.Option(
             "dynamixel",
             "--exchange",
-            help="dynamixel (sync write + reads), cm5, or cm5-pose (the humanoid's pose exchange).",
+            help="dynamixel (sync write + reads), cm5, or cm5-pose / cm5-pose10 (the humanoid's "
+            "pose exchange, words or 10-bit packed).",
         ),
         baud: int | None = typer.Option(
             None, "--baud", help="Line speed (default 1000000; cm5 57600)."
@@ -483,13 +485,13 @@ def register(app: typer.Typer) -> None:
                     rep = run_loop(lambda k: client.transact(), cycles, rate)
             finally:
                 tr.close()
-        elif exchange == "cm5-pose":
+        elif exchange in ("cm5-pose", "cm5-pose10"):
             from bioloid.bus.cm5pose import CM5PoseClient
 
             line = baud or 57600
             tr = SerialTransport(port, line)
             try:
-                pose = CM5PoseClient(tr, len(id_list), baud=line)
+                pose = CM5PoseClient(tr, len(id_list), baud=line, packed=exchange == "cm5-pose10")
                 pose.send_poll()
                 held = list(pose.receive().positions)  # hold the pose it stands in
 
@@ -515,7 +517,9 @@ def register(app: typer.Typer) -> None:
 
                 rep = run_loop(step, cycles, rate)
         else:
-            raise InputError(f"--exchange {exchange!r}: expected dynamixel, cm5 or cm5-pose")
+            raise InputError(
+                f"--exchange {exchange!r}: expected dynamixel, cm5, cm5-pose or cm5-pose10"
+            )
         out = asdict(rep) | {"exchange": exchange, "baud": line, "servos": len(id_list)}
         if json_out:
             emit_json(out)

@@ -53,6 +53,9 @@ WALK_CONTROLLER: WalkFactory = closed_loop_walk
 """The controller ``bioloid run walk`` runs (``open_loop_walk`` is the open-loop baseline)."""
 
 LINKS = ("dxl", "cm5")
+CM5_FRAMES = ("pose", "pose10")
+"""The CM-5 link's frames: ``pose`` (2-byte words, 40 + 50 bytes a cycle) and ``pose10``
+(10-bit words packed, 27 + 33 bytes): :mod:`bioloid.bus.cm5pose`."""
 
 
 def _check(link: str, rate: float, duration: float, baud: int, board_id: int) -> None:
@@ -90,8 +93,14 @@ def register(app: typer.Typer) -> None:
         ahead: int = typer.Option(
             1,
             "--ahead",
-            help="cm5: pose requests in flight (2: the controller a sample behind, the line's "
-            "115 Hz instead of the round trip's 64 Hz).",
+            help="cm5: pose requests in flight (2: the controller a sample behind, the longer "
+            "frame's rate instead of the round trip's).",
+        ),
+        exchange: str = typer.Option(
+            "pose10",
+            "--exchange",
+            help="cm5: the frame, pose10 (10-bit words packed: 27 + 33 bytes, 96 Hz waiting for "
+            "each answer) or pose (2-byte words: 40 + 50 bytes, 64 Hz).",
         ),
         lockstep: bool = typer.Option(
             False,
@@ -130,6 +139,8 @@ def register(app: typer.Typer) -> None:
         _check(link, hz, duration, line, board_id)
         if ahead not in (1, 2) or (ahead != 1 and link != "cm5"):
             raise InputError(f"--ahead {ahead!r}: expected 1, or 2 with --link cm5")
+        if exchange not in CM5_FRAMES:
+            raise InputError(f"--exchange {exchange!r}: expected pose10 or pose (--link cm5)")
         command = VelocityCommand(vx, vy, math.radians(yaw_rate))
         ctrl = WALK_CONTROLLER(command, duration, 1.0 / hz)
         if log is not None:
@@ -139,7 +150,13 @@ def register(app: typer.Typer) -> None:
         try:
             body: BodyLink
             if link == "cm5":
-                client = CM5PoseClient(transport, len(robot.servo_ids), baud=line, latency=latency)
+                client = CM5PoseClient(
+                    transport,
+                    len(robot.servo_ids),
+                    baud=line,
+                    latency=latency,
+                    packed=exchange == "pose10",
+                )
                 body = CM5Link(client, ahead)
             else:
                 bus = Bus(transport, baud=line, retries=retries, latency=latency)
