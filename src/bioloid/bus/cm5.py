@@ -33,7 +33,7 @@ from bioloid import units
 from bioloid.bus.transport import Transport
 from bioloid.bus.virtual import Reply, VirtualBus
 from bioloid.errors import BusTimeoutError, InputError, ProtocolError
-from bioloid.protocol.packet import InstructionPacket
+from bioloid.protocol.packet import Instruction, InstructionPacket
 
 CM5Exchange = Literal["positions", "telemetry"]
 SYNC = b"\xff\xff"
@@ -53,7 +53,7 @@ def reply_size(exchange: CM5Exchange, n_servos: int) -> int:
 def read_data(bus: VirtualBus, ident: int, address: int, length: int) -> bytes | None:
     """What the CM-5 reads on its Dynamixel bus: ``length`` bytes at ``address`` of servo
     ``ident`` (``None``: no whole answer)."""
-    for r in bus.handle(InstructionPacket.read(ident, address, length)):
+    for r in bus.handle_bytes(ident, Instruction.READ, bytes([address, length])):
         if len(r.data) == 6 + length:
             return r.data[5:-1]
     return None

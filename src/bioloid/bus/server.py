@@ -400,6 +400,8 @@ class BusServer:
                     self._flush(c)
                 if mask & readable and not c.closed:
                     self._receive(c, now)
+            if events:
+                now = monotonic()  # an endpoint's work (a CM-5 pose: the physics) took time
             while timers and timers[0][0] <= now:
                 _, _, c, data = heapq.heappop(timers)
                 if not c.closed:
