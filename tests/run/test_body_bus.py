@@ -69,14 +69,16 @@ class Probe:
 
 
 def _world(mode: str, ts: float) -> tuple[object, HumanoidWorld]:
-    make, _, _, world = humanoid_bus("lockstep", period=ts, seed=SEED, mode=mode)
+    served = "cm5" if mode.startswith("cm5") else mode
+    make, _, _, world = humanoid_bus("lockstep", period=ts, seed=SEED, mode=served)
     return make(), world
 
 
 def _link(mode: str, endpoint: object) -> BodyLink:
+    """``cm5``: the pose exchange's word frame; ``cm5-pose10``: its packed frame."""
     tr = MemoryTransport(endpoint)  # type: ignore[arg-type]
-    if mode == "cm5":
-        return CM5Link(CM5PoseClient(tr, 18, latency=0.0))
+    if mode.startswith("cm5"):
+        return CM5Link(CM5PoseClient(tr, 18, latency=0.0, packed=mode == "cm5-pose10"))
     return DynamixelLink(Bus(tr, retries=0), IDS)
 
 
@@ -85,7 +87,7 @@ def _direct(ctrl: object, duration: float) -> tuple[PoseLoopResult, HumanoidPlan
     return run_pose_loop(plant, ctrl, duration), plant  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize(("mode", "ts"), [("dynamixel", 0.01), ("cm5", 0.02)])
+@pytest.mark.parametrize(("mode", "ts"), [("dynamixel", 0.01), ("cm5", 0.02), ("cm5-pose10", 0.02)])
 def test_lockstep_equals_the_direct_loop(mode: str, ts: float, tmp_path: Path) -> None:
     duration = 0.6
     ctrl = Probe(ts, duration)
@@ -214,6 +216,8 @@ def _walk(duration: float, ts: float) -> PoseLoopResult:
 @pytest.mark.slow  # lockstep: no wall clock, so not serial
 @pytest.mark.parametrize(("link", "ts"), [("dxl", 0.01), ("cm5", 0.02)])
 def test_pty_lockstep_run_walk_equals_the_direct_loop(link: str, ts: float, tmp_path: Path) -> None:
+    """The CM-5 case runs ``run walk``'s default frame, the packed ``pose10`` (the word frame
+    is the in-memory case's, and goes through a pty in the kill test below)."""
     duration = 2.0
     rec, log = tmp_path / "true.csv", tmp_path / "run.csv"
     mode = ["--mode", "cm5", "--exchange", "pose"] if link == "cm5" else []
@@ -249,8 +253,8 @@ def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path
          "--exchange", "pose", "--period", "0.02", "--pty", str(tmp_path / "cm5")]
     )  # fmt: skip
     run = subprocess.Popen(
-        [*BIOLOID, "run", "walk", "--port", srv.address, "--link", "cm5", "--duration", "60",
-         "--log", str(log), "--latency", "0.5"],
+        [*BIOLOID, "run", "walk", "--port", srv.address, "--link", "cm5", "--duration", "10",
+         "--exchange", "pose", "--log", str(log), "--latency", "0.5"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )  # fmt: skip
     try:
@@ -302,6 +306,10 @@ def test_killing_the_cm5_stops_the_walk_with_torque_off_attempted(tmp_path: Path
         (
             ["bus", "serve", "--seed", "3", "--pty", "/nonexistent/p"],
             "--seed is for --robot humanoid",
+        ),
+        (
+            ["run", "walk", "--port", "/nonexistent/p", "--link", "cm5", "--exchange", "pose11"],
+            "--exchange 'pose11': expected pose10 or pose",
         ),
     ],
 )
