@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bioloid.bus import MemoryTransport, budget
-from bioloid.bus.cm5pose import (
+from bioloid.bus.cm5frames import (
     BAD_REQUEST,
     BOARD_MISSING,
     LIMP,
@@ -17,7 +17,6 @@ from bioloid.bus.cm5pose import (
     POLL,
     SERVO_MISSING,
     SYNC,
-    CM5PoseClient,
     checksum,
     decode_pose_reply,
     encode_control_request,
@@ -29,6 +28,7 @@ from bioloid.bus.cm5pose import (
     pose_request_size,
     unpack_words,
 )
+from bioloid.bus.cm5pose import CM5PoseClient
 from bioloid.errors import BusTimeoutError, ChecksumError, InputError, ProtocolError
 from bioloid.run.humanoid import humanoid_bus
 

@@ -70,7 +70,6 @@ from collections.abc import Callable, Mapping, Sequence
 from bioloid import units
 from bioloid.bus.cm5 import read_data
 from bioloid.bus.cm5frames import (
-    ACCEL_OFFSET,
     ACCEL_X,
     ACCEL_Y,
     ACCEL_Z,
@@ -82,7 +81,6 @@ from bioloid.bus.cm5frames import (
     LIMP,
     MISSING_WORD,
     PACKED,
-    PACKED_MISSING,
     PITCH_RATE,
     POLL,
     PRESENT_ADDRESS,
@@ -99,7 +97,6 @@ from bioloid.bus.cm5frames import (
     encode_control_request,
     encode_pose_reply,
     encode_pose_request,
-    pack_words,
     packed_size,
     pose_reply_size,
     pose_request_size,
@@ -364,41 +361,4 @@ class CM5PoseClient:
         self.transport.reset_input_buffer()
 
 
-__all__ = [
-    "ACCEL_OFFSET",
-    "ACCEL_X",
-    "ACCEL_Y",
-    "ACCEL_Z",
-    "BAD_REQUEST",
-    "BOARD_MISSING",
-    "GOAL_ADDRESS",
-    "IMU_ADDRESS",
-    "IMU_LENGTH",
-    "LIMP",
-    "MISSING_WORD",
-    "PACKED",
-    "PACKED_MISSING",
-    "PITCH_RATE",
-    "POLL",
-    "PRESENT_ADDRESS",
-    "ROLL_RATE",
-    "SERVO_MISSING",
-    "SLOPES",
-    "SLOPE_ADDRESS",
-    "SYNC",
-    "TORQUE",
-    "TORQUE_ADDRESS",
-    "CM5PoseClient",
-    "CM5PoseEndpoint",
-    "PoseReply",
-    "checksum",
-    "decode_pose_reply",
-    "encode_control_request",
-    "encode_pose_reply",
-    "encode_pose_request",
-    "pack_words",
-    "packed_size",
-    "pose_reply_size",
-    "pose_request_size",
-    "unpack_words",
-]
+__all__ = ["CM5PoseClient", "CM5PoseEndpoint"]

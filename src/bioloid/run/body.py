@@ -43,7 +43,7 @@ import numpy as np
 
 from bioloid import units
 from bioloid.bus import Bus, LoopReport, loop_statistics, sleep_until
-from bioloid.bus.cm5pose import (
+from bioloid.bus.cm5frames import (
     ACCEL_X,
     ACCEL_Y,
     ACCEL_Z,
@@ -54,8 +54,8 @@ from bioloid.bus.cm5pose import (
     PRESENT_ADDRESS,
     ROLL_RATE,
     SLOPE_ADDRESS,
-    CM5PoseClient,
 )
+from bioloid.bus.cm5pose import CM5PoseClient
 from bioloid.bus.physics import BOARD_ID
 from bioloid.control.body import BodyMeasurement, PoseCommand, PoseController
 from bioloid.errors import BusError, BusTimeoutError, InputError, ProtocolError, ServoError

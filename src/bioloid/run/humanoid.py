@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from bioloid import units
-from bioloid.bus.cm5pose import ACCEL_X, ACCEL_Y, ACCEL_Z, PITCH_RATE, ROLL_RATE, CM5PoseEndpoint
+from bioloid.bus.cm5frames import ACCEL_X, ACCEL_Y, ACCEL_Z, PITCH_RATE, ROLL_RATE
+from bioloid.bus.cm5pose import CM5PoseEndpoint
 from bioloid.bus.physics import (
     BOARD_ID,
     DeviceClocks,
