@@ -114,13 +114,13 @@ def _check_loop(rate: float, duration: float, board_id: int, hands: str) -> None
         raise InputError(f"--hands {hands!r}: expected board or gyro")
 
 
-def _print_report(rep: Any, rate: float) -> None:
-    """A run's stop and loop figures, for the terminal."""
+def _print_report(rep: Any, rate: float, what: str = "") -> None:
+    """A run's stop and loop figures, for the terminal (``what``: said before the cycles)."""
     lp = rep.loop
     console.print(f"{rep.stop}: {rep.reason}; torque off: {rep.torque_off}")
     if lp is not None:
         console.print(
-            f"{lp.cycles} cycles at {lp.rate:.2f} Hz (asked {rate:g}); period p50 "
+            f"{what}{lp.cycles} cycles at {lp.rate:.2f} Hz (asked {rate:g}); period p50 "
             f"{1e3 * lp.period_p50:.3f} ms p99 {1e3 * lp.period_p99:.3f} ms; jitter "
             f"p50 {1e3 * lp.jitter_p50:.3f} ms p99 {1e3 * lp.jitter_p99:.3f} ms; "
             f"round trip p50 {1e3 * lp.latency_p50:.3f} ms p99 "

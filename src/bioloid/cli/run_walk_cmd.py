@@ -14,7 +14,7 @@ from pathlib import Path
 
 import typer
 
-from bioloid.cli.common import console, emit_json
+from bioloid.cli.common import emit_json
 from bioloid.cli.run_cmd import (
     BOARD_ID,
     JSON_OUT,
@@ -23,6 +23,7 @@ from bioloid.cli.run_cmd import (
     PORT,
     RETRIES,
     _exit_if_interrupted,
+    _print_report,
 )
 from bioloid.control.base import controller_name
 from bioloid.control.body import PoseController
@@ -53,6 +54,23 @@ WALK_CONTROLLER: WalkFactory = closed_loop_walk
 """The controller ``bioloid run walk`` runs (``open_loop_walk`` is the open-loop baseline)."""
 
 LINKS = ("dxl", "cm5")
+LINK = typer.Option(
+    "dxl", "--link", help="dxl (the servos' 1 Mbps bus) or cm5 (the CM-5's pose exchange)."
+)
+WALK_BAUD = typer.Option(None, "--baud", help="Line speed (bit/s; default 1000000, cm5 57600).")
+WALK_RATE = typer.Option(None, "--rate", help="Loop rate (Hz; default 100, cm5 50).")
+AHEAD = typer.Option(
+    1,
+    "--ahead",
+    help="cm5: pose requests in flight (2: the controller a sample behind, the longer frame's "
+    "rate instead of the round trip's).",
+)
+EXCHANGE = typer.Option(
+    "pose10",
+    "--exchange",
+    help="cm5: the frame, pose10 (10-bit words packed: 27 + 33 bytes, 96 Hz waiting for each "
+    "answer) or pose (2-byte words: 40 + 50 bytes, 64 Hz).",
+)
 CM5_FRAMES = ("pose", "pose10")
 """The CM-5 link's frames: ``pose`` (2-byte words, 40 + 50 bytes a cycle) and ``pose10``
 (10-bit words packed, 27 + 33 bytes): :mod:`bioloid.bus.cm5pose`."""
@@ -81,27 +99,11 @@ def register(app: typer.Typer) -> None:
         vy: float = typer.Option(0.0, "--vy", help="Leftward speed (m/s)."),
         yaw_rate: float = typer.Option(0.0, "--yaw-rate", help="Turn rate (°/s, to the left)."),
         duration: float = typer.Option(10.0, "--duration", help="Run time (s)."),
-        link: str = typer.Option(
-            "dxl", "--link", help="dxl (the servos' 1 Mbps bus) or cm5 (the CM-5's pose exchange)."
-        ),
-        baud: int | None = typer.Option(
-            None, "--baud", help="Line speed (bit/s; default 1000000, cm5 57600)."
-        ),
-        rate: float | None = typer.Option(
-            None, "--rate", help="Loop rate (Hz; default 100, cm5 50)."
-        ),
-        ahead: int = typer.Option(
-            1,
-            "--ahead",
-            help="cm5: pose requests in flight (2: the controller a sample behind, the longer "
-            "frame's rate instead of the round trip's).",
-        ),
-        exchange: str = typer.Option(
-            "pose10",
-            "--exchange",
-            help="cm5: the frame, pose10 (10-bit words packed: 27 + 33 bytes, 96 Hz waiting for "
-            "each answer) or pose (2-byte words: 40 + 50 bytes, 64 Hz).",
-        ),
+        link: str = LINK,
+        baud: int | None = WALK_BAUD,
+        rate: float | None = WALK_RATE,
+        ahead: int = AHEAD,
+        exchange: str = EXCHANGE,
         lockstep: bool = typer.Option(
             False,
             "--lockstep",
@@ -178,15 +180,7 @@ def register(app: typer.Typer) -> None:
                 }
             )
         else:
-            lp = rep.loop
-            console.print(f"{rep.stop}: {rep.reason}; torque: {rep.torque_off}")
-            if lp is not None:
-                console.print(
-                    f"{name} over {link} at {line} baud: {lp.cycles} cycles at {lp.rate:.2f} Hz "
-                    f"(asked {hz:g}); jitter p50 {1e3 * lp.jitter_p50:.3f} ms p99 "
-                    f"{1e3 * lp.jitter_p99:.3f} ms; round trip p50 {1e3 * lp.latency_p50:.3f} ms "
-                    f"p99 {1e3 * lp.latency_p99:.3f} ms; overruns {lp.overruns}"
-                )
+            _print_report(rep, hz, f"{name} over {link} at {line} baud: ")
         _exit_if_interrupted(rep)
         if not rep.ok:
             raise RunFailed(f"walk stopped: {rep.reason} (torque off: {rep.torque_off})")

@@ -32,7 +32,6 @@ the report: a lost reply (the bus gone), error bits, a corrupt answer, SIGINT or
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from dataclasses import dataclass
@@ -42,7 +41,7 @@ from typing import Any, Protocol, TextIO
 import numpy as np
 
 from bioloid import units
-from bioloid.bus import Bus, LoopReport, loop_statistics, sleep_until
+from bioloid.bus import Bus, sleep_until
 from bioloid.bus.cm5frames import (
     ACCEL_X,
     ACCEL_Y,
@@ -58,10 +57,19 @@ from bioloid.bus.cm5frames import (
 from bioloid.bus.cm5pose import CM5PoseClient
 from bioloid.bus.physics import BOARD_ID
 from bioloid.control.body import BodyMeasurement, PoseCommand, PoseController
-from bioloid.errors import BusError, BusTimeoutError, InputError, ProtocolError, ServoError
-from bioloid.io import atomic_path, check_writable
+from bioloid.errors import BusError, InputError, ProtocolError
 from bioloid.robots.humanoid import HumanoidRobot
-from bioloid.run.runner import _PORT_ERRORS, _signals, _Stop
+from bioloid.run.runner import (
+    _PORT_ERRORS,
+    _answer_at_once,
+    _log_stop,
+    _logged,
+    _RunOutcome,
+    _sent,
+    _Stop,
+    _stopped,
+    _Timing,
+)
 from bioloid.simulation.bodyloop import IntArray, body_measurement, goal_ticks, slope_ticks
 
 
@@ -101,18 +109,6 @@ class BodyLink(Protocol):
         ...
 
 
-def _sent(fn: Any) -> str:
-    try:
-        fn()
-    except BusError as exc:
-        return f"failed: {exc}"
-    except ProtocolError as exc:
-        return f"failed: {exc}"
-    except _PORT_ERRORS as exc:
-        return f"failed: the port failed: {exc}"
-    return "sent"
-
-
 class DynamixelLink:
     """The PC on the servos' Dynamixel bus (see the module docstring).
 
@@ -136,14 +132,7 @@ class DynamixelLink:
 
     def setup(self) -> None:
         """Ping every servo and the board, Return Delay 0 on each."""
-        for ident in [*self.ids, self.board_id]:
-            try:
-                self.bus.ping(ident)
-            except BusTimeoutError:
-                what = "sensor board" if ident == self.board_id else "servo"
-                raise _Stop("timeout", f"{what} {ident} does not answer") from None
-        for ident in [*self.ids, self.board_id]:
-            self.bus.write_raw(ident, "return_delay_time", 0)
+        _answer_at_once(self.bus, self.ids, self.board_id)
         self._torque = None
 
     def sense(self) -> BodyReading:
@@ -278,29 +267,17 @@ class CM5Link:
 
 
 @dataclass(frozen=True)
-class BodyRunReport:
-    """How a run through the bus went.
+class BodyRunReport(_RunOutcome):
+    """How a walk (any pose controller) through the bus went: the fields of every run
+    report (``ok``, ``stop``: one of ``"completed"``, ``"timeout"``, ``"servo-error"``,
+    ``"bus-error"``, ``"protocol-error"``, ``"sigint"`` or ``"sigterm"``, ``reason``,
+    ``cycles``, ``duration``: (cycles + missed slots) · ts, ``loop``, ``torque_off``:
+    ``"held"`` when it completed, the servos holding the last goals), and these.
 
     Attributes
     ----------
-    ok
-        True when the run lasted its whole duration.
-    stop
-        ``"completed"``, ``"timeout"``, ``"servo-error"``, ``"bus-error"``,
-        ``"protocol-error"``, ``"sigint"`` or ``"sigterm"``.
-    reason
-        One line saying why it stopped.
     link
         ``"dxl"`` or ``"cm5"``.
-    cycles
-        Cycles whose command went out.
-    duration
-        Time the commands covered (s): (cycles + missed slots) · ts.
-    loop
-        Achieved rate, period and jitter percentiles, round trip (None under 2 cycles).
-    torque_off
-        ``"held"`` (completed: the servos hold the last goals), ``"sent"``, or why it
-        could not be sent.
     final_ticks
         The last Present Positions read (ticks, id order): at the end, ``cycles · ts``, when
         the run completed.
@@ -308,31 +285,15 @@ class BodyRunReport:
         The CSV log written (or None).
     """
 
-    ok: bool
-    stop: str
-    reason: str
     link: str
-    cycles: int
-    duration: float
-    loop: LoopReport | None
-    torque_off: str
     final_ticks: tuple[int, ...]
     log: str | None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready values."""
-        loop = None
-        if self.loop is not None:
-            loop = {k: getattr(self.loop, k) for k in self.loop.__dataclass_fields__}
         return {
-            "ok": self.ok,
-            "stop": self.stop,
-            "reason": self.reason,
+            **self._common(),
             "link": self.link,
-            "cycles": self.cycles,
-            "duration": self.duration,
-            "loop": loop,
-            "torque_off": self.torque_off,
             "final_ticks": list(self.final_ticks),
             "log": self.log,
         }
@@ -388,27 +349,17 @@ class BodyRunner:
     def run(self, duration: float, log: str | Path | None = None) -> BodyRunReport:
         """Run ``round(duration / ts)`` cycles; the log (CSV, a row a cycle, then a
         ``# stop: ...`` line) replaces ``log`` when the run has ended."""
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
-        if log is not None:
-            check_writable(Path(log))
-        n = max(1, round(duration / self.period))
-        flag: dict[str, str] = {}
-        with contextlib.ExitStack() as stack:
-            fh: TextIO | None = None
-            if log is not None:
-                tmp = stack.enter_context(atomic_path(Path(log)))
-                fh = stack.enter_context(open(tmp, "w", encoding="utf-8", newline=""))
-            stack.enter_context(_signals(flag))
-            return self._run(n, fh, flag, None if log is None else str(log))
+        return _logged(
+            duration,
+            log,
+            self._header(),
+            lambda fh, flag, name: self._run(max(1, round(duration / self.period)), fh, flag, name),
+        )
 
     def _run(
         self, n: int, fh: TextIO | None, flag: dict[str, str], log: str | None
     ) -> BodyRunReport:
-        if fh is not None:
-            fh.write(",".join(self._header()) + "\n")
-        starts: list[float] = []
-        lats: list[float] = []
+        timing = _Timing()
         stop, reason = "completed", ""
         last: tuple[int, ...] = ()
         cycles = missed = 0
@@ -448,9 +399,7 @@ class BodyRunner:
                 self.link.actuate(goals, slopes, bool(cmd.torque))
                 e = time.monotonic()
                 cycles += 1
-                period = s - starts[-1] if starts else math.nan
-                starts.append(s)
-                lats.append(e - s)
+                period = timing.record(s, e)
                 if fh is not None:
                     row: list[float | int] = [k, t, s - t0, period, e - s, *r.ticks, *r.gyro]
                     row += [*r.accel, *goals.tolist(), int(cmd.torque)]
@@ -460,28 +409,11 @@ class BodyRunner:
             last = self.link.finish().ticks  # the positions at the end, n·ts
             skipped = f", {missed} slots missed" if missed else ""
             reason = f"ran {cycles} cycles ({(cycles + missed) * self.period:g} s{skipped})"
-        except _Stop as exc:
-            stop, reason = exc.stop, exc.reason
-        except BusTimeoutError as exc:
-            stop, reason = "timeout", f"lost reply: {exc}"
-        except ServoError as exc:
-            stop, reason = "servo-error", f"error bits from the bus: {exc}"
-        except ProtocolError as exc:
-            stop, reason = "protocol-error", f"corrupt answer: {exc}"
-        except BusError as exc:
-            stop, reason = "bus-error", f"bus failed: {exc}"
-        except _PORT_ERRORS as exc:
-            stop, reason = "bus-error", f"bus failed: the port failed: {exc}"
-        except Exception as exc:  # a bug or bad data: torque off first, then let it surface
-            torque = self.link.torque_off()
-            if fh is not None:
-                fh.write(f"# stop: error: {exc!r}; torque off: {torque}\n")
-            raise
+        except Exception as exc:
+            stop, reason = _stopped(exc, self.link.torque_off, fh)
         torque = "held" if stop == "completed" else self.link.torque_off()
-        loop = loop_statistics(starts, lats, self.rate, missed) if len(starts) >= 2 else None
-        if fh is not None:
-            fh.write(f"# stop: {stop}: {reason}; torque off: {torque}\n")
-            fh.flush()
+        loop = timing.report(self.rate, missed)
+        _log_stop(fh, f"{stop}: {reason}", torque)
         return BodyRunReport(
             ok=stop == "completed",
             stop=stop,

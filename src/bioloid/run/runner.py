@@ -30,11 +30,11 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any, Literal, TextIO
+from typing import Any, Literal, TextIO, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -66,32 +66,25 @@ angle and the gyro rate (sensor board)."""
 
 
 @dataclass(frozen=True)
-class RunReport:
-    """How a run through the bus went.
+class _RunOutcome:
+    """How a run through the bus went: what every runner reports.
 
     Attributes
     ----------
     ok
         True when the run lasted its whole duration.
     stop
-        ``"completed"``, ``"fell"``, ``"limit"``, ``"timeout"``, ``"servo-error"``, ``"bus-error"``,
-        ``"protocol-error"``, ``"diverged"``, ``"sigint"`` or ``"sigterm"``.
+        ``"completed"``, or why it stopped early (each runner's report lists its stops).
     reason
         One line saying why it stopped.
     cycles
-        Cycles whose SYNC WRITE went out.
+        Cycles whose command went out.
     duration
-        Nominal time covered (s): cycles / rate.
+        Time the commands covered (s).
     loop
         Achieved rate, period and jitter percentiles, round-trip latency (None under 2 cycles).
     torque_off
-        ``"sent"`` when the broadcast Torque Enable = 0 left, else why it could not.
-    final_q
-        The last estimated joint angles (rad).
-    final_cog_angle
-        The estimated CoG's angle from the vertical at the end (rad).
-    log
-        The CSV log written (or None).
+        ``"sent"`` when the Torque Enable = 0 left, else why it could not.
     """
 
     ok: bool
@@ -101,23 +94,45 @@ class RunReport:
     duration: float
     loop: LoopReport | None
     torque_off: str
-    final_q: tuple[float, ...]
-    final_cog_angle: float
-    log: str | None
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready values."""
-        loop = None
-        if self.loop is not None:
-            loop = {k: getattr(self.loop, k) for k in self.loop.__dataclass_fields__}
+    def _common(self) -> dict[str, Any]:
         return {
             "ok": self.ok,
             "stop": self.stop,
             "reason": self.reason,
             "cycles": self.cycles,
             "duration": self.duration,
-            "loop": loop,
+            "loop": _loop_dict(self.loop),
             "torque_off": self.torque_off,
+        }
+
+
+@dataclass(frozen=True)
+class RunReport(_RunOutcome):
+    """How a handstand run went: the fields of every run report (``ok``, ``stop``: one of
+    ``"completed"``, ``"fell"``, ``"limit"``, ``"timeout"``, ``"servo-error"``,
+    ``"bus-error"``, ``"protocol-error"``, ``"diverged"``, ``"sigint"`` or ``"sigterm"``,
+    ``reason``, ``cycles``: SYNC WRITEs sent, ``duration``: cycles / rate, ``loop``,
+    ``torque_off``: the broadcast's), and these.
+
+    Attributes
+    ----------
+    final_q
+        The last estimated joint angles (rad).
+    final_cog_angle
+        The estimated CoG's angle from the vertical at the end (rad).
+    log
+        The CSV log written (or None).
+    """
+
+    final_q: tuple[float, ...]
+    final_cog_angle: float
+    log: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values."""
+        return {
+            **self._common(),
             "final_q": list(self.final_q),
             "final_cog_angle": self.final_cog_angle,
             "log": self.log,
@@ -137,6 +152,120 @@ class _Stop(Exception):
         super().__init__(reason)
         self.stop = stop
         self.reason = reason
+
+
+def _stop_reason(exc: BaseException) -> tuple[str, str] | None:
+    """How a run through the bus stops on ``exc``: ``(stop, reason)``, or None for an error
+    that is not the bus's (a bug or bad data: the caller turns torque off and re-raises)."""
+    if isinstance(exc, _Stop):
+        return exc.stop, exc.reason
+    if isinstance(exc, BusTimeoutError):
+        return "timeout", f"lost reply: {exc}"
+    if isinstance(exc, ServoError):
+        return "servo-error", f"error bits from the bus: {exc}"
+    if isinstance(exc, ProtocolError):
+        return "protocol-error", f"corrupt answer: {exc}"
+    if isinstance(exc, BusError):
+        return "bus-error", f"bus failed: {exc}"
+    if isinstance(exc, _PORT_ERRORS):
+        return "bus-error", f"bus failed: the port failed: {exc}"
+    return None
+
+
+def _sent(fn: Callable[[], object]) -> str:
+    """Call ``fn`` (a command that may get no answer): ``"sent"``, or why it failed."""
+    try:
+        fn()
+    except (BusError, ProtocolError) as exc:
+        return f"failed: {exc}"
+    except _PORT_ERRORS as exc:
+        return f"failed: the port failed: {exc}"
+    return "sent"
+
+
+def _answer_at_once(bus: Bus, ids: Sequence[int], board_id: int) -> None:
+    """Ping every servo and the sensor board (a :class:`_Stop` naming the first that does not
+    answer), then Return Delay 0 on each."""
+    for ident in [*ids, board_id]:
+        try:
+            bus.ping(ident)
+        except BusTimeoutError:
+            what = "sensor board" if ident == board_id else "servo"
+            raise _Stop("timeout", f"{what} {ident} does not answer") from None
+    for ident in [*ids, board_id]:
+        bus.write_raw(ident, "return_delay_time", 0)
+
+
+class _Timing:
+    """The cycles' start times and round trips (s), for the run's :class:`LoopReport`."""
+
+    def __init__(self) -> None:
+        self.starts: list[float] = []
+        self.lats: list[float] = []
+
+    def record(self, start: float, end: float) -> float:
+        """A cycle that ran from ``start`` to ``end``: its period (NaN for the first)."""
+        period = start - self.starts[-1] if self.starts else math.nan
+        self.starts.append(start)
+        self.lats.append(end - start)
+        return period
+
+    def report(self, rate: float, missed: int = 0) -> LoopReport | None:
+        """:func:`bioloid.bus.loop_statistics` of the cycles (None under 2)."""
+        if len(self.starts) < 2:
+            return None
+        return loop_statistics(self.starts, self.lats, rate, missed)
+
+
+def _log_stop(fh: TextIO | None, what: str, torque: str) -> None:
+    if fh is not None:
+        fh.write(f"# stop: {what}; torque off: {torque}\n")
+        fh.flush()
+
+
+def _stopped(exc: Exception, torque_off: Callable[[], str], fh: TextIO | None) -> tuple[str, str]:
+    """``(stop, reason)`` of a run ended by ``exc`` (:func:`_stop_reason`); an error that is
+    not the bus's (a bug or bad data) turns torque off first, is logged, then re-raised."""
+    stopped = _stop_reason(exc)
+    if stopped is None:
+        _log_stop(fh, f"error: {exc!r}", torque_off())
+        raise exc
+    return stopped
+
+
+R = TypeVar("R")
+
+
+def _logged(
+    duration: float,
+    log: str | Path | None,
+    header: Sequence[str],
+    body: Callable[[TextIO | None, dict[str, str], str | None], R],
+) -> R:
+    """``body(fh, flag, name)`` for a run of ``duration`` seconds (checked), with the log
+    open in a temporary file (``fh``, its ``header`` written; None without a log) that
+    replaces ``log`` (``name``) once the run has ended, and SIGINT / SIGTERM setting
+    ``flag["signal"]``."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
+    if log is not None:
+        check_writable(Path(log))
+    flag: dict[str, str] = {}
+    with contextlib.ExitStack() as stack:
+        fh: TextIO | None = None
+        if log is not None:
+            tmp = stack.enter_context(atomic_path(Path(log)))
+            fh = stack.enter_context(open(tmp, "w", encoding="utf-8", newline=""))
+            fh.write(",".join(header) + "\n")
+        stack.enter_context(_signals(flag))
+        return body(fh, flag, None if log is None else str(log))
+
+
+def _loop_dict(loop: LoopReport | None) -> dict[str, Any] | None:
+    """A loop report's fields, JSON-ready."""
+    if loop is None:
+        return None
+    return {k: getattr(loop, k) for k in loop.__dataclass_fields__}
 
 
 @contextlib.contextmanager
@@ -262,14 +391,7 @@ class HandstandRunner:
     def setup(self) -> None:
         """Ping every servo and the board; Return Delay 0 (answer at once: the loop's
         latency), wheel mode, Moving Speed 0, torque on."""
-        for ident in [*self.ids, self.board_id]:
-            try:
-                self.bus.ping(ident)
-            except BusTimeoutError:
-                what = "sensor board" if ident == self.board_id else "servo"
-                raise _Stop("timeout", f"{what} {ident} does not answer") from None
-        for ident in [*self.ids, self.board_id]:
-            self.bus.write_raw(ident, "return_delay_time", 0)
+        _answer_at_once(self.bus, self.ids, self.board_id)
         for ident in self.ids:
             self.bus.write_raw(ident, "cw_angle_limit", 0)
             self.bus.write_raw(ident, "ccw_angle_limit", 0)
@@ -320,13 +442,7 @@ class HandstandRunner:
 
     def torque_off(self) -> str:
         """Broadcast Torque Enable = 0 (best effort): ``"sent"`` or why not."""
-        try:
-            self.bus.broadcast_write("torque_enable", 0, raw=True)
-        except BusError as exc:
-            return f"failed: {exc}"
-        except _PORT_ERRORS as exc:
-            return f"failed: the port failed: {exc}"
-        return "sent"
+        return _sent(lambda: self.bus.broadcast_write("torque_enable", 0, raw=True))
 
     def cog_angle(self, q: FloatArray) -> float:
         """The estimated CoG's angle from the vertical through the bar (rad)."""
@@ -351,28 +467,17 @@ class HandstandRunner:
         ``log`` only when the run has ended, with a last ``# stop: ...`` line; a run killed
         with SIGKILL leaves the previous file intact.
         """
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
-        if log is not None:
-            check_writable(Path(log))
-        n_cycles = round(duration * self.rate) + 1
-        flag: dict[str, str] = {}
-        with contextlib.ExitStack() as stack:
-            fh: TextIO | None = None
-            if log is not None:
-                tmp = stack.enter_context(atomic_path(Path(log)))
-                fh = stack.enter_context(open(tmp, "w", encoding="utf-8", newline=""))
-            stack.enter_context(_signals(flag))
-            report = self._run(n_cycles, fh, flag, str(log) if log is not None else None)
-        return report
+        return _logged(
+            duration,
+            log,
+            self._header(),
+            lambda fh, flag, name: self._run(round(duration * self.rate) + 1, fh, flag, name),
+        )
 
     def _run(
         self, n_cycles: int, fh: TextIO | None, flag: dict[str, str], log: str | None
     ) -> RunReport:
-        if fh is not None:
-            fh.write(",".join(self._header()) + "\n")
-        starts: list[float] = []
-        lats: list[float] = []
+        timing = _Timing()
         stop, reason = "completed", ""
         q_last = np.full(self.robot.n, math.nan)
         cycles = 0
@@ -419,9 +524,7 @@ class HandstandRunner:
                 self.bus.sync_write(self._moving_speed, cmd, raw=True)
                 e = time.monotonic()
                 cycles += 1
-                period = s - starts[-1] if starts else math.nan
-                starts.append(s)
-                lats.append(e - s)
+                period = timing.record(s, e)
                 if fh is not None:
                     row: list[float | int] = [k, t, s - t0, period, e - s]
                     row += [int.from_bytes(raw[i][0:2], "little") for i in self.ids]
@@ -434,29 +537,12 @@ class HandstandRunner:
                     fh.write(",".join(repr(v) for v in row) + "\n")
                     fh.flush()
             reason = f"ran {cycles} cycles ({(cycles - 1) / self.rate:g} s)"
-        except _Stop as exc:
-            stop, reason = exc.stop, exc.reason
-        except BusTimeoutError as exc:
-            stop, reason = "timeout", f"lost reply: {exc}"
-        except ServoError as exc:
-            stop, reason = "servo-error", f"error bits from the bus: {exc}"
-        except ProtocolError as exc:
-            stop, reason = "protocol-error", f"corrupt answer: {exc}"
-        except BusError as exc:
-            stop, reason = "bus-error", f"bus failed: {exc}"
-        except _PORT_ERRORS as exc:
-            stop, reason = "bus-error", f"bus failed: the port failed: {exc}"
-        except Exception as exc:  # a bug or bad data: torque off first, then let it surface
-            torque = self.torque_off()
-            if fh is not None:
-                fh.write(f"# stop: error: {exc!r}; torque off: {torque}\n")
-            raise
+        except Exception as exc:
+            stop, reason = _stopped(exc, self.torque_off, fh)
         torque = self.torque_off()
-        loop = loop_report(starts, lats, self.rate) if len(starts) >= 2 else None
+        loop = timing.report(self.rate)
         phi = self.cog_angle(q_last) if np.all(np.isfinite(q_last)) else math.nan
-        if fh is not None:
-            fh.write(f"# stop: {stop}: {reason}; torque off: {torque}\n")
-            fh.flush()
+        _log_stop(fh, f"{stop}: {reason}", torque)
         return RunReport(
             ok=stop == "completed",
             stop=stop,
