@@ -1,13 +1,17 @@
 """The pose exchange's packed frame (pose10): 10-bit words as a bit stream, its frames, their
 budget (eq. 2.1's counting, from the encoder's lengths), the checksum and bad frames, the CM-5
-endpoint and the client on it."""
+endpoint and the client on it; a real-time answer on time whatever the CM-5's work took."""
 
 from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bioloid.bus import MemoryTransport, budget
+from bioloid.bus import BusServer, MemoryTransport, SerialTransport, budget
 from bioloid.bus.cm5frames import (
     BAD_REQUEST,
     BOARD_MISSING,
@@ -29,6 +33,7 @@ from bioloid.bus.cm5frames import (
     unpack_words,
 )
 from bioloid.bus.cm5pose import CM5PoseClient
+from bioloid.bus.virtual import Reply
 from bioloid.errors import BusTimeoutError, ChecksumError, InputError, ProtocolError
 from bioloid.run.humanoid import humanoid_bus
 
@@ -246,3 +251,55 @@ def _split(stream: bytes) -> list[bytes]:
         out.append(stream[k : k + size])
         k += size
     return out
+
+
+class _SlowCM5:
+    """An endpoint that answers each 10-byte request with 10 bytes after ``work`` seconds of
+    its own (a CM-5 whose physics takes time)."""
+
+    def __init__(self, work: float) -> None:
+        self.work = work
+        self.buf = b""
+
+    def feed(self, data: bytes) -> list[Reply]:
+        self.buf += data
+        out = []
+        while len(self.buf) >= 10:
+            self.buf = self.buf[10:]
+            time.sleep(self.work)
+            out.append(Reply(b"\x55" * 10, 0.0))
+        return out
+
+    def expire(self) -> list[Reply]:
+        return []
+
+
+@pytest.mark.serial
+def test_a_realtime_answer_leaves_at_its_line_time_whatever_the_endpoint_took(
+    tmp_path: Path,
+) -> None:
+    """At 5000 baud the 10-byte request and the 10-byte answer take 20 ms each: the answer is
+    due 40 ms after the request, and an endpoint that works 30 ms of it does not delay it (the
+    server used to wait the 40 ms after the work: 70 ms)."""
+    server = BusServer(
+        lambda: _SlowCM5(0.03), baud=5000, realtime=True, full_duplex=True, idle=0.5
+    )  # the line's idle timeout (0.5 s) does not wake the server in between
+    trips: list[float] = []
+
+    def client() -> None:
+        tr = SerialTransport(str(tmp_path / "cm5"), 5000)
+        try:
+            for _ in range(5):
+                t = time.monotonic()
+                tr.write(b"\xaa" * 10)
+                assert len(tr.read(10, 1.0)) == 10
+                trips.append(time.monotonic() - t)
+        finally:
+            tr.close()
+            server.stop()
+
+    thread = threading.Thread(target=client, daemon=True)
+    server.serve_pty(tmp_path / "cm5", lambda name: thread.start())
+    thread.join(5)
+    assert len(trips) == 5
+    assert 0.040 <= float(np.median(trips)) < 0.055, trips
