@@ -33,7 +33,7 @@ from bioloid import units
 from bioloid.bus.transport import Transport
 from bioloid.bus.virtual import Reply, VirtualBus
 from bioloid.errors import BusTimeoutError, InputError, ProtocolError
-from bioloid.protocol.packet import InstructionPacket
+from bioloid.protocol.packet import Instruction, InstructionPacket
 
 CM5Exchange = Literal["positions", "telemetry"]
 SYNC = b"\xff\xff"
@@ -48,6 +48,15 @@ def reply_size(exchange: CM5Exchange, n_servos: int) -> int:
     if exchange == "telemetry":
         return 12
     raise InputError(f"CM-5 exchange must be 'positions' or 'telemetry', got {exchange!r}")
+
+
+def read_data(bus: VirtualBus, ident: int, address: int, length: int) -> bytes | None:
+    """What the CM-5 reads on its Dynamixel bus: ``length`` bytes at ``address`` of servo
+    ``ident`` (``None``: no whole answer)."""
+    for r in bus.handle_bytes(ident, Instruction.READ, bytes([address, length])):
+        if len(r.data) == 6 + length:
+            return r.data[5:-1]
+    return None
 
 
 def encode_request(goal: int | None = None, slot: int = 0) -> bytes:
@@ -86,10 +95,7 @@ class CM5Endpoint:
         self._buf = bytearray()
 
     def _read(self, ident: int, address: int, length: int) -> bytes | None:
-        for r in self.bus.handle(InstructionPacket.read(ident, address, length)):
-            if len(r.data) == 6 + length:
-                return r.data[5:-1]
-        return None
+        return read_data(self.bus, ident, address, length)
 
     def _request(self, word: int) -> bytes:
         if self.exchange == "positions":
