@@ -238,3 +238,21 @@ def test_swing_yaw_delay_turns_the_foot_in_the_middle_of_the_swing() -> None:
         )
     with pytest.raises(InputError, match="yaw_delay must lie"):
         swing_state(a, b, t0, t1, 0.02, t0, 0.25, 0.5)
+
+
+def test_a_slower_loop_reads_the_pattern_ahead() -> None:
+    """At 100 Hz the samples are the pattern's at k·ts; at 50 Hz (the CM-5 relay) at
+    k·ts + 10 ms, the swing phases shifted with them; a lead outside 0..T is refused."""
+    cmd = VelocityCommand(vx=0.2)
+    fast = WalkController(cmd, 4)
+    slow = WalkController(cmd, 4, replace(WALK_GAIT, dt=0.02))
+    assert fast.lead == 0.0 and slow.lead == pytest.approx(0.01)
+    for k in (0, 40, 61):
+        assert_allclose(fast.q_ref[k], fast.pattern.at(k * 0.01).q, atol=1e-12)
+        assert_allclose(slow.q_ref[k], slow.pattern.at(k * 0.02 + 0.01).q, atol=1e-12)
+    lift = slow.pattern.plan.steps[0].lift_off
+    k = math.ceil((lift - 0.01) / 0.02 + 1e-9)  # the first sample whose read time is past it
+    side = slow.pattern.plan.steps[0].side
+    assert slow.swinging[side][k] and not slow.swinging[side][k - 1]
+    with pytest.raises(InputError, match="lead"):
+        WalkController(cmd, 4, lead=-0.01)

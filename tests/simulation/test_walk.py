@@ -166,11 +166,13 @@ def test_walks_two_metres_at_0_2_m_per_s() -> None:
 
 @pytest.mark.slow
 def test_walks_at_50_hz_through_the_cm5_budget() -> None:
-    """At ts = 0.02 s (the CM-5 relay's 50 Hz) the same controller walks 2 m; its mean speed
-    is 0.198–0.199 m/s (the 0.20 target is missed at 50 Hz by 1 %)."""
-    out = simulate_walk(VelocityCommand(vx=0.2), distance=2.0, seed=0, ts=0.02, record=False)
+    """At ts = 0.02 s (the CM-5 relay's 50 Hz; the pattern read 10 ms ahead by default) the
+    same controller commanded 0.205 m/s walks 2 m at a mean speed of at least 0.20 m/s
+    (measured 0.2047–0.2095 m/s over 8 seeds)."""
+    out = simulate_walk(VelocityCommand(vx=0.205), distance=2.0, seed=0, ts=0.02, record=False)
+    assert out.meta["ts"] == 0.02
     assert out.walked and out.distance >= 2.0
-    assert out.mean_speed >= 0.19
+    assert out.mean_speed >= 0.20
 
 
 def test_cli_walk_json(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

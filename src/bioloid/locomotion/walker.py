@@ -45,7 +45,12 @@ __all__ = ["FALL_DETECT_TILT", "SAFE_SLOPE", "WALK_GAIT", "WalkController", "wal
 _SIDES: tuple[Side, Side] = ("left", "right")
 
 WALK_GAIT = GaitParams(
-    double_support_ratio=0.1, foot_lift=0.02, swing_ramp=0.25, ramp_steps=1, swing_yaw_delay=0.25
+    max_step_forward=0.0615,
+    double_support_ratio=0.1,
+    foot_lift=0.02,
+    swing_ramp=0.25,
+    ramp_steps=1,
+    swing_yaw_delay=0.25,
 )
 """The gait the closed-loop walk uses (tuned on the twin, docs/locomotion.md): the defaults of
 :class:`GaitParams` but a 20 mm foot lift (with 15 mm the lagging swing foot scuffs), the
@@ -53,12 +58,15 @@ swing's raised-cosine speed profile with 25 % ramps (top speed 1.33 of the mean 
 quintic's 1.875: at 0.2 m/s the hip pitch's back-EMF alone took 0.7 of the AX-12's 1 N·m)
 one step to speed up and one to slow down (at half the command), and the swing foot turning
 over the middle half of its swing only (``swing_yaw_delay``: a turn on the spot then turns
-about 80 % of its command instead of 70 %)."""
+about 80 % of its command instead of 70 %). The forward step is allowed 61.5 mm (0.205 m/s):
+the 50 Hz loop walks 2 m at 0.205–0.210 m/s commanded 0.205 (0.2008–0.204 commanded 0.2)."""
 FALL_DETECT_TILT = math.radians(35.0)
 """The tilt estimate (roll or pitch) over which the controller declares a fall."""
 SAFE_SLOPE = 254 * RAD_PER_TICK
 """The compliance slope of the safe pose after a fall (rad): the AX-12's largest (254 ticks,
 74°), so that the servos hold the pose they are in with a few per cent of their torque."""
+TUNED_TS = 0.01
+"""The sample time the gait and the stabiliser were tuned at (s, 100 Hz)."""
 MAX_CORRECTION = math.radians(20.0)
 """The largest tilt correction the stabiliser commands (rad): beyond it the robot is falling
 and the fall detector's business, and the legs' IK stays in reach."""
@@ -99,6 +107,11 @@ class WalkController:
         The stabiliser's gains (:class:`StabilizerGains`).
     robot
         The humanoid (default: the built-in one).
+    settle
+        Seconds before the pattern starts (the goals move from the measured pose to it).
+    lead
+        How far ahead of each sample the pattern is read (s; default ``ts − 0.01``, at
+        least 0: see :attr:`lead`).
 
     Attributes
     ----------
@@ -129,6 +142,7 @@ class WalkController:
         robot: HumanoidRobot | None = None,
         *,
         settle: float = 0.5,
+        lead: float | None = None,
     ) -> None:
         if not (math.isfinite(settle) and settle >= 0):
             raise InputError(f"settle must be a number of seconds >= 0, got {settle!r}")
@@ -138,6 +152,14 @@ class WalkController:
         self.params = params if params is not None else WALK_GAIT
         self.gains = gains if gains is not None else StabilizerGains()
         self.ts = self.params.dt
+        self.lead = max(0.0, self.ts - TUNED_TS) if lead is None else float(lead)
+        """How far ahead of the sample the pattern is read (s): a goal held for ``ts`` lags by
+        ``ts/2`` on average, and the measurement it answers is older by up to ``ts``; the gait
+        and the feed-forward were tuned at 100 Hz, so a slower loop reads ``ts − 0.01`` ahead
+        by default (10 ms at 50 Hz; measured over 8 seeds at 50 Hz, 2 m at 0.205 m/s: 8 of 8 at
+        ≥ 0.2047 m/s, against one at 0.1999 with 5 ms and 0.1955 with none)."""
+        if not (math.isfinite(self.lead) and 0.0 <= self.lead <= self.params.step_period):
+            raise InputError(f"lead must be 0..step_period s, got {lead!r}")
         self.pattern = WalkPattern(plan_footsteps(self.params, command, n_steps), robot)
         self.command = self.pattern.plan.command
         self.legs: Legs = self.pattern.legs
@@ -185,7 +207,9 @@ class WalkController:
     def _sample(self) -> None:
         n = round(self.pattern.duration / self.ts) + 1
         self.times = np.arange(n) * self.ts
-        samples = [self.pattern.at(min(float(t), self.pattern.duration)) for t in self.times]
+        samples = [
+            self.pattern.at(min(float(t) + self.lead, self.pattern.duration)) for t in self.times
+        ]
         self.q_ref = np.array([s.q for s in samples])
         """The open-loop joint angles (n, 18)."""
         self.torso_ref = np.array([s.torso_position for s in samples])
@@ -201,7 +225,8 @@ class WalkController:
         self.acc_body = np.stack([c * acc[:, 0] + s * acc[:, 1], -s * acc[:, 0] + c * acc[:, 1]], 1)
         self.swinging = {side: np.zeros(n, dtype=bool) for side in _SIDES}
         for step in self.pattern.plan.steps:
-            on = (self.times > step.lift_off) & (self.times < step.touch_down)
+            ahead = self.times + self.lead
+            on = (ahead > step.lift_off) & (ahead < step.touch_down)
             self.swinging[step.side] |= on
 
     def _feedforward(self) -> FloatArray:
