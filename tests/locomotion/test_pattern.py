@@ -10,7 +10,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from bioloid.errors import InputError
-from bioloid.locomotion.footsteps import VelocityCommand
+from bioloid.locomotion.footsteps import VelocityCommand, plan_footsteps
 from bioloid.locomotion.kinematics import rpy_matrix
 from bioloid.locomotion.params import GaitParams
 from bioloid.locomotion.pattern import WalkPattern, stance_com_offset
@@ -25,27 +25,27 @@ def test_swing_lifts_and_lands_with_zero_velocity() -> None:
     a, b = np.array([0.0, 0.1, 3.0]), np.array([0.09, 0.12, -3.0])  # heading across ±π
     t0, t1 = 1.0, 1.24
     for t in (t0 - 0.1, t0, t1, t1 + 0.1):
-        st = swing_state(a, b, t0, t1, 0.015, t)
+        st = swing_state(a, b, (t0, t1), 0.015, t)
         assert_allclose(st.velocity, 0.0, atol=0)
         assert st.pose[2] == 0.0
-    assert_allclose(swing_state(a, b, t0, t1, 0.015, t0).pose[[0, 1, 3]], a, atol=0)
-    end = swing_state(a, b, t0, t1, 0.015, t1).pose
+    assert_allclose(swing_state(a, b, (t0, t1), 0.015, t0).pose[[0, 1, 3]], a, atol=0)
+    end = swing_state(a, b, (t0, t1), 0.015, t1).pose
     assert_allclose(end[:2], b[:2], atol=1e-15)
     assert end[3] == pytest.approx(3.0 + (2 * math.pi - 6.0), abs=1e-12)  # the short way
-    mid = swing_state(a, b, t0, t1, 0.015, (t0 + t1) / 2)
+    mid = swing_state(a, b, (t0, t1), 0.015, (t0 + t1) / 2)
     assert mid.pose[2] == pytest.approx(0.015, abs=1e-15)
     assert mid.velocity[2] == pytest.approx(0.0, abs=1e-12)
     h = 1e-6  # the rates are the derivatives of the poses, and vanish at both ends
     for t in np.linspace(t0 + 0.01, t1 - 0.01, 9):
         fd = (
-            swing_state(a, b, t0, t1, 0.015, t + h).pose
-            - swing_state(a, b, t0, t1, 0.015, t - h).pose
+            swing_state(a, b, (t0, t1), 0.015, t + h).pose
+            - swing_state(a, b, (t0, t1), 0.015, t - h).pose
         ) / (2 * h)
-        assert_allclose(swing_state(a, b, t0, t1, 0.015, t).velocity, fd, rtol=1e-6, atol=1e-8)
-    near = swing_state(a, b, t0, t1, 0.015, t1 - 1e-4).velocity
+        assert_allclose(swing_state(a, b, (t0, t1), 0.015, t).velocity, fd, rtol=1e-6, atol=1e-8)
+    near = swing_state(a, b, (t0, t1), 0.015, t1 - 1e-4).velocity
     assert np.abs(near).max() < 1e-4
     with pytest.raises(InputError, match="touch_down must come after lift_off"):
-        swing_state(a, b, 1.0, 1.0, 0.015, 1.0)
+        swing_state(a, b, (1.0, 1.0), 0.015, 1.0)
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,7 @@ def walks() -> dict[str, WalkPattern]:
         "sideways": VelocityCommand(vy=-0.05),
         "turn": VelocityCommand(yaw_rate=-0.5),
     }
-    return {k: WalkPattern.from_command(c, 8) for k, c in cmds.items()}
+    return {k: WalkPattern(plan_footsteps(GaitParams(), c, 8)) for k, c in cmds.items()}
 
 
 @pytest.mark.parametrize("name", ["straight", "arc", "sideways", "turn"])

@@ -86,18 +86,18 @@ def test_swing_ramp_profile(ramp: float) -> None:
     a, b = np.array([0.0, 0.0, 0.0]), np.array([0.12, 0.0, 0.0])
     t0, t1 = 0.0, 0.27
     ts = np.linspace(t0, t1, 2001)
-    x = np.array([swing_state(a, b, t0, t1, 0.02, t, ramp).pose[0] for t in ts])
-    v = np.array([swing_state(a, b, t0, t1, 0.02, t, ramp).velocity[0] for t in ts])
+    x = np.array([swing_state(a, b, (t0, t1), 0.02, t, ramp=ramp).pose[0] for t in ts])
+    v = np.array([swing_state(a, b, (t0, t1), 0.02, t, ramp=ramp).velocity[0] for t in ts])
     assert x[0] == 0.0 and x[-1] == pytest.approx(0.12, abs=1e-15)
     assert np.all(np.diff(x) >= 0)
     mean = 0.12 / (t1 - t0)
     assert v.max() == pytest.approx(mean / (1.0 - ramp), rel=1e-6)  # the top speed
     assert_allclose(np.gradient(x, ts)[5:-5], v[5:-5], atol=2e-3 * v.max())
     assert v[0] == 0.0 and v[-1] == 0.0
-    near = swing_state(a, b, t0, t1, 0.02, 1e-5, ramp).velocity[0]
+    near = swing_state(a, b, (t0, t1), 0.02, 1e-5, ramp=ramp).velocity[0]
     assert near < 1e-3 * v.max()  # raised cosine: the speed rises from 0 with zero slope
     # the quintic's top speed is 1.875 of the mean: the ramps are gentler on the back-EMF
-    q = max(swing_state(a, b, t0, t1, 0.02, t).velocity[0] for t in ts)
+    q = max(swing_state(a, b, (t0, t1), 0.02, t).velocity[0] for t in ts)
     assert q == pytest.approx(1.875 * mean, rel=1e-4)
 
 
@@ -220,24 +220,26 @@ def test_swing_yaw_delay_turns_the_foot_in_the_middle_of_the_swing() -> None:
     a, b = np.array([0.0, 0.1, 0.0]), np.array([0.05, 0.12, 0.4])
     t0, t1, d = 1.0, 1.3, 0.25
     for t in (t0 + 0.01, t0 + d * 0.3 - 1e-6):  # still at the lift-off heading
-        assert swing_state(a, b, t0, t1, 0.02, t, 0.25, d).pose[3] == 0.0
+        assert swing_state(a, b, (t0, t1), 0.02, t, ramp=0.25, yaw_delay=d).pose[3] == 0.0
     for t in (t1 - d * 0.3 + 1e-6, t1 - 0.01):  # already at the landing heading
-        assert swing_state(a, b, t0, t1, 0.02, t, 0.25, d).pose[3] == pytest.approx(0.4)
-    mid = swing_state(a, b, t0, t1, 0.02, (t0 + t1) / 2, 0.25, d)
+        assert swing_state(a, b, (t0, t1), 0.02, t, ramp=0.25, yaw_delay=d).pose[
+            3
+        ] == pytest.approx(0.4)
+    mid = swing_state(a, b, (t0, t1), 0.02, (t0 + t1) / 2, ramp=0.25, yaw_delay=d)
     assert mid.pose[3] == pytest.approx(0.2, abs=1e-12)
-    same = swing_state(a, b, t0, t1, 0.02, (t0 + t1) / 2, 0.25)  # x, y, z untouched
+    same = swing_state(a, b, (t0, t1), 0.02, (t0 + t1) / 2, ramp=0.25)  # x, y, z untouched
     assert_allclose(mid.pose[:3], same.pose[:3], atol=0)
     h = 1e-6
     for t in np.linspace(t0 + 0.08, t1 - 0.08, 7):
         fd = (
-            swing_state(a, b, t0, t1, 0.02, t + h, 0.25, d).pose[3]
-            - swing_state(a, b, t0, t1, 0.02, t - h, 0.25, d).pose[3]
+            swing_state(a, b, (t0, t1), 0.02, t + h, ramp=0.25, yaw_delay=d).pose[3]
+            - swing_state(a, b, (t0, t1), 0.02, t - h, ramp=0.25, yaw_delay=d).pose[3]
         ) / (2 * h)
-        assert swing_state(a, b, t0, t1, 0.02, t, 0.25, d).velocity[3] == pytest.approx(
-            fd, rel=1e-5
-        )
+        assert swing_state(a, b, (t0, t1), 0.02, t, ramp=0.25, yaw_delay=d).velocity[
+            3
+        ] == pytest.approx(fd, rel=1e-5)
     with pytest.raises(InputError, match="yaw_delay must lie"):
-        swing_state(a, b, t0, t1, 0.02, t0, 0.25, 0.5)
+        swing_state(a, b, (t0, t1), 0.02, t0, ramp=0.25, yaw_delay=0.5)
 
 
 def test_a_slower_loop_reads_the_pattern_ahead() -> None:
@@ -245,7 +247,7 @@ def test_a_slower_loop_reads_the_pattern_ahead() -> None:
     k·ts + 10 ms, the swing phases shifted with them; a lead outside 0..T is refused."""
     cmd = VelocityCommand(vx=0.2)
     fast = WalkController(cmd, 4)
-    slow = WalkController(cmd, 4, replace(WALK_GAIT, dt=0.02))
+    slow = WalkController(cmd, 4, params=replace(WALK_GAIT, dt=0.02))
     assert fast.lead == 0.0 and slow.lead == pytest.approx(0.01)
     for k in (0, 40, 61):
         assert_allclose(fast.q_ref[k], fast.pattern.at(k * 0.01).q, atol=1e-12)

@@ -223,10 +223,11 @@ def test_fall_get_up_and_walk_again() -> None:
     """Shoved forward (10 N for 0.4 s) while walking at 0.1 m/s, the robot falls face down,
     goes limp, gets up with the stock F getup page and walks on: standing (torso origin
     over 0.26 m, tilt under 10°) and 0.2 m further at the end."""
+    from bioloid.locomotion.walker import WalkController
     from bioloid.simulation.getup import WalkWithGetUp
 
     plant = HumanoidPlant(seed=0)
-    ctrl = WalkWithGetUp(VelocityCommand(vx=0.1), 12)
+    ctrl = WalkWithGetUp(WalkController(VelocityCommand(vx=0.1), 12))
     torso = plant.model.body("torso").id
 
     def shove(p: HumanoidPlant) -> None:

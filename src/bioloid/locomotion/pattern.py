@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bioloid.errors import InputError
-from bioloid.locomotion.footsteps import FootstepPlan, VelocityCommand, plan_footsteps
+from bioloid.locomotion.footsteps import FootstepPlan
 from bioloid.locomotion.kinematics import FootPose, Legs, Side, rpy_matrix
 from bioloid.locomotion.params import GaitParams
 from bioloid.locomotion.preview import CoMTrajectory, plan_com
@@ -141,17 +141,6 @@ class WalkPattern:
         """(∂ CoM / ∂ torso)⁻¹ in the stance, the feet fixed (body axes): the correction's
         Newton step."""
 
-    @classmethod
-    def from_command(
-        cls,
-        command: VelocityCommand,
-        n_steps: int,
-        params: GaitParams | None = None,
-        robot: HumanoidRobot | None = None,
-    ) -> WalkPattern:
-        """The pattern of ``n_steps`` steps of ``command`` from the origin, facing +x."""
-        return cls(plan_footsteps(params or GaitParams(), command, n_steps), robot)
-
     @property
     def duration(self) -> float:
         """The plan's duration (s)."""
@@ -172,12 +161,11 @@ class WalkPattern:
                 st = swing_state(
                     prints[s.side],
                     s.pose,
-                    s.lift_off,
-                    s.touch_down,
+                    (s.lift_off, s.touch_down),
                     self.params.foot_lift,
                     t,
-                    self.params.swing_ramp,
-                    self.params.swing_yaw_delay,
+                    ramp=self.params.swing_ramp,
+                    yaw_delay=self.params.swing_yaw_delay,
                 )
                 feet[s.side] = st.pose
                 break

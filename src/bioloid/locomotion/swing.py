@@ -56,14 +56,29 @@ def _profile(tau: float, ramp: float) -> tuple[float, float]:
 def swing_state(
     start: ArrayLike,
     end: ArrayLike,
-    lift_off: float,
-    touch_down: float,
+    window: tuple[float, float],
     lift: float,
     t: float,
+    *,
     ramp: float = 0.0,
     yaw_delay: float = 0.0,
 ) -> SwingState:
     """The swing foot at time ``t`` between footprints ``start`` and ``end`` ((x, y, yaw)).
+
+    Parameters
+    ----------
+    start, end
+        The lift-off and the landing footprints: sole point (x, y) and heading (m, rad).
+    window
+        (lift-off, touch-down) times (s); before it the foot is at ``start``, after it
+        at ``end``.
+    lift
+        The apex's height above the ground (m).
+    t
+        The time (s).
+    ramp, yaw_delay
+        The horizontal profile's ramps and the heading's delay (fractions of the swing; the
+        module docstring).
 
     Raises
     ------
@@ -73,6 +88,7 @@ def swing_state(
     a, b = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
     if a.shape != (3,) or b.shape != (3,):
         raise InputError(f"footprints must be (x, y, yaw), got {a.tolist()!r}, {b.tolist()!r}")
+    lift_off, touch_down = float(window[0]), float(window[1])
     span = touch_down - lift_off
     if not span > 0:
         raise InputError(f"touch_down must come after lift_off, got {lift_off!r}..{touch_down!r}")

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -191,18 +192,30 @@ class WalkController:
         distance: float | None = None,
         duration: float | None = None,
         ts: float | None = None,
-        params: GaitParams | None = None,
-        gains: StabilizerGains | None = None,
-        robot: HumanoidRobot | None = None,
+        **options: Any,
     ) -> WalkController:
         """The walk of ``command`` for a ``distance`` (m) or a walking ``duration`` (s)
-        (:func:`walk_steps`), the gait (default :data:`WALK_GAIT`) at sample time ``ts``
-        (default the gait's ``dt``)."""
-        gait = params if params is not None else WALK_GAIT
+        (:func:`walk_steps`), the gait (``options["params"]``, default :data:`WALK_GAIT`) at
+        sample time ``ts`` (default the gait's ``dt``); the other ``options`` (``gains``,
+        ``robot``, ``settle``, ``lead``) go to the constructor."""
+        gait = options.pop("params", None) or WALK_GAIT
         if ts is not None:
             gait = replace(gait, dt=ts)
         n_steps = walk_steps(gait, command, distance=distance, duration=duration)
-        return cls(command, n_steps, gait, gains, robot)
+        return cls(command, n_steps, gait, **options)
+
+    def again(self) -> WalkController:
+        """A fresh controller of the same walk (command, steps, gait, gains, robot, settling
+        and lead), to start again from whatever pose the robot is in."""
+        return WalkController(
+            self.command,
+            self.n_steps,
+            params=self.params,
+            gains=self.gains,
+            robot=self.robot,
+            settle=self.settle,
+            lead=self.lead,
+        )
 
     def _sample(self) -> None:
         n = round(self.pattern.duration / self.ts) + 1

@@ -20,14 +20,11 @@ because it joins ``locomotion`` and ``motions``, two packages of one layer.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
 from bioloid.control.body import N_SERVOS, BodyMeasurement, PoseCommand
-from bioloid.locomotion.footsteps import VelocityCommand
-from bioloid.locomotion.params import GaitParams
-from bioloid.locomotion.stabilizer import StabilizerGains, body_vector
+from bioloid.locomotion.stabilizer import body_vector
 from bioloid.locomotion.walker import WalkController
 from bioloid.motions.playback import MotionPlayer
 from bioloid.motions.stock import stock_motion
@@ -46,8 +43,9 @@ class WalkWithGetUp:
 
     Parameters
     ----------
-    command, n_steps, params, gains
-        The walk (:class:`~bioloid.locomotion.walker.WalkController`'s).
+    walk
+        The walk (:class:`~bioloid.locomotion.walker.WalkController`); each walk, the first
+        and those after a get-up, is a fresh one of it (:meth:`WalkController.again`).
     rest
         Seconds limp after the fall detector fires, before getting up.
     stand
@@ -61,20 +59,8 @@ class WalkWithGetUp:
         (time, phase entered) pairs, in order.
     """
 
-    def __init__(
-        self,
-        command: VelocityCommand,
-        n_steps: int,
-        params: GaitParams | None = None,
-        gains: StabilizerGains | None = None,
-        *,
-        rest: float = 1.0,
-        stand: float = 0.5,
-    ) -> None:
-        self._make: Callable[[], WalkController] = lambda: WalkController(
-            command, n_steps, params, gains
-        )
-        self.walker = self._make()
+    def __init__(self, walk: WalkController, *, rest: float = 1.0, stand: float = 0.5) -> None:
+        self.walker = walk.again()
         self.ts = self.walker.ts
         self.robot = self.walker.robot
         self.rest = float(rest)
@@ -84,7 +70,7 @@ class WalkWithGetUp:
 
     def reset(self) -> None:
         """Start walking again from the beginning."""
-        self.walker = self._make() if self.walker.fell_at is not None else self.walker
+        self.walker = self.walker.again() if self.walker.fell_at is not None else self.walker
         self.walker.reset()
         self.phase = "walk"
         self.events: list[tuple[float, str]] = [(0.0, "walk")]
@@ -125,7 +111,7 @@ class WalkWithGetUp:
         if self._player.finished and self._ended is None:
             self._ended = t
         if self._ended is not None and t - self._ended >= self.stand:
-            self.walker = self._make()
+            self.walker = self.walker.again()
             self._enter(t, "walk again")
             return self.walker.compute(0.0, meas)
         return PoseCommand(goal=goal, slope=np.full(N_SERVOS, _GETUP_SLOPE))

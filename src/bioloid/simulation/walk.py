@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import mujoco
@@ -53,6 +53,11 @@ FALL_TILT = math.radians(45.0)
 FALL_HEIGHT = 0.18
 """... and so is the torso origin under this height above the floor (m): the kit walks with
 it at 0.27 m, squats at 0.22 m and sits on the floor at about 0.15 m."""
+JSON_KEYS = (
+    "walked", "fell_at", "distance", "mean_speed", "lateral_drift", "heading_error_deg",
+    "zmp_margin_min", "foot_slip", "peak_torque", "saturation", "duration",
+)  # fmt: skip
+"""The ``--json`` keys (issue 28), :class:`WalkOutcome`'s fields but the record and meta."""
 LOADED = 1.0
 """A foot carries load when its contact normal forces sum over this (N)."""
 _SIDES = ("left", "right")
@@ -113,19 +118,9 @@ class WalkOutcome:
 
     def to_json(self) -> dict[str, Any]:
         """The issue's keys, JSON-ready (servo ids as strings)."""
-        return {
-            "walked": self.walked,
-            "fell_at": self.fell_at,
-            "distance": self.distance,
-            "mean_speed": self.mean_speed,
-            "lateral_drift": self.lateral_drift,
-            "heading_error_deg": self.heading_error_deg,
-            "zmp_margin_min": self.zmp_margin_min,
-            "foot_slip": self.foot_slip,
-            "peak_torque": {str(k): v for k, v in self.peak_torque.items()},
-            "saturation": self.saturation,
-            "duration": self.duration,
-        }
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name in JSON_KEYS}
+        out["peak_torque"] = {str(k): v for k, v in self.peak_torque.items()}
+        return out
 
 
 def _hull(points: FloatArray) -> FloatArray:
