@@ -54,6 +54,10 @@ class StabilizerGains:
         at 0 the legs are open loop and hold the torso upright over flat soles. Between, the
         torso is brought back upright by ``1 − support_level`` of its tilt (hip strategy)
         while the soles stay nearly flat.
+    level_deadband_roll, level_deadband_pitch
+        The tilt the levelling ignores (rad): ``support_level`` and ``swing_level`` act on
+        the roll (pitch) beyond it only, so that the walk's own sway leaves the legs alone
+        and a push's large tilt puts the soles flat on the floor.
     hip_pitch, hip_roll
         Hip strategy: the torso's commanded counter-rotation per radian of tilt (rad/rad):
         the legs are solved as if the torso leant the other way by this much, so that, the
@@ -72,6 +76,20 @@ class StabilizerGains:
         (1/s) times the measured error (goal − present), leaky with ``sag_tau``.
     sag_tau
         The leak's time constant of the sag integral (s).
+    capture_gain, capture_forward_gain
+        Step adjustment: the swing foot's landing moved sideways (forward) by this times the
+        capture point's deviation from the plan (:mod:`~bioloid.locomotion.capture`) beyond
+        ``capture_deadband`` (m/m).
+    capture_deadband
+        The capture point's deviation the walk lives with (m, each axis).
+    capture_rate_tau
+        The capture estimate's rate filter (s).
+    capture_inward, capture_outward, capture_forward
+        The largest adjustment towards the other foot, away from it, and fore or aft (m).
+    pause_roll, pause_span
+        The gait's clock slows while the roll estimate exceeds ``pause_roll`` (rad) and
+        stops ``pause_span`` (rad) beyond it: a robot tipped onto one sole by a push does not
+        lift that foot before the other is down again (``inf``: never).
     feedforward
         Fraction (0..1) of the servo's inverse dynamics added to the goals: the AX-12 in
         joint mode is ``τ ≈ K·(goal − θ) − b·ω`` (K = full torque over the slope, b the
@@ -85,6 +103,8 @@ class StabilizerGains:
     ankle_roll_rate: float = 0.0
     support_level: float = 0.0
     swing_level: float = 0.0
+    level_deadband_roll: float = 0.0
+    level_deadband_pitch: float = 0.0
     hip_pitch: float = 0.3
     hip_roll: float = 0.0
     hip_integral: float = 0.0
@@ -93,13 +113,24 @@ class StabilizerGains:
     sag_gain: float = 0.0
     sag_tau: float = 0.5
     feedforward: float = 1.0
+    pause_roll: float = math.inf
+    pause_span: float = math.radians(4.0)
+    capture_gain: float = 0.0
+    capture_forward_gain: float = 0.0
+    capture_deadband: float = 0.01
+    capture_rate_tau: float = 0.03
+    capture_inward: float = 0.008
+    capture_outward: float = 0.04
+    capture_forward: float = 0.03
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "pause_roll" and v == math.inf:
+                continue
             if not isinstance(v, int | float) or not math.isfinite(v):
                 raise InputError(f"stabiliser gain {f.name} must be a finite number, got {v!r}")
-        for name in ("tilt_tau", "slope", "sag_tau"):
+        for name in ("tilt_tau", "slope", "sag_tau", "capture_rate_tau", "pause_span"):
             if getattr(self, name) <= 0:
                 raise InputError(f"stabiliser {name} must be > 0, got {getattr(self, name)!r}")
         for name in ("support_level", "swing_level"):

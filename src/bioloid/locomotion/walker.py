@@ -16,6 +16,11 @@ controller then
    and adds the support leg's sag compensation (a leaky integral of goal − present);
 4. commands the 18 goals with the stabiliser's compliance slope.
 
+Options (off by default, docs/locomotion.md has what they measured): a step adjustment (the
+swing foot's landing moved by the capture point's deviation from the plan,
+:class:`~bioloid.locomotion.capture.CaptureEstimator`), levelling beyond a tilt dead band,
+and a gait clock that waits while the robot is tipped onto one sole (``pause_roll``).
+
 It reads only a :class:`~bioloid.control.body.BodyMeasurement` (Present Positions and the
 quantised IMU), so the same object runs on the MuJoCo twin, the virtual bus and the robot.
 After the plan it holds the final stance.
@@ -31,6 +36,7 @@ import numpy as np
 
 from bioloid.control.body import N_SERVOS, BodyMeasurement, PoseCommand
 from bioloid.errors import InputError
+from bioloid.locomotion.capture import CaptureEstimator
 from bioloid.locomotion.footsteps import VelocityCommand, plan_footsteps, steps_for_distance
 from bioloid.locomotion.kinematics import FootPose, Legs, Side, rpy_matrix
 from bioloid.locomotion.params import GaitParams
@@ -183,6 +189,15 @@ class WalkController:
         self._lean = np.zeros(2)
         self.fell_at: float | None = None
         self._safe = np.full(N_SERVOS, SAFE_SLOPE)
+        self.delay = 0.0
+        """How far the gait's clock is behind the run's (s): its pauses (``pause_roll``)."""
+        self.capture = CaptureEstimator(self.pattern, self.gains.capture_rate_tau)
+        self.capture_error = np.zeros(2)
+        """The last capture point deviation from the plan (m, heading frame; estimated
+        only with a step adjustment, ``capture_gain`` or ``capture_forward_gain`` > 0)."""
+        self.foot_offset = {side: np.zeros(2) for side in _SIDES}
+        """Each foot's step adjustment (m, heading frame: x forward, y left)."""
+        self._swing_from = {side: np.zeros(2) for side in _SIDES}
 
     @classmethod
     def planned(
@@ -237,10 +252,22 @@ class WalkController:
         c, s = np.cos(self.yaw_ref), np.sin(self.yaw_ref)
         self.acc_body = np.stack([c * acc[:, 0] + s * acc[:, 1], -s * acc[:, 0] + c * acc[:, 1]], 1)
         self.swinging = {side: np.zeros(n, dtype=bool) for side in _SIDES}
+        self.swing_progress = {side: np.zeros(n) for side in _SIDES}
         for step in self.pattern.plan.steps:
             ahead = self.times + self.lead
             on = (ahead > step.lift_off) & (ahead < step.touch_down)
             self.swinging[step.side] |= on
+            tau = np.clip((ahead - step.lift_off) / (step.touch_down - step.lift_off), 0, 1)
+            self.swing_progress[step.side][on] = (tau * tau * (3 - 2 * tau))[on]
+        # the foot carrying the robot: the stance foot, in double support the one staying down
+        self.anchor: list[Side] = []
+        steps = self.pattern.plan.steps
+        j = 0
+        for t in self.times + self.lead:
+            while j < len(steps) and steps[j].touch_down <= t:
+                j += 1
+            nxt = steps[j].side if j < len(steps) else steps[-1].side
+            self.anchor.append("right" if nxt == "left" else "left")
 
     def _feedforward(self) -> FloatArray:
         params = load_parameters()
@@ -255,7 +282,7 @@ class WalkController:
 
     @property
     def duration(self) -> float:
-        """The run's duration: the settling and the plan (s)."""
+        """The run's duration: the settling and the plan (s), without pauses."""
         return self.settle + self.pattern.duration
 
     def reset(self) -> None:
@@ -266,16 +293,52 @@ class WalkController:
         self._q_start = None
         self._lean[:] = 0.0
         self.fell_at = None
+        self.capture.reset()
+        self.delay = 0.0
+        self.capture_error = np.zeros(2)
+        for side in _SIDES:
+            self.foot_offset[side] = np.zeros(2)
+            self._swing_from[side] = np.zeros(2)
 
     def index(self, t: float) -> int:
         """The pattern's sample for time ``t`` of the run (the first during the settling,
-        the last after the plan)."""
-        return min(max(round((t - self.settle) / self.ts), 0), self.times.size - 1)
+        the last after the plan), the gait's pauses so far (:attr:`delay`) taken off."""
+        return min(max(round((t - self.settle - self.delay) / self.ts), 0), self.times.size - 1)
+
+    def _adjust_steps(self, k: int, meas: BodyMeasurement, tilt: FloatArray) -> None:
+        """The capture point's deviation, and the swing foot's landing moved by it."""
+        g = self.gains
+        if g.capture_gain == 0 and g.capture_forward_gain == 0:
+            return
+        anchor = self.anchor[k]
+        xi = self.capture.update(self.ts, meas.q, self.q_ref[k], anchor, tilt)
+        xi = xi + self.foot_offset[anchor]  # the stance foot's own adjustment is intended
+        self.capture_error = xi
+        dead = np.sign(xi) * np.maximum(np.abs(xi) - g.capture_deadband, 0.0)
+        for side in _SIDES:
+            swinging = bool(self.swinging[side][k])
+            if swinging and not self.swinging[side][max(k - 1, 0)]:
+                self._swing_from[side] = self.foot_offset[side].copy()
+            if not swinging:
+                continue
+            out = 1.0 if side == "left" else -1.0  # +y is outwards for the left foot
+            lateral = float(np.clip(g.capture_gain * dead[1] * out, -g.capture_inward,
+                                    g.capture_outward)) * out  # fmt: skip
+            forward = float(np.clip(g.capture_forward_gain * dead[0], -g.capture_forward,
+                                    g.capture_forward))  # fmt: skip
+            sigma = float(self.swing_progress[side][k])
+            self.foot_offset[side] = (1 - sigma) * self._swing_from[side] + sigma * np.array(
+                [forward, lateral]
+            )
 
     def compute(self, t: float, meas: BodyMeasurement) -> PoseCommand:
         """The 18 goals for the measurement at ``t`` (see the module docstring)."""
         g = self.gains
         k = self.index(t)
+        if t > self.settle and math.isfinite(g.pause_roll):
+            over = (abs(float(self.tilt[0])) - g.pause_roll) / g.pause_span
+            self.delay += self.ts * min(max(over, 0.0), 1.0)
+            k = self.index(t)
         quick = self.gains.tilt_tau / 10 if t < self.settle else None
         self.tilt = self._estimator.update(
             self.ts, meas.gyro, meas.accel, self.acc_body[k], tau=quick
@@ -301,16 +364,20 @@ class WalkController:
             self._lean + self.ts * g.hip_integral * tilt, -MAX_CORRECTION, MAX_CORRECTION
         )
         hip = np.array([g.hip_roll, g.hip_pitch]) * tilt + self._lean
+        band = np.array([g.level_deadband_roll, g.level_deadband_pitch])
+        level = np.sign(tilt) * np.maximum(np.abs(tilt) - band, 0.0)
         a_support = rpy_matrix(
-            g.support_level * float(tilt[0]) - float(hip[0]),
-            g.support_level * float(tilt[1]) - float(hip[1]),
+            g.support_level * float(level[0]) - float(hip[0]),
+            g.support_level * float(level[1]) - float(hip[1]),
             0.0,
         )
         a_swing = rpy_matrix(
-            g.swing_level * float(tilt[0]) - float(hip[0]),
-            g.swing_level * float(tilt[1]) - float(hip[1]),
+            g.swing_level * float(level[0]) - float(hip[0]),
+            g.swing_level * float(level[1]) - float(hip[1]),
             0.0,
         )
+        if fade >= 1.0:
+            self._adjust_steps(k, meas, tilt)
         yaw = float(self.yaw_ref[k])
         rot = rpy_matrix(0.0, 0.0, yaw)
         torso = self.torso_ref[k]
@@ -319,6 +386,7 @@ class WalkController:
             leg = self.legs.leg(side)
             foot = self.feet_ref[side][k]
             rel = rot.T @ (foot[:3] - torso)
+            rel[:2] += self.foot_offset[side]
             nominal = rpy_matrix(0.0, 0.0, float(foot[3]) - yaw)
             if self.swinging[side][k]:
                 pos, frame = a_swing.T @ rel, a_swing.T @ nominal

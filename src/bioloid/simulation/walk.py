@@ -58,6 +58,8 @@ JSON_KEYS = (
     "zmp_margin_min", "foot_slip", "peak_torque", "saturation", "duration",
 )  # fmt: skip
 """The ``--json`` keys (issue 28), :class:`WalkOutcome`'s fields but the record and meta."""
+MAX_PAUSE = 5.0
+"""The longest the gait's pauses (``StabilizerGains.pause_roll``) may stretch a run (s)."""
 LOADED = 1.0
 """A foot carries load when its contact normal forces sum over this (N)."""
 _SIDES = ("left", "right")
@@ -321,9 +323,11 @@ def simulate_walk(
         if tilt > FALL_TILT or plant.torso_height() < FALL_HEIGHT:
             state["fell"] = meas.t
             return True
-        return distance is not None and state["along"] >= distance
+        if distance is not None and state["along"] >= distance:
+            return True
+        return meas.t >= ctrl.duration + ctrl.delay - 1e-9  # the plan's end, pauses included
 
-    run_pose_loop(plant, ctrl, ctrl.duration, sample, physics)
+    run_pose_loop(plant, ctrl, ctrl.duration + MAX_PAUSE, sample, physics)
     t_end = plant.t
     t0 = ctrl.settle + ctrl.pattern.plan.steps[0].start
     walked_time = t_end - t0
