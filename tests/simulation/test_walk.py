@@ -175,6 +175,47 @@ def test_walks_at_50_hz_through_the_cm5_budget() -> None:
     assert out.mean_speed >= 0.20
 
 
+def test_latency_delivers_each_command_late() -> None:
+    """``latency``: the goals the servos hold are, from ``t_k + latency`` on (to the 1 ms
+    physics step), those computed at sample ``k``, before it those of ``k − 1``."""
+    from bioloid.locomotion.walker import WalkController
+    from bioloid.simulation.bodyloop import goal_ticks
+    from bioloid.simulation.walk import _Late
+
+    plant = HumanoidPlant(seed=0)
+    ctrl = WalkController(VelocityCommand(vx=0.2), 2, settle=0.05)
+    late = _Late(ctrl, 0.0035)
+    sent: list[np.ndarray] = []
+    held: list[tuple[float, np.ndarray]] = []
+    inner = ctrl.compute
+
+    def compute(t: float, meas: BodyMeasurement) -> PoseCommand:
+        cmd = inner(t, meas)
+        sent.append(goal_ticks(plant.robot, cmd.goal))
+        return cmd
+
+    ctrl.compute = compute  # type: ignore[method-assign]
+
+    def physics(p: HumanoidPlant) -> None:
+        late.deliver(p)
+        held.append((p.t, np.rint(p.servos.goal_position / RAD_PER_TICK).copy()))
+
+    run_pose_loop(plant, late, 0.4, None, physics)
+    zero = np.rint(plant.servos.goal_position / RAD_PER_TICK) - sent[-1]  # ticks ↔ register
+    changed = 0
+    for t, goal in held:
+        k = round(t // 0.01)
+        if k < 1:
+            continue
+        due = t - k * 0.01 >= 0.0035 - 1e-9
+        want = sent[k] if due else sent[k - 1]
+        assert_allclose(goal - zero, want, atol=0)
+        changed += not np.array_equal(sent[k], sent[k - 1])
+    assert changed > 20  # the commands do move
+    with pytest.raises(InputError, match="latency"):
+        simulate_walk(VelocityCommand(), duration=1.0, latency=-0.01)
+
+
 def test_cli_walk_json(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     png = tmp_path / "walk.png"
     assert main(["simulate", "walk", "--vx", "0.1", "--duration", "2", "--json",

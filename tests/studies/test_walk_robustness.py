@@ -12,7 +12,14 @@ from numpy.testing import assert_allclose
 from bioloid.cli.main import main
 from bioloid.errors import InputError
 from bioloid.robots.humanoid_mjcf import humanoid_mjcf
-from bioloid.studies.walk_robustness import FRICTION, SPREAD, apply_draw, draw_walk
+from bioloid.studies.walk_robustness import (
+    FRICTION,
+    LATENCY,
+    MARGIN_TICKS,
+    SPREAD,
+    apply_draw,
+    draw_walk,
+)
 
 
 def test_draws_are_reproducible_and_in_range() -> None:
@@ -23,6 +30,9 @@ def test_draws_are_reproducible_and_in_range() -> None:
     for arr in (a.mass, a.inertia, a.length):
         assert np.all(np.abs(arr - 1.0) <= SPREAD)
     assert FRICTION[0] <= a.friction <= FRICTION[1]
+    assert LATENCY[0] <= a.latency <= LATENCY[1]
+    assert a.margin is not None and a.margin.shape == (18,)
+    assert set(a.margin.tolist()) <= set(range(MARGIN_TICKS[0], MARGIN_TICKS[1] + 1))
     mass0, pos0 = model.body_mass.copy(), model.body_pos.copy()
     apply_draw(model, a)
     assert_allclose(model.body_mass, mass0 * a.mass)

@@ -27,6 +27,7 @@ Measures (see docs/locomotion.md):
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -35,13 +36,15 @@ import mujoco
 import numpy as np
 
 from bioloid.control.body import BodyMeasurement, PoseCommand
+from bioloid.errors import InputError
 from bioloid.locomotion.footsteps import VelocityCommand
 from bioloid.locomotion.params import GaitParams
 from bioloid.locomotion.stabilizer import StabilizerGains
 from bioloid.locomotion.walker import WalkController
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.humanoid_mjcf import humanoid_mjcf
-from bioloid.simulation.bodyloop import run_pose_loop
+from bioloid.servo.bank import AX12Bank
+from bioloid.simulation.bodyloop import apply_command, run_pose_loop
 from bioloid.simulation.humanoid import HumanoidPlant
 from bioloid.simulation.terrain import Push, Terrain, parse_terrain, terrain_mjcf
 from bioloid.units import FloatArray
@@ -245,6 +248,8 @@ def simulate_walk(
     robot: HumanoidRobot | None = None,
     record: bool = True,
     perturb: Callable[[Any], None] | None = None,
+    servos: Callable[[AX12Bank], None] | None = None,
+    latency: float = 0.0,
 ) -> WalkOutcome:
     """Walk ``command`` for a ``distance`` (m) or a ``duration`` (s) on the twin, measured.
 
@@ -271,7 +276,15 @@ def simulate_walk(
         Called with the plant's MuJoCo model before the run (a Monte Carlo draw's masses,
         inertias, lengths, friction); the model's constants are then recomputed and the robot
         laid at its start again. The controller keeps the nominal robot.
+    servos
+        Called with the plant's servo bank before the run, after any reset (a draw's
+        compliance margins: the joint-mode dead zone).
+    latency
+        The bus's delay (s, >= 0): each sample's command reaches the servos this long after
+        its measurement (the first at once); 0: at the sample, as the loop writes it.
     """
+    if not (math.isfinite(latency) and latency >= 0):
+        raise InputError(f"latency must be a number of seconds >= 0, got {latency!r}")
     bot = robot if robot is not None else load_humanoid()
     ctrl = WalkController.planned(
         command, distance=distance, duration=duration, ts=ts, params=params, gains=gains, robot=bot
@@ -284,7 +297,10 @@ def simulate_walk(
         mujoco.mj_setConst(plant.model, plant.data)
         plant.reset("standing")
         _settle_on_floor(plant)
+    if servos is not None:
+        servos(plant.servos)
     meter = _Meter(plant)
+    late = _Late(ctrl, latency) if latency > 0 else None
     up = -np.asarray(plant.model.opt.gravity, dtype=float)
     up /= np.linalg.norm(up)
     cmd = ctrl.command
@@ -297,6 +313,8 @@ def simulate_walk(
     pushes = tuple(pushes)
 
     def physics(p: HumanoidPlant) -> None:
+        if late is not None:
+            late.deliver(p)
         meter.physics(p)
         force = np.zeros(3)
         for push in pushes:
@@ -327,7 +345,7 @@ def simulate_walk(
             return True
         return meas.t >= ctrl.duration + ctrl.delay - 1e-9  # the plan's end, pauses included
 
-    run_pose_loop(plant, ctrl, ctrl.duration + MAX_PAUSE, sample, physics)
+    run_pose_loop(plant, late or ctrl, ctrl.duration + MAX_PAUSE, sample, physics)
     t_end = plant.t
     t0 = ctrl.settle + ctrl.pattern.plan.steps[0].start
     walked_time = t_end - t0
@@ -355,6 +373,36 @@ def simulate_walk(
         record=rec,
         meta={"command": cmd, "terrain": ter.spec, "n_steps": ctrl.n_steps, "ts": ctrl.ts},
     )
+
+
+class _Late:
+    """A controller whose commands reach the servos ``latency`` seconds after their sample
+    (delivered from the physics callback; the loop meanwhile rewrites the last delivered)."""
+
+    def __init__(self, inner: WalkController, latency: float) -> None:
+        self.inner = inner
+        self.latency = float(latency)
+        self.ts = inner.ts
+        self._pending: deque[tuple[float, PoseCommand]] = deque()
+        self._held: PoseCommand | None = None
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self._pending.clear()
+        self._held = None
+
+    def compute(self, t: float, meas: BodyMeasurement) -> PoseCommand:
+        cmd = self.inner.compute(t, meas)
+        if self._held is None:
+            self._held = cmd
+            return cmd
+        self._pending.append((t + self.latency, cmd))
+        return self._held
+
+    def deliver(self, plant: HumanoidPlant) -> None:
+        while self._pending and plant.t >= self._pending[0][0] - 1e-9:
+            self._held = self._pending.popleft()[1]
+            apply_command(plant, self._held)
 
 
 def _settle_on_floor(plant: HumanoidPlant) -> None:

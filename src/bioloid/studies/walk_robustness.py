@@ -9,10 +9,15 @@ the :class:`~bioloid.locomotion.walker.WalkController` keeps the nominal robot d
   joints' positions move; the IK does not know);
 * the friction of the soles (and so of the floor contact: MuJoCo takes the larger of a
   pair, the floor's is 0.5) drawn in [0.4, 1.0];
+* the bus latency: each command reaches the servos a delay in [0, 10 ms] after its sample
+  (:data:`LATENCY`; at 1 Mbps the 18 goals and 18 Present Positions take about 1.5 ms of
+  line time and 9 ms of the servos' default 0.5 ms return delays, so up to one 10 ms period);
+* the joint-mode dead zone: each servo's compliance margin (both sides) drawn in 0..3 ticks
+  (:data:`MARGIN_TICKS`; the e-manual's default 1);
 * the sensors' noise by the draw's seed.
 
-Not drawn (the plant has no model of them): servo backlash, bus latency, and the dead zone
-(the servo model's dead zone acts in wheel mode only; the walk runs in joint mode).
+Not drawn (the plant has no model of it): servo backlash (the servo model has one angle per
+joint, motor and output in one; a backlash needs a second state and a dead band between).
 """
 
 from __future__ import annotations
@@ -26,9 +31,10 @@ import numpy as np
 from bioloid.errors import InputError
 from bioloid.locomotion.footsteps import VelocityCommand
 from bioloid.robots.humanoid_mjcf import humanoid_mjcf
+from bioloid.servo.bank import AX12Bank
 from bioloid.simulation.walk import simulate_walk
 from bioloid.studies.engine import Engine, map_jobs
-from bioloid.units import FloatArray
+from bioloid.units import RAD_PER_TICK, FloatArray
 
 __all__ = ["WalkDraw", "WalkSample", "apply_draw", "draw_walk", "run_walk_draw", "walk_montecarlo"]
 
@@ -36,6 +42,10 @@ SPREAD = 0.10
 """The masses', inertias' and lengths' spread (±, fraction)."""
 FRICTION = (0.4, 1.0)
 """The soles' friction range."""
+LATENCY = (0.0, 0.01)
+"""The bus latency's range (s)."""
+MARGIN_TICKS = (0, 3)
+"""The compliance margins' range (ticks, both ends included)."""
 _LEG = ("hip", "leg", "ankle", "foot", "groin")
 
 
@@ -49,6 +59,9 @@ class WalkDraw:
     inertia: FloatArray
     length: FloatArray
     friction: float
+    latency: float = 0.0
+    margin: FloatArray | None = None
+    """Per servo (id order), ticks."""
 
 
 @dataclass(frozen=True)
@@ -75,17 +88,19 @@ def draw_walk(seed: int, index: int, n_bodies: int) -> WalkDraw:
         inertia=rng.uniform(lo, hi, n_bodies),
         length=rng.uniform(lo, hi, n_bodies),
         friction=float(rng.uniform(*FRICTION)),
+        latency=float(rng.uniform(*LATENCY)),
+        margin=rng.integers(MARGIN_TICKS[0], MARGIN_TICKS[1] + 1, 18).astype(float),
     )
 
 
-PARTS = ("mass", "inertia", "length", "friction")
+PARTS = ("mass", "inertia", "length", "friction", "latency", "deadzone")
 """What a draw perturbs (all by default; fewer to study one at a time)."""
 
 
 def apply_draw(model: Any, draw: WalkDraw, parts: tuple[str, ...] = PARTS) -> None:
     """Scale ``model``'s masses, inertias and leg lengths, set the soles' friction (those of
     ``parts``)."""
-    bad = set(parts) - set(PARTS)
+    bad = set(parts) - set(PARTS)  # latency and deadzone act on the run (run_walk_draw)
     if bad:
         raise InputError(f"unknown draw parts {sorted(bad)}; expected some of {PARTS}")
     if "mass" in parts:
@@ -113,6 +128,11 @@ def run_walk_draw(
     """Walk ``distance`` at ``vx`` on draw ``index`` (a worker's job)."""
     n_bodies = mujoco.MjModel.from_xml_string(humanoid_mjcf()).nbody
     draw = draw_walk(seed, index, n_bodies)
+
+    def margins(bank: AX12Bank) -> None:
+        if "deadzone" in parts and draw.margin is not None:
+            bank.cw_margin[:] = bank.ccw_margin[:] = draw.margin * RAD_PER_TICK
+
     out = simulate_walk(
         VelocityCommand(vx=vx),
         distance=distance,
@@ -120,6 +140,8 @@ def run_walk_draw(
         ts=ts,
         record=False,
         perturb=lambda model: apply_draw(model, draw, parts),
+        servos=margins,
+        latency=draw.latency if "latency" in parts else 0.0,
     )
     return WalkSample(
         index=index,
