@@ -1,4 +1,4 @@
-"""The capture point's deviation (locomotion/capture.py) and the walk's push options."""
+"""The capture point's deviation (locomotion/capture.py), the walk's push options, the slope."""
 
 from __future__ import annotations
 
@@ -69,9 +69,9 @@ def test_deviation_rate_and_capture_point(walk: WalkController) -> None:
         CaptureEstimator(walk.pattern, rate_tau=0.0)
 
 
-def _meas(t: float, q: np.ndarray, roll: float) -> BodyMeasurement:
+def _meas(t: float, q: np.ndarray, roll: float, pitch: float = 0.0) -> BodyMeasurement:
     # the specific force of a torso at rest rolled by ``roll`` (data frame: y up, z right)
-    up = rpy_matrix(roll, 0.0, 0.0).T @ np.array([0.0, 0.0, G])  # body axes
+    up = rpy_matrix(roll, pitch, 0.0).T @ np.array([0.0, 0.0, G])  # body axes
     return BodyMeasurement(t, q, np.zeros(3), np.array([up[0], up[2], -up[1]]))
 
 
@@ -123,3 +123,32 @@ def test_step_adjustment_moves_the_swing_foot_towards_the_capture_point(
         ga = a.compute(t, _meas(t, a.q_ref[0], math.radians(3.0))).goal
         gb = b.compute(t, _meas(t, b.q_ref[0], math.radians(3.0))).goal
     assert_allclose(ga, gb, atol=0)
+
+
+def test_the_slope_is_read_while_standing() -> None:
+    """Standing nose-up by 7° where level ground reads −2° (``level_pitch``), the walk reads
+    a 5° uphill slope at its first lift-off, and carries the CoM 2·z_c·tan 5° uphill of the
+    feet (the feet that much further back under the torso); within the 2° dead band: 0."""
+    cmd = VelocityCommand(vx=0.2)
+    for pitch, want in ((-7.0, 5.0), (-3.5, 0.0), (2.5, -4.5)):
+        c = WalkController(cmd, 4)
+        c.reset()
+        lift = c.settle + c.pattern.plan.steps[0].lift_off
+        n = round(lift / c.ts) + 1
+        for i in range(n):
+            c.compute(i * c.ts, _meas(i * c.ts, c.q_ref[0], 0.0, math.radians(pitch)))
+        # the filter takes the plan's CoM acceleration off the still accelerometer: 0.02°
+        assert math.degrees(c.slope) == pytest.approx(want, abs=0.05)
+    flat = WalkController(cmd, 4, gains=StabilizerGains(slope_lean=0.0))
+    up = WalkController(cmd, 4, gains=StabilizerGains(slope_lean=0.0))
+    up.slope = math.radians(5.0)
+    k, t = 100, 0.5 + 100 * 0.01
+    m = _meas(t, flat.q_ref[k], 0.0)
+    left = [flat.robot.servo_ids.index(i) for i in flat.legs.left.servo_ids]
+    moved = []
+    for c in (flat, up):
+        c._estimator.update(0.01, m.gyro, m.accel)  # upright, started
+        q = c.compute(t, m).goal - c.servo_feedforward[k]
+        moved.append(c.legs.left.forward(q[left]).position[0])
+    shift = 2.0 * flat.params.com_height * math.tan(math.radians(5.0))
+    assert moved[0] - moved[1] == pytest.approx(shift, abs=1e-9)

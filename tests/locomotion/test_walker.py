@@ -191,8 +191,10 @@ def test_feedforward_inverts_the_servo_model(controller: WalkController) -> None
 def test_a_forward_lean_turns_the_torso_back_through_the_legs(controller: WalkController) -> None:
     """Hip strategy: with the torso measured leaning forward by θ, the legs are solved as if it
     leant back by ``hip_pitch``·θ: through FK each foot turns nose-down by that relative to
-    the torso (the soles flat on the floor, the hips turn the torso back), arms untouched."""
-    c = controller
+    the torso (the soles flat on the floor, the hips turn the torso back), arms untouched.
+    (A lean held from the start reads as a slope: the slope compensation is off here.)"""
+    flat = StabilizerGains(slope_gain=0.0, slope_gain_down=0.0, slope_lean=0.0)
+    c = WalkController(controller.pattern.plan.command, controller.n_steps, gains=flat)
     k = int(np.flatnonzero(c.swinging["left"])[3])
     t = c.settle + float(c.times[k])
     goals = {}

@@ -165,12 +165,15 @@ def test_walks_two_metres_at_0_2_m_per_s() -> None:
 
 
 @pytest.mark.slow
-def test_walks_at_50_hz_through_the_cm5_budget() -> None:
-    """At ts = 0.02 s (the CM-5 relay's 50 Hz; the pattern read 10 ms ahead by default) the
-    same controller commanded 0.205 m/s walks 2 m at a mean speed of at least 0.20 m/s
-    (measured 0.2047–0.2095 m/s over 8 seeds)."""
-    out = simulate_walk(VelocityCommand(vx=0.205), distance=2.0, seed=0, ts=0.02, record=False)
-    assert out.meta["ts"] == 0.02
+def test_walks_up_a_5_degree_slope_at_50_hz_through_the_cm5_budget() -> None:
+    """At ts = 0.02 s (the CM-5 relay's 50 Hz; the pattern read 10 ms ahead by default) and
+    up a +5° slope (the slope read while standing, the CoM carried uphill), the controller
+    commanded 0.205 m/s walks 2 m at a mean speed of at least 0.20 m/s (measured, 4 seeds:
+    0.206–0.212 m/s; flat at 50 Hz, 8 seeds: 0.2047–0.2095 m/s)."""
+    out = simulate_walk(
+        VelocityCommand(vx=0.205), distance=2.0, seed=0, ts=0.02, terrain="slope:5", record=False
+    )
+    assert out.meta["ts"] == 0.02 and out.meta["terrain"] == "slope:5"
     assert out.walked and out.distance >= 2.0
     assert out.mean_speed >= 0.20
 

@@ -90,6 +90,12 @@ class StabilizerGains:
         The gait's clock slows while the roll estimate exceeds ``pause_roll`` (rad) and
         stops ``pause_span`` (rad) beyond it: a robot tipped onto one sole by a push does not
         lift that foot before the other is down again (``inf``: never).
+    slope_gain, slope_gain_down, slope_lean, level_pitch, slope_deadband
+        Slope compensation: the ground's slope is read while standing before the first step
+        (the pitch estimate less ``level_pitch``, its reading on level ground, beyond
+        ``slope_deadband`` (rad); 0 within it); the CoM is then carried ``slope_gain``·z_c·tan
+        of it uphill of the feet (``slope_gain_down`` on a downhill slope) and the torso
+        leant ``slope_lean`` of it into the slope.
     feedforward
         Fraction (0..1) of the servo's inverse dynamics added to the goals: the AX-12 in
         joint mode is ``τ ≈ K·(goal − θ) − b·ω`` (K = full torque over the slope, b the
@@ -115,6 +121,11 @@ class StabilizerGains:
     feedforward: float = 1.0
     pause_roll: float = math.inf
     pause_span: float = math.radians(4.0)
+    slope_gain: float = 2.0
+    slope_gain_down: float = 1.0
+    slope_lean: float = 1.0
+    level_pitch: float = math.radians(-2.0)
+    slope_deadband: float = math.radians(2.0)
     capture_gain: float = 0.0
     capture_forward_gain: float = 0.0
     capture_deadband: float = 0.01

@@ -189,6 +189,9 @@ class WalkController:
         self._lean = np.zeros(2)
         self.fell_at: float | None = None
         self._safe = np.full(N_SERVOS, SAFE_SLOPE)
+        self.slope = 0.0
+        """The ground's slope read while standing (rad, > 0 uphill; ``slope_gain``)."""
+        self._standing: list[float] = []
         self.delay = 0.0
         """How far the gait's clock is behind the run's (s): its pauses (``pause_roll``)."""
         self.capture = CaptureEstimator(self.pattern, self.gains.capture_rate_tau)
@@ -294,6 +297,8 @@ class WalkController:
         self._lean[:] = 0.0
         self.fell_at = None
         self.capture.reset()
+        self.slope = 0.0
+        self._standing = []
         self.delay = 0.0
         self.capture_error = np.zeros(2)
         for side in _SIDES:
@@ -304,6 +309,18 @@ class WalkController:
         """The pattern's sample for time ``t`` of the run (the first during the settling,
         the last after the plan), the gait's pauses so far (:attr:`delay`) taken off."""
         return min(max(round((t - self.settle - self.delay) / self.ts), 0), self.times.size - 1)
+
+    def _read_slope(self, t: float, tilt: FloatArray) -> None:
+        """Average the pitch estimate while standing in the stance before the first step;
+        at the lift-off, the slope (beyond the dead band, else 0)."""
+        g = self.gains
+        first = self.settle + self.pattern.plan.steps[0].lift_off
+        if self.settle + 0.2 <= t < first:
+            self._standing.append(float(tilt[1]))
+        elif t >= first and self._standing:
+            slope = -(float(np.mean(self._standing)) - g.level_pitch)  # nose up: uphill
+            self.slope = slope if abs(slope) > g.slope_deadband else 0.0
+            self._standing = []
 
     def _adjust_steps(self, k: int, meas: BodyMeasurement, tilt: FloatArray) -> None:
         """The capture point's deviation, and the swing foot's landing moved by it."""
@@ -363,7 +380,11 @@ class WalkController:
         self._lean = np.clip(
             self._lean + self.ts * g.hip_integral * tilt, -MAX_CORRECTION, MAX_CORRECTION
         )
+        if g.slope_gain or g.slope_gain_down or g.slope_lean:
+            self._read_slope(t, tilt)
+        slope_gain = g.slope_gain if self.slope > 0 else g.slope_gain_down
         hip = np.array([g.hip_roll, g.hip_pitch]) * tilt + self._lean
+        hip[1] -= g.slope_lean * self.slope
         band = np.array([g.level_deadband_roll, g.level_deadband_pitch])
         level = np.sign(tilt) * np.maximum(np.abs(tilt) - band, 0.0)
         a_support = rpy_matrix(
@@ -387,6 +408,7 @@ class WalkController:
             foot = self.feet_ref[side][k]
             rel = rot.T @ (foot[:3] - torso)
             rel[:2] += self.foot_offset[side]
+            rel[0] -= slope_gain * self.params.com_height * math.tan(self.slope)
             nominal = rpy_matrix(0.0, 0.0, float(foot[3]) - yaw)
             if self.swinging[side][k]:
                 pos, frame = a_swing.T @ rel, a_swing.T @ nominal
