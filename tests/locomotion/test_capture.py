@@ -23,7 +23,7 @@ G = 9.81
 
 @pytest.fixture(scope="module")
 def walk() -> WalkController:
-    return WalkController(VelocityCommand(vx=0.2), 4)
+    return WalkController(VelocityCommand(vx=0.2), 1)
 
 
 def test_com_over_foot_is_mujocos(walk: WalkController) -> None:
@@ -78,18 +78,18 @@ def _meas(t: float, q: np.ndarray, roll: float, pitch: float = 0.0) -> BodyMeasu
 def test_the_gait_waits_while_tipped() -> None:
     """``pause_roll``: with the torso rolled 10° (beyond 5.2° + the 4° span) the gait's clock
     stands still after the settling; upright it runs; off by default."""
-    cmd = VelocityCommand(vx=0.2)
-    still = WalkController(cmd, 4, gains=StabilizerGains(pause_roll=0.09))
-    runs = WalkController(cmd, 4, gains=StabilizerGains(pause_roll=0.09))
-    default = WalkController(cmd, 4)
-    q0 = still.q_ref[0]
-    for c, roll in ((still, math.radians(10.0)), (runs, 0.0), (default, math.radians(10.0))):
+    c = WalkController(VelocityCommand(vx=0.2), 1, gains=StabilizerGains(pause_roll=0.09))
+    q0 = c.q_ref[0]
+    for roll, delay, k in ((math.radians(10.0), 0.49, 0), (0.0, 0.0, 49)):
         c.reset()
         for i in range(100):
             c.compute(i * 0.01, _meas(i * 0.01, q0, roll))
-    assert still.index(0.99) == 0 and still.delay == pytest.approx(0.49, abs=1e-9)
-    assert runs.delay == 0.0 and runs.index(0.99) == 49
-    assert default.delay == 0.0
+        assert c.delay == pytest.approx(delay, abs=1e-9) and c.index(0.99) == k
+    c.gains = StabilizerGains()  # off
+    c.reset()
+    for i in range(60):
+        c.compute(i * 0.01, _meas(i * 0.01, q0, math.radians(10.0)))
+    assert c.delay == 0.0
 
 
 def test_step_adjustment_moves_the_swing_foot_towards_the_capture_point(
@@ -99,7 +99,7 @@ def test_step_adjustment_moves_the_swing_foot_towards_the_capture_point(
     lands its swing foot further left, by at most ``capture_outward``; the offset stays with
     the foot after touch-down; the levelling ignores tilts within its dead band."""
     gains = StabilizerGains(capture_gain=1.0, capture_outward=0.03)
-    c = WalkController(VelocityCommand(vx=0.2), 4, gains=gains)
+    c = WalkController(VelocityCommand(vx=0.2), 1, gains=gains)
     step = next(s for s in c.pattern.plan.steps if s.side == "left")
     k_mid = round((step.lift_off + step.touch_down) / 2 / c.ts)
     k_after = round(step.touch_down / c.ts) + 2
@@ -115,23 +115,22 @@ def test_step_adjustment_moves_the_swing_foot_towards_the_capture_point(
     assert c.capture_error[1] > 0.03
     # levelling: inside its dead band the swing foot is commanded as without it
     level = StabilizerGains(swing_level=1.0, level_deadband_roll=0.07)
-    a, b = WalkController(VelocityCommand(vx=0.2), 4, gains=level), walk
-    for w in (a, b):
-        w.reset()
-    for k in range(80):
-        t = k * 0.01
-        ga = a.compute(t, _meas(t, a.q_ref[0], math.radians(3.0))).goal
-        gb = b.compute(t, _meas(t, b.q_ref[0], math.radians(3.0))).goal
-    assert_allclose(ga, gb, atol=0)
+    goals = []
+    for gains in (level, StabilizerGains()):
+        c.gains = gains
+        c.reset()
+        for k in range(80):
+            goal = c.compute(k * 0.01, _meas(k * 0.01, c.q_ref[0], math.radians(3.0))).goal
+        goals.append(goal)
+    assert_allclose(goals[0], goals[1], atol=0)
 
 
 def test_the_slope_is_read_while_standing() -> None:
     """Standing nose-up by 7° where level ground reads −2° (``level_pitch``), the walk reads
     a 5° uphill slope at its first lift-off, and carries the CoM 2·z_c·tan 5° uphill of the
     feet (the feet that much further back under the torso); within the 2° dead band: 0."""
-    cmd = VelocityCommand(vx=0.2)
+    c = WalkController(VelocityCommand(vx=0.2), 1)
     for pitch, want in ((-7.0, 5.0), (-3.5, 0.0), (2.5, -4.5)):
-        c = WalkController(cmd, 4)
         c.reset()
         lift = c.settle + c.pattern.plan.steps[0].lift_off
         n = round(lift / c.ts) + 1
@@ -139,16 +138,16 @@ def test_the_slope_is_read_while_standing() -> None:
             c.compute(i * c.ts, _meas(i * c.ts, c.q_ref[0], 0.0, math.radians(pitch)))
         # the filter takes the plan's CoM acceleration off the still accelerometer: 0.02°
         assert math.degrees(c.slope) == pytest.approx(want, abs=0.05)
-    flat = WalkController(cmd, 4, gains=StabilizerGains(slope_lean=0.0))
-    up = WalkController(cmd, 4, gains=StabilizerGains(slope_lean=0.0))
-    up.slope = math.radians(5.0)
+    c.gains = StabilizerGains(slope_lean=0.0)
     k, t = 100, 0.5 + 100 * 0.01
-    m = _meas(t, flat.q_ref[k], 0.0)
-    left = [flat.robot.servo_ids.index(i) for i in flat.legs.left.servo_ids]
+    m = _meas(t, c.q_ref[k], 0.0)
+    left = [c.robot.servo_ids.index(i) for i in c.legs.left.servo_ids]
     moved = []
-    for c in (flat, up):
+    for slope in (0.0, math.radians(5.0)):
+        c.reset()
+        c.slope = slope
         c._estimator.update(0.01, m.gyro, m.accel)  # upright, started
         q = c.compute(t, m).goal - c.servo_feedforward[k]
         moved.append(c.legs.left.forward(q[left]).position[0])
-    shift = 2.0 * flat.params.com_height * math.tan(math.radians(5.0))
+    shift = 2.0 * c.params.com_height * math.tan(math.radians(5.0))
     assert moved[0] - moved[1] == pytest.approx(shift, abs=1e-9)

@@ -193,8 +193,8 @@ def test_a_forward_lean_turns_the_torso_back_through_the_legs(controller: WalkCo
     leant back by ``hip_pitch``·θ: through FK each foot turns nose-down by that relative to
     the torso (the soles flat on the floor, the hips turn the torso back), arms untouched.
     (A lean held from the start reads as a slope: the slope compensation is off here.)"""
-    flat = StabilizerGains(slope_gain=0.0, slope_gain_down=0.0, slope_lean=0.0)
-    c = WalkController(controller.pattern.plan.command, controller.n_steps, gains=flat)
+    c = controller
+    c.gains = StabilizerGains(slope_gain=0.0, slope_gain_down=0.0, slope_lean=0.0)
     k = int(np.flatnonzero(c.swinging["left"])[3])
     t = c.settle + float(c.times[k])
     goals = {}
@@ -216,6 +216,7 @@ def test_a_forward_lean_turns_the_torso_back_through_the_legs(controller: WalkCo
         assert_allclose(turn, rpy_matrix(0.0, c.gains.hip_pitch * c.tilt[1], 0.0), atol=1e-6)
     arms = [ids.index(s) for s in range(1, 7)]
     assert_allclose(goals["lean"][arms], goals["up"][arms], atol=0)
+    c.gains = StabilizerGains()
 
 
 def test_swing_yaw_delay_turns_the_foot_in_the_middle_of_the_swing() -> None:

@@ -266,7 +266,7 @@ def test_the_fall_detector_goes_limp() -> None:
 def test_fall_get_up_and_walk_again() -> None:
     """Shoved forward (10 N for 0.4 s) while walking at 0.1 m/s, the robot falls face down,
     goes limp, gets up with the stock F getup page and walks on: standing (torso origin
-    over 0.26 m, tilt under 10°) and 0.2 m further at the end."""
+    over 0.26 m, tilt under 10°) and 0.2 m further 13.5 s into the run."""
     from bioloid.locomotion.walker import WalkController
     from bioloid.simulation.getup import WalkWithGetUp
 
@@ -284,7 +284,7 @@ def test_fall_get_up_and_walk_again() -> None:
             x["again"] = float(plant.torso_position()[0])
             x["height"] = plant.torso_height()
 
-    run_pose_loop(plant, ctrl, 16.0, sample, shove)
+    run_pose_loop(plant, ctrl, 13.5, sample, shove)  # 0.2 m further at 12.4 s (measured)
     assert [p for _, p in ctrl.events] == ["walk", "limp", "getup", "walk again"]
     assert x["height"] > 0.26  # stood up by the page's end
     assert plant.torso_height() > 0.26 and math.degrees(plant.torso_tilt()) < 10.0

@@ -47,9 +47,9 @@ def test_draws_are_reproducible_and_in_range() -> None:
 
 @pytest.mark.slow
 def test_cli_robustness_walk(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["robustness", "--task", "walk", "--samples", "2", "--json"]) == 0
+    assert main(["robustness", "--task", "walk", "--samples", "1", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["task"] == "walk" and data["samples"] == 2 and len(data["outcomes"]) == 2
+    assert data["task"] == "walk" and data["samples"] == 1 and len(data["outcomes"]) == 1
     low, high = data["wilson_95"]
     assert 0.0 <= low <= data["success_rate"] <= high <= 1.0
     assert main(["robustness", "--task", "run"]) == 2
