@@ -119,8 +119,6 @@ class StabilizerGains:
     sag_gain: float = 0.0
     sag_tau: float = 0.5
     feedforward: float = 1.0
-    pause_roll: float = math.inf
-    pause_span: float = math.radians(4.0)
     slope_gain: float = 2.0
     slope_gain_down: float = 1.0
     slope_lean: float = 1.0
@@ -133,6 +131,8 @@ class StabilizerGains:
     capture_inward: float = 0.008
     capture_outward: float = 0.04
     capture_forward: float = 0.03
+    pause_span: float = math.radians(4.0)
+    pause_roll: float = math.inf
 
     def __post_init__(self) -> None:
         for f in fields(self):
