@@ -165,12 +165,58 @@ def test_walks_two_metres_at_0_2_m_per_s() -> None:
 
 
 @pytest.mark.slow
-def test_walks_at_50_hz_through_the_cm5_budget() -> None:
-    """At ts = 0.02 s (the CM-5 relay's 50 Hz) the same controller walks 2 m; its mean speed
-    is 0.198–0.199 m/s (the 0.20 target is missed at 50 Hz by 1 %)."""
-    out = simulate_walk(VelocityCommand(vx=0.2), distance=2.0, seed=0, ts=0.02, record=False)
+def test_walks_up_a_5_degree_slope_at_50_hz_through_the_cm5_budget() -> None:
+    """At ts = 0.02 s (the CM-5 relay's 50 Hz; the pattern read 10 ms ahead by default) and
+    up a +5° slope (the slope read while standing, the CoM carried uphill), the controller
+    commanded 0.205 m/s walks 2 m at a mean speed of at least 0.20 m/s (measured, 4 seeds:
+    0.206–0.212 m/s; flat at 50 Hz, 8 seeds: 0.2047–0.2095 m/s)."""
+    out = simulate_walk(
+        VelocityCommand(vx=0.205), distance=2.0, seed=0, ts=0.02, terrain="slope:5", record=False
+    )
+    assert out.meta["ts"] == 0.02 and out.meta["terrain"] == "slope:5"
     assert out.walked and out.distance >= 2.0
-    assert out.mean_speed >= 0.19
+    assert out.mean_speed >= 0.20
+
+
+def test_latency_delivers_each_command_late() -> None:
+    """``latency``: the goals the servos hold are, from ``t_k + latency`` on (to the 1 ms
+    physics step), those computed at sample ``k``, before it those of ``k − 1``."""
+    from bioloid.locomotion.walker import WalkController
+    from bioloid.simulation.bodyloop import goal_ticks
+    from bioloid.simulation.walk import _Late
+
+    plant = HumanoidPlant(seed=0)
+    ctrl = WalkController(VelocityCommand(vx=0.2), 2, settle=0.05)
+    late = _Late(ctrl, 0.0035)
+    sent: list[np.ndarray] = []
+    held: list[tuple[float, np.ndarray]] = []
+    inner = ctrl.compute
+
+    def compute(t: float, meas: BodyMeasurement) -> PoseCommand:
+        cmd = inner(t, meas)
+        sent.append(goal_ticks(plant.robot, cmd.goal))
+        return cmd
+
+    ctrl.compute = compute  # type: ignore[method-assign]
+
+    def physics(p: HumanoidPlant) -> None:
+        late.deliver(p)
+        held.append((p.t, np.rint(p.servos.goal_position / RAD_PER_TICK).copy()))
+
+    run_pose_loop(plant, late, 0.4, None, physics)
+    zero = np.rint(plant.servos.goal_position / RAD_PER_TICK) - sent[-1]  # ticks ↔ register
+    changed = 0
+    for t, goal in held:
+        k = round(t // 0.01)
+        if k < 1:
+            continue
+        due = t - k * 0.01 >= 0.0035 - 1e-9
+        want = sent[k] if due else sent[k - 1]
+        assert_allclose(goal - zero, want, atol=0)
+        changed += not np.array_equal(sent[k], sent[k - 1])
+    assert changed > 20  # the commands do move
+    with pytest.raises(InputError, match="latency"):
+        simulate_walk(VelocityCommand(), duration=1.0, latency=-0.01)
 
 
 def test_cli_walk_json(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -220,11 +266,12 @@ def test_the_fall_detector_goes_limp() -> None:
 def test_fall_get_up_and_walk_again() -> None:
     """Shoved forward (10 N for 0.4 s) while walking at 0.1 m/s, the robot falls face down,
     goes limp, gets up with the stock F getup page and walks on: standing (torso origin
-    over 0.26 m, tilt under 10°) and 0.2 m further at the end."""
+    over 0.26 m, tilt under 10°) and 0.2 m further 13.5 s into the run."""
+    from bioloid.locomotion.walker import WalkController
     from bioloid.simulation.getup import WalkWithGetUp
 
     plant = HumanoidPlant(seed=0)
-    ctrl = WalkWithGetUp(VelocityCommand(vx=0.1), 12)
+    ctrl = WalkWithGetUp(WalkController(VelocityCommand(vx=0.1), 12))
     torso = plant.model.body("torso").id
 
     def shove(p: HumanoidPlant) -> None:
@@ -237,7 +284,7 @@ def test_fall_get_up_and_walk_again() -> None:
             x["again"] = float(plant.torso_position()[0])
             x["height"] = plant.torso_height()
 
-    run_pose_loop(plant, ctrl, 16.0, sample, shove)
+    run_pose_loop(plant, ctrl, 13.5, sample, shove)  # 0.2 m further at 12.4 s (measured)
     assert [p for _, p in ctrl.events] == ["walk", "limp", "getup", "walk again"]
     assert x["height"] > 0.26  # stood up by the page's end
     assert plant.torso_height() > 0.26 and math.degrees(plant.torso_tilt()) < 10.0

@@ -16,6 +16,11 @@ controller then
    and adds the support leg's sag compensation (a leaky integral of goal − present);
 4. commands the 18 goals with the stabiliser's compliance slope.
 
+Options (off by default, docs/locomotion.md has what they measured): a step adjustment (the
+swing foot's landing moved by the capture point's deviation from the plan,
+:class:`~bioloid.locomotion.capture.CaptureEstimator`), levelling beyond a tilt dead band,
+and a gait clock that waits while the robot is tipped onto one sole (``pause_roll``).
+
 It reads only a :class:`~bioloid.control.body.BodyMeasurement` (Present Positions and the
 quantised IMU), so the same object runs on the MuJoCo twin, the virtual bus and the robot.
 After the plan it holds the final stance.
@@ -25,11 +30,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
 from bioloid.control.body import N_SERVOS, BodyMeasurement, PoseCommand
 from bioloid.errors import InputError
+from bioloid.locomotion.capture import CaptureEstimator
 from bioloid.locomotion.footsteps import VelocityCommand, plan_footsteps, steps_for_distance
 from bioloid.locomotion.kinematics import FootPose, Legs, Side, rpy_matrix
 from bioloid.locomotion.params import GaitParams
@@ -45,7 +52,12 @@ __all__ = ["FALL_DETECT_TILT", "SAFE_SLOPE", "WALK_GAIT", "WalkController", "wal
 _SIDES: tuple[Side, Side] = ("left", "right")
 
 WALK_GAIT = GaitParams(
-    double_support_ratio=0.1, foot_lift=0.02, swing_ramp=0.25, ramp_steps=1, swing_yaw_delay=0.25
+    max_step_forward=0.0615,
+    double_support_ratio=0.1,
+    foot_lift=0.02,
+    swing_ramp=0.25,
+    ramp_steps=1,
+    swing_yaw_delay=0.25,
 )
 """The gait the closed-loop walk uses (tuned on the twin, docs/locomotion.md): the defaults of
 :class:`GaitParams` but a 20 mm foot lift (with 15 mm the lagging swing foot scuffs), the
@@ -53,12 +65,15 @@ swing's raised-cosine speed profile with 25 % ramps (top speed 1.33 of the mean 
 quintic's 1.875: at 0.2 m/s the hip pitch's back-EMF alone took 0.7 of the AX-12's 1 N·m)
 one step to speed up and one to slow down (at half the command), and the swing foot turning
 over the middle half of its swing only (``swing_yaw_delay``: a turn on the spot then turns
-about 80 % of its command instead of 70 %)."""
+about 80 % of its command instead of 70 %). The forward step is allowed 61.5 mm (0.205 m/s):
+the 50 Hz loop walks 2 m at 0.205–0.210 m/s commanded 0.205 (0.2008–0.204 commanded 0.2)."""
 FALL_DETECT_TILT = math.radians(35.0)
 """The tilt estimate (roll or pitch) over which the controller declares a fall."""
 SAFE_SLOPE = 254 * RAD_PER_TICK
 """The compliance slope of the safe pose after a fall (rad): the AX-12's largest (254 ticks,
 74°), so that the servos hold the pose they are in with a few per cent of their torque."""
+TUNED_TS = 0.01
+"""The sample time the gait and the stabiliser were tuned at (s, 100 Hz)."""
 MAX_CORRECTION = math.radians(20.0)
 """The largest tilt correction the stabiliser commands (rad): beyond it the robot is falling
 and the fall detector's business, and the legs' IK stays in reach."""
@@ -99,6 +114,11 @@ class WalkController:
         The stabiliser's gains (:class:`StabilizerGains`).
     robot
         The humanoid (default: the built-in one).
+    settle
+        Seconds before the pattern starts (the goals move from the measured pose to it).
+    lead
+        How far ahead of each sample the pattern is read (s; default ``ts − 0.01``, at
+        least 0: see :attr:`lead`).
 
     Attributes
     ----------
@@ -129,6 +149,7 @@ class WalkController:
         robot: HumanoidRobot | None = None,
         *,
         settle: float = 0.5,
+        lead: float | None = None,
     ) -> None:
         if not (math.isfinite(settle) and settle >= 0):
             raise InputError(f"settle must be a number of seconds >= 0, got {settle!r}")
@@ -138,6 +159,14 @@ class WalkController:
         self.params = params if params is not None else WALK_GAIT
         self.gains = gains if gains is not None else StabilizerGains()
         self.ts = self.params.dt
+        self.lead = max(0.0, self.ts - TUNED_TS) if lead is None else float(lead)
+        """How far ahead of the sample the pattern is read (s): a goal held for ``ts`` lags by
+        ``ts/2`` on average, and the measurement it answers is older by up to ``ts``; the gait
+        and the feed-forward were tuned at 100 Hz, so a slower loop reads ``ts − 0.01`` ahead
+        by default (10 ms at 50 Hz; measured over 8 seeds at 50 Hz, 2 m at 0.205 m/s: 8 of 8 at
+        ≥ 0.2047 m/s, against one at 0.1999 with 5 ms and 0.1955 with none)."""
+        if not (math.isfinite(self.lead) and 0.0 <= self.lead <= self.params.step_period):
+            raise InputError(f"lead must be 0..step_period s, got {lead!r}")
         self.pattern = WalkPattern(plan_footsteps(self.params, command, n_steps), robot)
         self.command = self.pattern.plan.command
         self.legs: Legs = self.pattern.legs
@@ -160,6 +189,18 @@ class WalkController:
         self._lean = np.zeros(2)
         self.fell_at: float | None = None
         self._safe = np.full(N_SERVOS, SAFE_SLOPE)
+        self.slope = 0.0
+        """The ground's slope read while standing (rad, > 0 uphill; ``slope_gain``)."""
+        self._standing: list[float] = []
+        self.delay = 0.0
+        """How far the gait's clock is behind the run's (s): its pauses (``pause_roll``)."""
+        self.capture = CaptureEstimator(self.pattern, self.gains.capture_rate_tau)
+        self.capture_error = np.zeros(2)
+        """The last capture point deviation from the plan (m, heading frame; estimated
+        only with a step adjustment, ``capture_gain`` or ``capture_forward_gain`` > 0)."""
+        self.foot_offset = {side: np.zeros(2) for side in _SIDES}
+        """Each foot's step adjustment (m, heading frame: x forward, y left)."""
+        self._swing_from = {side: np.zeros(2) for side in _SIDES}
 
     @classmethod
     def planned(
@@ -169,23 +210,37 @@ class WalkController:
         distance: float | None = None,
         duration: float | None = None,
         ts: float | None = None,
-        params: GaitParams | None = None,
-        gains: StabilizerGains | None = None,
-        robot: HumanoidRobot | None = None,
+        **options: Any,
     ) -> WalkController:
         """The walk of ``command`` for a ``distance`` (m) or a walking ``duration`` (s)
-        (:func:`walk_steps`), the gait (default :data:`WALK_GAIT`) at sample time ``ts``
-        (default the gait's ``dt``)."""
-        gait = params if params is not None else WALK_GAIT
+        (:func:`walk_steps`), the gait (``options["params"]``, default :data:`WALK_GAIT`) at
+        sample time ``ts`` (default the gait's ``dt``); the other ``options`` (``gains``,
+        ``robot``, ``settle``, ``lead``) go to the constructor."""
+        gait = options.pop("params", None) or WALK_GAIT
         if ts is not None:
             gait = replace(gait, dt=ts)
         n_steps = walk_steps(gait, command, distance=distance, duration=duration)
-        return cls(command, n_steps, gait, gains, robot)
+        return cls(command, n_steps, gait, **options)
+
+    def again(self) -> WalkController:
+        """A fresh controller of the same walk (command, steps, gait, gains, robot, settling
+        and lead), to start again from whatever pose the robot is in."""
+        return WalkController(
+            self.command,
+            self.n_steps,
+            params=self.params,
+            gains=self.gains,
+            robot=self.robot,
+            settle=self.settle,
+            lead=self.lead,
+        )
 
     def _sample(self) -> None:
         n = round(self.pattern.duration / self.ts) + 1
         self.times = np.arange(n) * self.ts
-        samples = [self.pattern.at(min(float(t), self.pattern.duration)) for t in self.times]
+        samples = [
+            self.pattern.at(min(float(t) + self.lead, self.pattern.duration)) for t in self.times
+        ]
         self.q_ref = np.array([s.q for s in samples])
         """The open-loop joint angles (n, 18)."""
         self.torso_ref = np.array([s.torso_position for s in samples])
@@ -200,9 +255,22 @@ class WalkController:
         c, s = np.cos(self.yaw_ref), np.sin(self.yaw_ref)
         self.acc_body = np.stack([c * acc[:, 0] + s * acc[:, 1], -s * acc[:, 0] + c * acc[:, 1]], 1)
         self.swinging = {side: np.zeros(n, dtype=bool) for side in _SIDES}
+        self.swing_progress = {side: np.zeros(n) for side in _SIDES}
         for step in self.pattern.plan.steps:
-            on = (self.times > step.lift_off) & (self.times < step.touch_down)
+            ahead = self.times + self.lead
+            on = (ahead > step.lift_off) & (ahead < step.touch_down)
             self.swinging[step.side] |= on
+            tau = np.clip((ahead - step.lift_off) / (step.touch_down - step.lift_off), 0, 1)
+            self.swing_progress[step.side][on] = (tau * tau * (3 - 2 * tau))[on]
+        # the foot carrying the robot: the stance foot, in double support the one staying down
+        self.anchor: list[Side] = []
+        steps = self.pattern.plan.steps
+        j = 0
+        for t in self.times + self.lead:
+            while j < len(steps) and steps[j].touch_down <= t:
+                j += 1
+            nxt = steps[j].side if j < len(steps) else steps[-1].side
+            self.anchor.append("right" if nxt == "left" else "left")
 
     def _feedforward(self) -> FloatArray:
         params = load_parameters()
@@ -217,7 +285,7 @@ class WalkController:
 
     @property
     def duration(self) -> float:
-        """The run's duration: the settling and the plan (s)."""
+        """The run's duration: the settling and the plan (s), without pauses."""
         return self.settle + self.pattern.duration
 
     def reset(self) -> None:
@@ -228,16 +296,66 @@ class WalkController:
         self._q_start = None
         self._lean[:] = 0.0
         self.fell_at = None
+        self.capture.reset()
+        self.slope = 0.0
+        self._standing = []
+        self.delay = 0.0
+        self.capture_error = np.zeros(2)
+        for side in _SIDES:
+            self.foot_offset[side] = np.zeros(2)
+            self._swing_from[side] = np.zeros(2)
 
     def index(self, t: float) -> int:
         """The pattern's sample for time ``t`` of the run (the first during the settling,
-        the last after the plan)."""
-        return min(max(round((t - self.settle) / self.ts), 0), self.times.size - 1)
+        the last after the plan), the gait's pauses so far (:attr:`delay`) taken off."""
+        return min(max(round((t - self.settle - self.delay) / self.ts), 0), self.times.size - 1)
+
+    def _read_slope(self, t: float, tilt: FloatArray) -> None:
+        """Average the pitch estimate while standing in the stance before the first step;
+        at the lift-off, the slope (beyond the dead band, else 0)."""
+        g = self.gains
+        first = self.settle + self.pattern.plan.steps[0].lift_off
+        if self.settle + 0.2 <= t < first:
+            self._standing.append(float(tilt[1]))
+        elif t >= first and self._standing:
+            slope = -(float(np.mean(self._standing)) - g.level_pitch)  # nose up: uphill
+            self.slope = slope if abs(slope) > g.slope_deadband else 0.0
+            self._standing = []
+
+    def _adjust_steps(self, k: int, meas: BodyMeasurement, tilt: FloatArray) -> None:
+        """The capture point's deviation, and the swing foot's landing moved by it."""
+        g = self.gains
+        if g.capture_gain == 0 and g.capture_forward_gain == 0:
+            return
+        anchor = self.anchor[k]
+        xi = self.capture.update(self.ts, meas.q, self.q_ref[k], anchor, tilt)
+        xi = xi + self.foot_offset[anchor]  # the stance foot's own adjustment is intended
+        self.capture_error = xi
+        dead = np.sign(xi) * np.maximum(np.abs(xi) - g.capture_deadband, 0.0)
+        for side in _SIDES:
+            swinging = bool(self.swinging[side][k])
+            if swinging and not self.swinging[side][max(k - 1, 0)]:
+                self._swing_from[side] = self.foot_offset[side].copy()
+            if not swinging:
+                continue
+            out = 1.0 if side == "left" else -1.0  # +y is outwards for the left foot
+            lateral = float(np.clip(g.capture_gain * dead[1] * out, -g.capture_inward,
+                                    g.capture_outward)) * out  # fmt: skip
+            forward = float(np.clip(g.capture_forward_gain * dead[0], -g.capture_forward,
+                                    g.capture_forward))  # fmt: skip
+            sigma = float(self.swing_progress[side][k])
+            self.foot_offset[side] = (1 - sigma) * self._swing_from[side] + sigma * np.array(
+                [forward, lateral]
+            )
 
     def compute(self, t: float, meas: BodyMeasurement) -> PoseCommand:
         """The 18 goals for the measurement at ``t`` (see the module docstring)."""
         g = self.gains
         k = self.index(t)
+        if t > self.settle and math.isfinite(g.pause_roll):
+            over = (abs(float(self.tilt[0])) - g.pause_roll) / g.pause_span
+            self.delay += self.ts * min(max(over, 0.0), 1.0)
+            k = self.index(t)
         quick = self.gains.tilt_tau / 10 if t < self.settle else None
         self.tilt = self._estimator.update(
             self.ts, meas.gyro, meas.accel, self.acc_body[k], tau=quick
@@ -262,17 +380,25 @@ class WalkController:
         self._lean = np.clip(
             self._lean + self.ts * g.hip_integral * tilt, -MAX_CORRECTION, MAX_CORRECTION
         )
+        if g.slope_gain or g.slope_gain_down or g.slope_lean:
+            self._read_slope(t, tilt)
+        slope_gain = g.slope_gain if self.slope > 0 else g.slope_gain_down
         hip = np.array([g.hip_roll, g.hip_pitch]) * tilt + self._lean
+        hip[1] -= g.slope_lean * self.slope
+        band = np.array([g.level_deadband_roll, g.level_deadband_pitch])
+        level = np.sign(tilt) * np.maximum(np.abs(tilt) - band, 0.0)
         a_support = rpy_matrix(
-            g.support_level * float(tilt[0]) - float(hip[0]),
-            g.support_level * float(tilt[1]) - float(hip[1]),
+            g.support_level * float(level[0]) - float(hip[0]),
+            g.support_level * float(level[1]) - float(hip[1]),
             0.0,
         )
         a_swing = rpy_matrix(
-            g.swing_level * float(tilt[0]) - float(hip[0]),
-            g.swing_level * float(tilt[1]) - float(hip[1]),
+            g.swing_level * float(level[0]) - float(hip[0]),
+            g.swing_level * float(level[1]) - float(hip[1]),
             0.0,
         )
+        if fade >= 1.0:
+            self._adjust_steps(k, meas, tilt)
         yaw = float(self.yaw_ref[k])
         rot = rpy_matrix(0.0, 0.0, yaw)
         torso = self.torso_ref[k]
@@ -281,6 +407,8 @@ class WalkController:
             leg = self.legs.leg(side)
             foot = self.feet_ref[side][k]
             rel = rot.T @ (foot[:3] - torso)
+            rel[:2] += self.foot_offset[side]
+            rel[0] -= slope_gain * self.params.com_height * math.tan(self.slope)
             nominal = rpy_matrix(0.0, 0.0, float(foot[3]) - yaw)
             if self.swinging[side][k]:
                 pos, frame = a_swing.T @ rel, a_swing.T @ nominal

@@ -27,21 +27,24 @@ Measures (see docs/locomotion.md):
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from bioloid.control.body import BodyMeasurement, PoseCommand
+from bioloid.errors import InputError
 from bioloid.locomotion.footsteps import VelocityCommand
 from bioloid.locomotion.params import GaitParams
 from bioloid.locomotion.stabilizer import StabilizerGains
 from bioloid.locomotion.walker import WalkController
 from bioloid.robots.humanoid import HumanoidRobot, load_humanoid
 from bioloid.robots.humanoid_mjcf import humanoid_mjcf
-from bioloid.simulation.bodyloop import run_pose_loop
+from bioloid.servo.bank import AX12Bank
+from bioloid.simulation.bodyloop import apply_command, run_pose_loop
 from bioloid.simulation.humanoid import HumanoidPlant
 from bioloid.simulation.terrain import Push, Terrain, parse_terrain, terrain_mjcf
 from bioloid.units import FloatArray
@@ -53,6 +56,13 @@ FALL_TILT = math.radians(45.0)
 FALL_HEIGHT = 0.18
 """... and so is the torso origin under this height above the floor (m): the kit walks with
 it at 0.27 m, squats at 0.22 m and sits on the floor at about 0.15 m."""
+JSON_KEYS = (
+    "walked", "fell_at", "distance", "mean_speed", "lateral_drift", "heading_error_deg",
+    "zmp_margin_min", "foot_slip", "peak_torque", "saturation", "duration",
+)  # fmt: skip
+"""The ``--json`` keys (issue 28), :class:`WalkOutcome`'s fields but the record and meta."""
+MAX_PAUSE = 5.0
+"""The longest the gait's pauses (``StabilizerGains.pause_roll``) may stretch a run (s)."""
 LOADED = 1.0
 """A foot carries load when its contact normal forces sum over this (N)."""
 _SIDES = ("left", "right")
@@ -113,19 +123,9 @@ class WalkOutcome:
 
     def to_json(self) -> dict[str, Any]:
         """The issue's keys, JSON-ready (servo ids as strings)."""
-        return {
-            "walked": self.walked,
-            "fell_at": self.fell_at,
-            "distance": self.distance,
-            "mean_speed": self.mean_speed,
-            "lateral_drift": self.lateral_drift,
-            "heading_error_deg": self.heading_error_deg,
-            "zmp_margin_min": self.zmp_margin_min,
-            "foot_slip": self.foot_slip,
-            "peak_torque": {str(k): v for k, v in self.peak_torque.items()},
-            "saturation": self.saturation,
-            "duration": self.duration,
-        }
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name in JSON_KEYS}
+        out["peak_torque"] = {str(k): v for k, v in self.peak_torque.items()}
+        return out
 
 
 def _hull(points: FloatArray) -> FloatArray:
@@ -248,6 +248,8 @@ def simulate_walk(
     robot: HumanoidRobot | None = None,
     record: bool = True,
     perturb: Callable[[Any], None] | None = None,
+    servos: Callable[[AX12Bank], None] | None = None,
+    latency: float = 0.0,
 ) -> WalkOutcome:
     """Walk ``command`` for a ``distance`` (m) or a ``duration`` (s) on the twin, measured.
 
@@ -274,7 +276,15 @@ def simulate_walk(
         Called with the plant's MuJoCo model before the run (a Monte Carlo draw's masses,
         inertias, lengths, friction); the model's constants are then recomputed and the robot
         laid at its start again. The controller keeps the nominal robot.
+    servos
+        Called with the plant's servo bank before the run, after any reset (a draw's
+        compliance margins: the joint-mode dead zone).
+    latency
+        The bus's delay (s, >= 0): each sample's command reaches the servos this long after
+        its measurement (the first at once); 0: at the sample, as the loop writes it.
     """
+    if not (math.isfinite(latency) and latency >= 0):
+        raise InputError(f"latency must be a number of seconds >= 0, got {latency!r}")
     bot = robot if robot is not None else load_humanoid()
     ctrl = WalkController.planned(
         command, distance=distance, duration=duration, ts=ts, params=params, gains=gains, robot=bot
@@ -287,7 +297,10 @@ def simulate_walk(
         mujoco.mj_setConst(plant.model, plant.data)
         plant.reset("standing")
         _settle_on_floor(plant)
+    if servos is not None:
+        servos(plant.servos)
     meter = _Meter(plant)
+    late = _Late(ctrl, latency) if latency > 0 else None
     up = -np.asarray(plant.model.opt.gravity, dtype=float)
     up /= np.linalg.norm(up)
     cmd = ctrl.command
@@ -300,6 +313,8 @@ def simulate_walk(
     pushes = tuple(pushes)
 
     def physics(p: HumanoidPlant) -> None:
+        if late is not None:
+            late.deliver(p)
         meter.physics(p)
         force = np.zeros(3)
         for push in pushes:
@@ -326,9 +341,11 @@ def simulate_walk(
         if tilt > FALL_TILT or plant.torso_height() < FALL_HEIGHT:
             state["fell"] = meas.t
             return True
-        return distance is not None and state["along"] >= distance
+        if distance is not None and state["along"] >= distance:
+            return True
+        return meas.t >= ctrl.duration + ctrl.delay - 1e-9  # the plan's end, pauses included
 
-    run_pose_loop(plant, ctrl, ctrl.duration, sample, physics)
+    run_pose_loop(plant, late or ctrl, ctrl.duration + MAX_PAUSE, sample, physics)
     t_end = plant.t
     t0 = ctrl.settle + ctrl.pattern.plan.steps[0].start
     walked_time = t_end - t0
@@ -356,6 +373,36 @@ def simulate_walk(
         record=rec,
         meta={"command": cmd, "terrain": ter.spec, "n_steps": ctrl.n_steps, "ts": ctrl.ts},
     )
+
+
+class _Late:
+    """A controller whose commands reach the servos ``latency`` seconds after their sample
+    (delivered from the physics callback; the loop meanwhile rewrites the last delivered)."""
+
+    def __init__(self, inner: WalkController, latency: float) -> None:
+        self.inner = inner
+        self.latency = float(latency)
+        self.ts = inner.ts
+        self._pending: deque[tuple[float, PoseCommand]] = deque()
+        self._held: PoseCommand | None = None
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self._pending.clear()
+        self._held = None
+
+    def compute(self, t: float, meas: BodyMeasurement) -> PoseCommand:
+        cmd = self.inner.compute(t, meas)
+        if self._held is None:
+            self._held = cmd
+            return cmd
+        self._pending.append((t + self.latency, cmd))
+        return self._held
+
+    def deliver(self, plant: HumanoidPlant) -> None:
+        while self._pending and plant.t >= self._pending[0][0] - 1e-9:
+            self._held = self._pending.popleft()[1]
+            apply_command(plant, self._held)
 
 
 def _settle_on_floor(plant: HumanoidPlant) -> None:
