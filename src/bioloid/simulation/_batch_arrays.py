@@ -39,6 +39,10 @@ def _each(value: Any, n: int, name: str) -> list[Any]:
     return [value] * n
 
 
+def _cog_view(plant: Any) -> ChainView:
+    return "real" if plant.com == "real" else "controller"
+
+
 def _servo_rows(actuator: Any, nl: int, robot_limit: FloatArray) -> FloatArray:
     """The kernel's (9, l) actuator description of one sample."""
     rows = np.zeros((9, nl))
@@ -257,10 +261,11 @@ def loop_arrays(
         coef = ChainCoefficients.from_chains([p.chain for p in planar])
         tmat = np.ascontiguousarray(planar[0]._T, dtype=float)
         tlim = np.stack([np.broadcast_to(p.torque_limit, (nl,)) for p in planar]).astype(float)
-    cog_chains = []
-    for p, r in zip(plants, robots, strict=True):
-        view: ChainView = "real" if p.com == "real" else "controller"
-        cog_chains.append(PlanarChain(r.view(view, friction=False)))
+    # the fall rule's chain: a planar plant's own (its friction plays no part in the CoG)
+    cog_chains = [
+        p.chain if isinstance(p, PlanarPlant) else PlanarChain(r.view(_cog_view(p), friction=False))
+        for p, r in zip(plants, robots, strict=True)
+    ]
     cog = np.stack(
         [
             np.stack([c.params.length, c.params.com_along, c.params.com_across, c.params.mass])
