@@ -10,6 +10,7 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from bioloid.control.controllers import dlqr_controller
+from bioloid.control.registry import make_controller
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
 from bioloid.simulation.batch_robust import simulate_batch_robust
@@ -17,7 +18,7 @@ from bioloid.simulation.plants import MujocoPlant
 from bioloid.studies.batched import hanging_batch
 from bioloid.studies.draws import MonteCarloConfig
 from bioloid.studies.hangtest import run_hanging_experiment
-from bioloid.studies.montecarlo import SampleSetup, build_sample, run_montecarlo
+from bioloid.studies.montecarlo import SampleResult, SampleSetup, build_sample, run_montecarlo
 from bioloid.studies.probes import probed_controller
 
 CONFIG = MonteCarloConfig(samples=50, seed=0, duration=1.5)
@@ -77,14 +78,38 @@ def test_the_hanging_experiment_batched_logs_what_simulate_logs() -> None:
 
 @pytest.mark.slow
 def test_montecarlo_batched_is_per_sample_on_50_draws() -> None:
-    # batched on 2 worker processes (their BLAS on one thread), per sample in this process
+    # batched on 2 worker processes (their BLAS on one thread), per sample in this process:
+    # each draw's own loop through simulate, the identified controller designed on the
+    # draw's hanging experiment as the batch runs it (that experiment and its estimate are
+    # simulate's to the bit: the test above), so that the 50 per-sample hanging runs do
+    # not cost the test most of its time
     names = ("identified", "robust")
     got = run_montecarlo(names, CONFIG, batched=True, workers=2)
-    want = run_montecarlo(names, CONFIG)
     assert got.meta["batched"] == list(names)
+    setups = [build_sample("robust", CONFIG, i) for i in range(CONFIG.samples)]
+    found = hanging_batch(
+        [s.plant for s in setups],  # type: ignore[misc]
+        [s.actuator for s in setups],
+        setups[0].sensors,
+        [s.seed + 7919 for s in setups],
+        ts=CONFIG.ts,
+    )
+    nominal = load_chain_robot(CONFIG.robot)
+    want = {
+        "robust": [s.simulate(CONFIG.duration).outcome for s in setups],
+        "identified": [
+            s.simulate(
+                CONFIG.duration, make_controller("identified", nominal, ts=CONFIG.ts, **f)
+            ).outcome
+            for s, f in zip(setups, found, strict=True)
+        ],
+    }
     for name in names:
-        assert got.results[name] == want.results[name]
-    outcomes = {r.success for rs in want.results.values() for r in rs}
+        assert got.results[name] == tuple(
+            SampleResult.of(i, name, o, s.draw)
+            for i, (s, o) in enumerate(zip(setups, want[name], strict=True))
+        )
+    outcomes = {o.balanced for os in want.values() for o in os}
     assert outcomes == {True, False}
 
 

@@ -99,19 +99,6 @@ def _project(
 
 
 @jit
-def _slack(c: int, z: FloatArray, az: FloatArray, bound: float) -> float:  # pragma: no cover
-    """nᶜ·z − bᶜ for constraint c, with ``az`` = A·z."""
-    m = az.shape[0]
-    n = z.shape[0]
-    if c < m:
-        return float(az[c] - bound)
-    if c < 2 * m:
-        return float(-az[c - m] - bound)
-    b = c - 2 * m
-    return float(z[b] - bound if b < n else -z[b - n] - bound)
-
-
-@jit
 def _rotate(jm: FloatArray, a: int, b: int, c: float, s: float) -> None:  # pragma: no cover
     """Columns a, b of ``jm`` ← (c·a + s·b, −s·a + c·b)."""
     for i in range(jm.shape[0]):
@@ -138,16 +125,28 @@ def _add(jm: FloatArray, rr: FloatArray, d: FloatArray, q: int) -> None:  # prag
 
 @jit
 def _drop(
-    jm: FloatArray, rr: FloatArray, active: NDArray[np.int64], u: FloatArray, k: int, q: int
-) -> None:  # pragma: no cover - compiled
-    """Remove the k-th of the q active constraints; rotations restore R's triangle."""
-    n = jm.shape[0]
+    jm: FloatArray,
+    rr: FloatArray,
+    active: NDArray[np.int64],
+    u: FloatArray,
+    k: int,
+    q: int,
+    bvec: FloatArray,
+    is_active: NDArray[np.bool_],
+    info: NDArray[np.int64],
+) -> int:  # pragma: no cover - compiled
+    """Remove the k-th of the q active constraints (its bound, multiplier and flag with it;
+    ``info[1]`` counts it); rotations restore R's triangle. Returns q − 1."""
+    is_active[active[k]] = False
+    info[1] += 1
     for i in range(k, q - 1):
         active[i] = active[i + 1]
         u[i] = u[i + 1]
-        for row in range(n):
+        bvec[i] = bvec[i + 1]
+        # R's columns are zero below their subdiagonal: only the rows above move
+        for row in range(i + 2):
             rr[row, i] = rr[row, i + 1]
-    for row in range(n):
+    for row in range(q):
         rr[row, q - 1] = 0.0
     for i in range(k, q - 1):
         a, b = rr[i, i], rr[i + 1, i]
@@ -161,6 +160,31 @@ def _drop(
             rr[i + 1, col] = -s * x + c * y
         rr[i + 1, i] = 0.0
         _rotate(jm, i, i + 1, c, s)
+    return q - 1
+
+
+@jit
+def _back_solve(
+    rr: FloatArray, q: int, rhs: FloatArray, out: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """out[:q] ← R⁻¹·rhs[:q] (R's upper triangle, q × q), by back substitution."""
+    for i in range(q - 1, -1, -1):
+        acc = rhs[i]
+        for j in range(i + 1, q):
+            acc -= rr[i, j] * out[j]
+        out[i] = acc / rr[i, i]
+
+
+@jit
+def _norms(d: FloatArray, q: int) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(|d[q:]|², |d|²): how much of a constraint's normal the active set leaves free."""
+    zz = 0.0
+    dd = 0.0
+    for j in range(d.shape[0]):
+        dd += d[j] * d[j]
+        if j >= q:
+            zz += d[j] * d[j]
+    return zz, dd
 
 
 @jit
@@ -170,15 +194,14 @@ def _subproblem(
     bvec: FloatArray,
     g: FloatArray,
     q: int,
-    z: FloatArray,
     u: FloatArray,
     y: FloatArray,
     jg: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """The minimum z of the QP with the q active constraints as equalities and their
-    multipliers u: with y₁ = R⁻ᵀb, z = J₁y₁ − J₂J₂ᵀg and u = R⁻¹(y₁ + J₁ᵀg)."""  # fmt: skip
+    """The QP with the q active constraints as equalities: its minimum's y (z = J·y) and
+    multipliers u: y₁ = R⁻ᵀb, y₂ = −J₂ᵀg (z = J₁y₁ − J₂J₂ᵀg), u = R⁻¹(y₁ + J₁ᵀg)."""  # fmt: skip
     n = g.shape[0]
-    jg[:] = jm.T @ g
+    jg[:] = jm.T @ g  # then y₁ + J₁ᵀg in its first q entries
     for i in range(q):
         acc = bvec[i]
         for j in range(i):
@@ -186,12 +209,84 @@ def _subproblem(
         y[i] = acc / rr[i, i]
     for i in range(q, n):
         y[i] = -jg[i]
-    z[:] = jm @ y
-    for i in range(q - 1, -1, -1):
-        acc = y[i] + jg[i]
-        for j in range(i + 1, q):
-            acc -= rr[i, j] * u[j]
-        u[i] = acc / rr[i, i]
+    for i in range(q):
+        jg[i] = y[i] + jg[i]
+    _back_solve(rr, q, jg, u)
+
+
+@jit
+def _most_violated(
+    z: FloatArray,
+    az: FloatArray,
+    lba: FloatArray,
+    uba: FloatArray,
+    lbz: FloatArray,
+    ubz: FloatArray,
+    is_active: NDArray[np.bool_],
+) -> tuple[int, float]:  # pragma: no cover - compiled
+    """The inactive constraint with the most negative slack nᶜ·z − bᶜ (the first of equals,
+    in :func:`solve_qp`'s numbering) that counts as violated, and its slack; (−1, 0) if none.
+    ``az`` = A·z; the four kinds of side are scanned in turn, in the numbering's order."""
+    m = az.shape[0]
+    n = z.shape[0]
+    p = -1
+    worst = 0.0
+    for side in range(4):
+        size = m if side < 2 else n
+        base = side * m if side < 2 else 2 * m + (side - 2) * n
+        for j in range(size):
+            c = base + j
+            if is_active[c]:
+                continue
+            if side == 0:
+                bc = lba[j]
+                s = az[j] - bc
+            elif side == 1:
+                bc = -uba[j]
+                s = -az[j] - bc
+            elif side == 2:
+                bc = lbz[j]
+                s = z[j] - bc
+            else:
+                bc = -ubz[j]
+                s = -z[j] - bc
+            if not math.isfinite(bc):
+                continue
+            if s < worst and s < -1e-12 * (1.0 + abs(bc)):
+                worst = s
+                p = c
+    return p, worst
+
+
+@jit
+def _tail_product(
+    jm: FloatArray, d: FloatArray, q: int, out: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """out ← J[:, q:]·d[q:], each entry summed over j = q, q + 1, … in turn; four rows at
+    a time (four independent sums: the same additions, in the same order, overlapped)."""
+    n = jm.shape[0]
+    i = 0
+    while i + 4 <= n:
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for j in range(q, n):
+            dj = d[j]
+            a0 += jm[i, j] * dj
+            a1 += jm[i + 1, j] * dj
+            a2 += jm[i + 2, j] * dj
+            a3 += jm[i + 3, j] * dj
+        out[i] = a0
+        out[i + 1] = a1
+        out[i + 2] = a2
+        out[i + 3] = a3
+        i += 4
+    for r in range(i, n):
+        acc = 0.0
+        for j in range(q, n):
+            acc += jm[r, j] * d[j]
+        out[r] = acc
 
 
 @jit
@@ -253,12 +348,7 @@ def solve_qp(
         for w in range(guess):
             c = active[w]
             _project(c, rows, jm, d)
-            zz = 0.0
-            dd = 0.0
-            for j in range(n):
-                dd += d[j] * d[j]
-                if j >= q:
-                    zz += d[j] * d[j]
+            zz, dd = _norms(d, q)
             if zz <= 1e-20 * dd:
                 continue
             _add(jm, rr, d, q)
@@ -272,7 +362,7 @@ def solve_qp(
     # the active set's equality-constrained minimum; drop the most negative multiplier
     # until all are >= 0: a dual-feasible start
     while True:
-        _subproblem(jm, rr, bvec, g, q, z, u, y, jg)
+        _subproblem(jm, rr, bvec, g, q, u, y, jg)
         k = -1
         worst = 0.0
         for i in range(q):
@@ -280,27 +370,12 @@ def solve_qp(
                 worst = u[i]
                 k = i
         if k < 0:
+            z[:] = jm @ y  # the minimum (only the last set's: u does not need it)
             break
-        is_active[active[k]] = False
-        for i in range(k, q - 1):
-            bvec[i] = bvec[i + 1]
-        _drop(jm, rr, active, u, k, q)
-        q -= 1
-        info[1] += 1
+        q = _drop(jm, rr, active, u, k, q, bvec, is_active, info)
     for _ in range(max_iter):
         az = rows @ z
-        p = -1
-        worst = 0.0
-        for c in range(total):
-            if is_active[c]:
-                continue
-            bc = _bound(c, lba, uba, lbz, ubz)
-            if not math.isfinite(bc):
-                continue
-            s = _slack(c, z, az, bc)
-            if s < worst and s < -1e-12 * (1.0 + abs(bc)):
-                worst = s
-                p = c
+        p, worst = _most_violated(z, az, lba, uba, lbz, ubz, is_active)
         if p < 0:
             info[2] = q
             return 0  # OPTIMAL
@@ -310,28 +385,15 @@ def solve_qp(
         while True:
             _project(p, rows, jm, d)
             # primal direction J[:, q:]·d[q:], dual direction r = R⁻¹·d[:q]
-            for i in range(n):
-                acc = 0.0
-                for j in range(q, n):
-                    acc += jm[i, j] * d[j]
-                step[i] = acc
-            for i in range(q - 1, -1, -1):
-                acc = d[i]
-                for j in range(i + 1, q):
-                    acc -= rr[i, j] * r[j]
-                r[i] = acc / rr[i, i]
+            _tail_product(jm, d, q, step)
+            _back_solve(rr, q, d, r)
             t1 = math.inf
             k = -1
             for i in range(q):
                 if r[i] > 0.0 and u[i] / r[i] < t1:
                     t1 = u[i] / r[i]
                     k = i
-            zz = 0.0
-            dd = 0.0
-            for j in range(n):
-                dd += d[j] * d[j]
-                if j >= q:
-                    zz += d[j] * d[j]
+            zz, dd = _norms(d, q)
             t2 = math.inf if zz <= 1e-28 * dd else max(0.0, -s_p / zz)
             t = min(t1, t2)
             if not math.isfinite(t):
@@ -353,12 +415,7 @@ def solve_qp(
                 info[0] += 1
                 break
             # drop the k-th active constraint (its multiplier reached 0), then go on with p
-            is_active[active[k]] = False
-            for i in range(k, q - 1):
-                bvec[i] = bvec[i + 1]
-            _drop(jm, rr, active, u, k, q)
-            q -= 1
-            info[1] += 1
+            q = _drop(jm, rr, active, u, k, q, bvec, is_active, info)
             acc = 0.0
             if p < 2 * m:
                 r_p = p if p < m else p - m

@@ -76,8 +76,8 @@ def _servo_rows(actuator: Any, nl: int, robot_limit: FloatArray) -> FloatArray:
 class LoopArrays:
     """What a batch's compiled loop reads and writes, besides the controller's arrays: the
     plants' coefficients, starts, fall rule, sensors, servos and noise, and the outputs
-    (built by :func:`loop_arrays`; the kernels' argument order is :meth:`plant_args`, the
-    controller's arrays, :meth:`out_args`)."""
+    (built by :func:`loop_arrays`; the kernels' argument order is the law, :meth:`plant_args`,
+    the controller's groups, :meth:`out_args`)."""
 
     plants: Sequence[Any]
     robots: list[Any]
@@ -113,21 +113,25 @@ class LoopArrays:
         return self.k_sub * self.h
 
     def plant_args(self) -> tuple[Any, ...]:
-        """The kernels' leading arguments: start, steps, plant, fall rule, sensors, noise."""
+        """The kernels' leading arguments: the starts, and the plant, fall and sensing
+        groups (:mod:`bioloid.simulation._batch_kernel`)."""
         c = self.coef
         return (
-            self.x0, self.n_samples, self.k_sub, self.dt, self.h,
-            c.P, c.Q, c.inertia, c.h, c.v, c.friction, c.s_inv_t,
-            self.tmat, self.tlim, self.cog, float(self.fall_angle), bool(self.check_limits),
-            self.act, self.lower, self.upper, self.sens, int(self.gyro_link), self.noise,
+            self.x0,
+            (self.n_samples, self.k_sub, self.h, c.P, c.Q, c.inertia, c.h, c.v, c.friction,
+             c.s_inv_t, self.tmat, self.tlim),
+            (self.cog, float(self.fall_angle), bool(self.check_limits), self.act, self.lower,
+             self.upper),
+            (self.sens, int(self.gyro_link), self.noise),
         )  # fmt: skip
 
     def out_args(self) -> tuple[Any, ...]:
-        """The kernels' trailing arguments: what each sample ends with, and the logs."""
+        """The kernels' trailing arguments: the acts group (the servos, the torques' peaks,
+        Σu² and logs) and what each sample ends with, with the state's log."""
         o = self.outputs
         return (
-            o["status"], o["last"], o["phi_end"], o["saturated"], o["x_end"], o["peak"],
-            o["sumsq"], bool(self.record), o["x_log"], o["u_log"], o["uc_log"],
+            (self.servo, o["peak"], o["sumsq"], bool(self.record), o["u_log"], o["uc_log"]),
+            (o["status"], o["last"], o["phi_end"], o["saturated"], o["x_end"], o["x_log"]),
         )  # fmt: skip
 
     def result(self, controllers: Sequence[Any], wall: float, threads: int | None) -> BatchResult:
@@ -174,6 +178,45 @@ class LoopArrays:
                 "plant_h": self.h,
             },
         )
+
+
+#: The controller's arrays of :mod:`bioloid.simulation._robust_kernel`'s ``ctrl`` and
+#: ``mpc`` groups, in their order (``counts`` is the kernel's output).
+CTRL_KEYS = ("flags", "vecs", "mats", "kgain", "act_idx", "ts", "ref", "qm_log")
+MPC_KEYS = (
+    "cl_in", "cl_st", "lims", "f", "sphi", "g_slack", "n_open", "rows", "lbz", "ubz", "j0",
+    "ufall", "jm", "rr", "active", "info", "counts", "max_iter", "refresh",
+)  # fmt: skip
+
+
+def law_arrays(nb: int, nl: int, width: int) -> dict[str, Any]:
+    """The controller's arrays of a batch of ``nb`` samples, ``nl`` inputs, the vectors
+    ``width`` long, zero (and one-entry placeholders for the MPC's: the law fills in those
+    it uses)."""
+    two = np.zeros((nb, 1, 1))
+    one = np.zeros((nb, 1))
+    return {
+        "flags": np.zeros((nb, 4), dtype=np.int64), "vecs": np.zeros((nb, 6, width)),
+        "mats": np.zeros((nb, 4, 1, 1)), "kgain": two, "act_idx": np.zeros(nl, dtype=np.int64),
+        "ts": 0.0, "ref": np.zeros((nb, 1, 1)), "qm_log": np.zeros((nb, 1, 1)),
+        "cl_in": two, "cl_st": two, "lims": np.zeros((nb, 4, 1)), "f": two, "sphi": two,
+        "g_slack": one, "n_open": 0, "rows": two, "lbz": one, "ubz": one, "j0": two,
+        "ufall": np.zeros((nb, 2, nl)), "jm": two, "rr": two,
+        "active": np.zeros((nb, 1), dtype=np.int64), "info": np.zeros((nb, 4), dtype=np.int64),
+        "counts": np.zeros((nb, 2), dtype=np.int64), "max_iter": 1, "refresh": 0,
+    }  # fmt: skip
+
+
+def run_law(law: int, lp: LoopArrays, arrays: dict[str, Any], threads: int | None) -> float:
+    """Run the batch's loop (:mod:`bioloid.simulation._robust_kernel`) under ``law`` with
+    the controller's ``arrays`` (:func:`law_arrays`'s keys); returns its wall time."""
+    from bioloid.simulation import _robust_kernel as _rk
+
+    x0, *groups = lp.plant_args()
+    groups += [tuple(arrays[k] for k in CTRL_KEYS), tuple(arrays[k] for k in MPC_KEYS)]
+    groups += lp.out_args()
+    args = (x0, *(a for g in groups for a in g))
+    return run_kernel(*_rk.LOOPS[law], args, threads)
 
 
 def run_kernel(parallel: Any, serial: Any, args: tuple[Any, ...], threads: int | None) -> float:

@@ -1,10 +1,27 @@
-"""The compiled kernels of :mod:`bioloid.simulation.batch`: one sample's closed loop, and
-all samples on Numba's threads (the operations and their order are ``simulate``'s; see
-there). Compiled on first use and cached on disk (``cache=True``).
+"""The compiled pieces of :mod:`bioloid.simulation.batch`'s closed loop, one sample and one
+control instant at a time (the operations and their order are ``simulate``'s; see there):
+the fall rule, the sensors, the linear law, the actuators, the plant over a period. The
+sample loop that strings them together, under each law, is
+:func:`bioloid.simulation._robust_kernel.run_sample`. Compiled on first use and cached on
+disk (``cache=True``).
 
-Numba's cache is keyed on this file only: after changing :mod:`bioloid.dynamics.compiled`
-(whose ``rk4_steps`` this kernel calls), delete this module's ``__pycache__/*.nbi`` files
-so that it is compiled again.
+The arrays travel in groups, as tuples (:class:`~bioloid.simulation._batch_arrays.LoopArrays`
+builds them; :func:`sample_views` takes sample i's rows of each):
+
+* ``plant``: n_samples, k_sub, h, the chains' P, Q, inertia, h, v, friction (one row a
+  sample), S⁻ᵀ, T, the torque limits (one row a sample);
+* ``fall``: the CoG chains (samples, 4, n), fall_angle, check_limits, the actuated joints,
+  the lower and upper limits (one row a sample);
+* ``sensing``: the sensor options (one row a sample), the gyro's link, the noise
+  (samples, k, columns);
+* ``acts``: the servos (samples, 9, l), the peak torques, Σu² (samples, l), record, the
+  logs of the torques delivered and requested (samples, k, l);
+* ``outs``: status, last instant, the fall's detail, saturated instants, the final state,
+  and the state's log (samples, k, 2n).
+
+Numba's cache is keyed on each file only: after changing :mod:`bioloid.dynamics.compiled`
+or :mod:`bioloid.control.qp` (whose kernels these call), delete this folder's
+``__pycache__/*.nbi`` files so that they are compiled again.
 """
 
 from __future__ import annotations
@@ -12,33 +29,44 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from bioloid.dynamics.compiled import jit, jit_parallel, rk4_steps
+from bioloid.dynamics.compiled import jit, rk4_steps
 from bioloid.units import FloatArray
 
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
+Group = tuple[Any, ...]
 
 # how a sample ended (kernel status codes)
 BALANCED, NONFINITE, COG, LIMIT, UNBOUNDED = 0, 1, 2, 3, 4
 
 
 @jit
-def fall_rule(
-    x: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: BoolArray,
-    lower: FloatArray,
-    upper: FloatArray,
-) -> tuple[int, float]:  # pragma: no cover - compiled
+def sample_views(
+    i: int, plant: Group, fall: Group, sensing: Group, acts: Group
+) -> tuple[Group, Group, Group, Group]:  # pragma: no cover - compiled
+    """Sample i's rows of the groups ``plant``, ``fall``, ``sensing`` and ``acts`` (the
+    module docstring's; ``plant`` without n_samples)."""
+    _, k_sub, h, cp, cq, inertia, hh, vv, damping, s_inv_t, tmat, tlim = plant
+    cog, fall_angle, check_limits, act, lower, upper = fall
+    sens, gyro_link, noise = sensing
+    servo, peak, sumsq, record, u_log, uc_log = acts
+    return (
+        (k_sub, h, cp[i], cq[i], inertia[i], hh[i], vv[i], damping[i], s_inv_t, tmat, tlim[i]),
+        (cog[i], fall_angle, check_limits, act, lower[i], upper[i]),
+        (sens[i], gyro_link, noise[i]),
+        (servo[i], peak[i], sumsq[i], record, u_log[i], uc_log[i]),
+    )
+
+
+@jit
+def fall_rule(x: FloatArray, fall: Group) -> tuple[int, float]:  # pragma: no cover - compiled
     """The fall rule on the true state ``x`` (2n): ``BALANCED``, or ``NONFINITE``, ``COG``
-    (detail: the CoG angle) or ``LIMIT`` (detail: the joint). ``cog``: (4, n) length, CoG
-    along, across, mass of the fall rule's chain."""
+    (detail: the CoG angle) or ``LIMIT`` (detail: the joint). ``fall``: one sample's group,
+    its CoG chain (4, n): length, CoG along, across, mass."""
+    cog, fall_angle, check_limits, act, lower, upper = fall
     n = x.shape[0] // 2
     for j in range(2 * n):
         if not math.isfinite(x[j]):
@@ -71,17 +99,12 @@ def fall_rule(
 
 @jit
 def sense(
-    k: int,
-    x: FloatArray,
-    act: BoolArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    qm: FloatArray,
+    k: int, x: FloatArray, act: BoolArray, sensing: Group, qm: FloatArray
 ) -> None:  # pragma: no cover - compiled
-    """``Sensors.measure`` at instant k into ``qm`` (2n): noise, encoders, gyro. ``sens``:
-    encoder on, gyro on, encoder step, speed step, gyro step, angle, rate and gyro noise
-    std; ``noise``: (samples, k) standard normals."""
+    """``Sensors.measure`` at instant k into ``qm`` (2n): noise, encoders, gyro. ``sensing``:
+    one sample's group; its options: encoder on, gyro on, encoder step, speed step, gyro
+    step, angle, rate and gyro noise std; its noise: (k, columns) standard normals."""
+    sens, gyro_link, noise = sensing
     n = x.shape[0] // 2
     enc_step, speed_step, gyro_step = sens[2], sens[3], sens[4]
     std_a, std_r, std_g = sens[5], sens[6], sens[7]
@@ -124,21 +147,14 @@ def sense(
 
 @jit
 def actuate(
-    k: int,
-    ucmd: FloatArray,
-    servo: FloatArray,
-    u: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    u_log: FloatArray,
-    uc_log: FloatArray,
+    k: int, ucmd: FloatArray, u: FloatArray, acts: Group
 ) -> tuple[int, bool]:  # pragma: no cover - compiled
     """The actuators on the request ``ucmd``: ``UNBOUNDED`` if it is not finite, else
     ``BALANCED``, the delivered torques in ``u`` (peak and Σu² updated, logged if
-    ``record``) and whether a request passed the saturation limit. ``servo``: (9, l) servo
-    flag, servos, slope, full scale, dead-zone units, max torque, quantise flag, the ideal
-    limit and the saturation limit."""
+    ``record``) and whether a request passed the saturation limit. ``acts``: one sample's
+    group; its servos (9, l): servo flag, servos, slope, full scale, dead-zone units, max
+    torque, quantise flag, the ideal limit and the saturation limit."""
+    servo, peak, sumsq, record, u_log, uc_log = acts
     nl = ucmd.shape[0]
     for r in range(nl):
         if not math.isfinite(ucmd[r]):
@@ -172,45 +188,12 @@ def actuate(
 
 
 @jit
-def instant(
-    k: int,
-    x: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: BoolArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    neg_k: FloatArray,
-    x_ref: FloatArray,
-    servo: FloatArray,
-    qm: FloatArray,
-    ucmd: FloatArray,
-    u: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    u_log: FloatArray,
-    uc_log: FloatArray,
-) -> tuple[int, float, bool]:  # pragma: no cover - compiled
-    """One control instant k of one sample with the linear law, in ``simulate``'s order:
-    :func:`fall_rule`, :func:`sense`, u = (−K)·(x̂ − x_ref), :func:`actuate`.
-
-    Returns (status, detail, saturated): ``BALANCED`` and the delivered torques in ``u``
-    (and ``ucmd``, the request), or how the run ended, with its detail; ``u`` is then left
-    as it was.
-    """
-    st, detail = fall_rule(x, cog, fall_angle, check_limits, act, lower, upper)
-    if st != BALANCED:
-        return st, detail, False
-    sense(k, x, act, sens, gyro_link, noise, qm)
-    # as StateFeedback's -K @ (x̂ − x_ref): np.dot is the BLAS call NumPy's @ makes
+def linear_law(
+    qm: FloatArray, neg_k: FloatArray, x_ref: FloatArray, ucmd: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """u = (−K)·(x̂ − x_ref) into ``ucmd``, as StateFeedback's ``-K @ (x̂ − x_ref)``
+    (``np.dot``: the BLAS call NumPy's ``@`` makes)."""
     ucmd[:] = np.dot(neg_k, qm - x_ref)
-    st, over = actuate(k, ucmd, servo, u, peak, sumsq, record, u_log, uc_log)
-    return st, 0.0, over
 
 
 @jit
@@ -221,46 +204,47 @@ def mujoco_instant(
     ctrl: FloatArray,
     x: FloatArray,
     x_log: FloatArray,
-    *rest: Any,
+    views: tuple[Group, Group, Group],
+    law: tuple[FloatArray, FloatArray],
+    work: tuple[FloatArray, FloatArray, FloatArray],
 ) -> tuple[int, float, bool]:  # pragma: no cover - compiled
-    """:func:`instant` on MuJoCo's state: ``x`` ← (``qpos``, ``qvel``) (MuJoCo's own arrays,
-    the first n entries), logged if ``record``; on ``BALANCED`` the torques go to ``ctrl``.
-    ``rest`` are :func:`instant`'s arguments after ``x`` (``cog`` … ``uc_log``)."""
-    record, u = rest[-3], rest[-6]
+    """One control instant k of one sample on MuJoCo's state, in ``simulate``'s order:
+    ``x`` ← (``qpos``, ``qvel``) (MuJoCo's own arrays, the first n entries; logged if
+    ``record``), :func:`fall_rule`, :func:`sense`, :func:`linear_law`, :func:`actuate`.
+    ``views``: the sample's fall, sensing and acts groups; ``law``: −K and x_ref; ``work``:
+    the measurement, the request and the torques.
+
+    Returns (status, detail, saturated): ``BALANCED`` and the delivered torques in ``ctrl``,
+    or how the run ended, with its detail.
+    """
+    fall, sensing, acts = views
+    qm, ucmd, u = work
     n = x.shape[0] // 2
     for j in range(n):
         x[j] = qpos[j]
         x[n + j] = qvel[j]
-    if record:
+    if acts[3]:
         for j in range(2 * n):
             x_log[k, j] = x[j]
-    st, detail, over = instant(k, x, *rest)
+    st, detail = fall_rule(x, fall)
+    if st != BALANCED:
+        return st, detail, False
+    sense(k, x, fall[3], sensing, qm)
+    linear_law(qm, law[0], law[1], ucmd)
+    st, over = actuate(k, ucmd, u, acts)
     if st == BALANCED:
         for r in range(u.shape[0]):
             ctrl[r] = u[r]
-    return st, detail, over
+    return st, 0.0, over
 
 
 @jit
 def plant_step(
-    x: FloatArray,
-    u: FloatArray,
-    tlim: FloatArray,
-    tmat: FloatArray,
-    h: float,
-    k_sub: int,
-    cp: FloatArray,
-    cq: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
-    uc: FloatArray,
-    tau: FloatArray,
-    scratch: FloatArray,
+    x: FloatArray, u: FloatArray, plant: Group, uc: FloatArray, tau: FloatArray, scratch: FloatArray
 ) -> None:  # pragma: no cover - compiled
-    """The plant over one period: the torque clamp, T·u, ``k_sub`` RK4 steps of h."""
+    """The plant over one period: the torque clamp, T·u, ``k_sub`` RK4 steps of h.
+    ``plant``: one sample's group (:func:`sample_views`)."""
+    k_sub, h, cp, cq, inertia, hh, vv, damping, s_inv_t, tmat, tlim = plant
     n = tau.shape[0]
     nl = u.shape[0]
     for r in range(nl):
@@ -274,120 +258,13 @@ def plant_step(
 
 
 @jit
-def finish(
-    st: int,
-    lst: int,
-    u: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    u_log: FloatArray,
-    uc_log: FloatArray,
-) -> None:  # pragma: no cover - compiled
+def finish(st: int, lst: int, u: FloatArray, acts: Group) -> None:  # pragma: no cover
     """A run that ended at instant ``lst`` > 0: that instant has no control action of its
     own (``simulate``): the last one counts again."""  # fmt: skip
+    _, _, sumsq, record, u_log, uc_log = acts
     if st != BALANCED and lst > 0:
         for r in range(u.shape[0]):
             sumsq[r] += u[r] * u[r]
             if record:
                 u_log[lst, r] = u_log[lst - 1, r]
                 uc_log[lst, r] = uc_log[lst - 1, r]
-
-
-@jit
-def run_sample(
-    i: int,
-    x0: FloatArray,
-    n_samples: int,
-    k_sub: int,
-    dt: float,
-    h: float,
-    cp: FloatArray,
-    cq: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
-    tmat: FloatArray,
-    tlim: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: BoolArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    neg_k: FloatArray,
-    x_ref: FloatArray,
-    servo: FloatArray,
-    status: IntArray,
-    last: IntArray,
-    phi_end: FloatArray,
-    saturated: IntArray,
-    x_end: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    x_log: FloatArray,
-    u_log: FloatArray,
-    uc_log: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    """Sample i's closed loop: :func:`instant` at each control instant, then the plant's
-    torque clamp, T·u and ``k_sub`` RK4 steps of ``h``; its results into the out arrays."""
-    n = x0.shape[1] // 2
-    nx = 2 * n
-    nl = tmat.shape[1]
-    x = x0[i].copy()
-    scratch = np.empty(2 * n * n + 22 * n)  # rk4_steps's scratch_size(n)
-    qm = np.empty(nx)
-    ucmd = np.empty(nl)
-    u = np.zeros(nl)
-    uc = np.empty(nl)
-    tau = np.empty(n)
-    st = BALANCED
-    lst = n_samples
-    sat = 0
-    for k in range(n_samples + 1):
-        if record:
-            for j in range(nx):
-                x_log[i, k, j] = x[j]
-        st, detail, over = instant(
-            k, x, cog[i], fall_angle, check_limits, act, lower[i], upper[i], sens[i], gyro_link,
-            noise[i], neg_k[i], x_ref[i], servo[i], qm, ucmd, u, peak[i], sumsq[i], record,
-            u_log[i], uc_log[i],
-        )  # fmt: skip
-        if st != BALANCED:
-            lst = k
-            phi_end[i] = detail
-            break
-        if over:
-            sat += 1
-        if k == n_samples:
-            break
-        plant_step(
-            x, u, tlim[i], tmat, h, k_sub, cp[i], cq[i], inertia[i], hh[i], vv[i], damping[i],
-            s_inv_t, uc, tau, scratch,
-        )  # fmt: skip
-    finish(st, lst, u, sumsq[i], record, u_log[i], uc_log[i])
-    status[i] = st
-    last[i] = lst
-    saturated[i] = sat
-    for j in range(nx):
-        x_end[i, j] = x[j]
-
-
-@jit_parallel
-def closed_loop(x0: FloatArray, *rest: Any) -> None:  # pragma: no cover - compiled
-    """Every sample's closed loop (:func:`run_sample`, whose arguments after ``i`` these are),
-    the samples on Numba's threads."""
-    for i in numba.prange(x0.shape[0]):
-        run_sample(i, x0, *rest)
-
-
-@jit
-def closed_loop_serial(x0: FloatArray, *rest: Any) -> None:  # pragma: no cover - compiled
-    """Every sample's closed loop (:func:`run_sample`), one after the other on this thread."""
-    for i in range(x0.shape[0]):
-        run_sample(i, x0, *rest)

@@ -1,6 +1,8 @@
-"""The compiled kernels of :mod:`bioloid.simulation.batch_robust`: the closed loop of
-:mod:`bioloid.simulation._batch_kernel` with a controller that has a state, per sample:
+"""The compiled sample loop of the batched closed loop (:mod:`bioloid.simulation.batch`,
+:mod:`bioloid.simulation.batch_robust`), under one of three laws, per sample:
 
+* ``LINEAR``: the state feedback of :class:`~bioloid.control.controllers.StateFeedback`
+  (:func:`~bioloid.simulation._batch_kernel.linear_law`);
 * ``ROBUST``: :meth:`bioloid.control.robust.RobustBalance.compute`: the Kalman filter,
   the integrators, the DLQR or the MPC of :class:`~bioloid.control.mpc.ConstrainedLQR`
   (its QP by :func:`bioloid.control.qp.solve_qp`, warm-started from the sample's last
@@ -9,8 +11,17 @@
 * ``EXCITATION``: the PD tracking of a reference of the hanging experiment
   (``studies.hangtest.ExcitationController``), logging the measured angles.
 
-Compiled on first use and cached on disk; see :mod:`bioloid.simulation._batch_kernel`
-for the cache's caveat.
+The controller's arrays travel as two groups (tuples, one row a sample):
+
+* ``ctrl``: flags (kalman, integral, mpc, compensate), vecs (q* padded to 2n, u*,
+  dx_fixed, u_max, τ_dz, ε; LINEAR: x_ref in row 0), mats (A, B, C, L of the filter, B in
+  the first l columns), the gain (ROBUST: K; LINEAR: −K), the actuated joints' indices,
+  ts, the excitation's reference (samples, k, l) and its log of the angles (samples, k, n);
+* ``mpc``: :func:`mpc_law`'s arrays, then the solves and fallbacks counted, max_iter and
+  the QP's refresh.
+
+The other groups are :mod:`bioloid.simulation._batch_kernel`'s. Compiled on first use and
+cached on disk; see there for the cache's caveat.
 """
 
 from __future__ import annotations
@@ -23,43 +34,36 @@ from numpy.typing import NDArray
 
 from bioloid.control.qp import OPTIMAL, solve_qp
 from bioloid.dynamics.compiled import jit, jit_parallel
-from bioloid.simulation._batch_kernel import BALANCED, actuate, fall_rule, finish, plant_step, sense
+from bioloid.simulation._batch_kernel import (
+    BALANCED,
+    Group,
+    actuate,
+    fall_rule,
+    finish,
+    linear_law,
+    plant_step,
+    sample_views,
+    sense,
+)
 from bioloid.units import FloatArray
 
 IntArray = NDArray[np.int64]
 
 #: The laws of :func:`run_sample`.
-ROBUST, EXCITATION = 1, 2
+LINEAR, ROBUST, EXCITATION = 0, 1, 2
 
 
 @jit
-def mpc_law(
-    x0: FloatArray,
-    cl_in: FloatArray,
-    cl_st: FloatArray,
-    lims: FloatArray,
-    f: FloatArray,
-    sphi: FloatArray,
-    g_slack: FloatArray,
-    n_open: int,
-    rows: FloatArray,
-    lbz: FloatArray,
-    ubz: FloatArray,
-    j0: FloatArray,
-    ufall: FloatArray,
-    jm: FloatArray,
-    rr: FloatArray,
-    active: IntArray,
-    info: IntArray,
-    counts: IntArray,
-    max_iter: int,
-    refresh: int,
-    out: FloatArray,
-) -> None:  # pragma: no cover - compiled
+def mpc_law(x0: FloatArray, mpc: Group, out: FloatArray) -> None:  # pragma: no cover - compiled
     """``ConstrainedLQR.__call__``: the DLQR's path where it keeps the limits, else the
-    QP's first input (the clipped DLQR if it fails) into ``out``. ``lims``: the input
-    path's bounds (row 0, 1: ulo, uhi) and the states' (row 2, 3: xlo, xhi), zero-padded;
-    ``ufall``: the fallback's clip (row 0, 1); ``counts``: solves and fallbacks."""  # fmt: skip
+    QP's first input (the clipped DLQR if it fails) into ``out``. ``mpc``: one sample's
+    rows of the group: the DLQR's predicted inputs and states, the limits (row 0, 1: the
+    input path's ulo, uhi; row 2, 3: the states' xlo, xhi; zero-padded), F, Sφ, the slacks'
+    price, the rows' open sides, the QP's A, lbz, ubz, J₀, the fallback's clip (row 0, 1),
+    the QP's workspace (J, R, active set, info), the counts (solves, fallbacks), max_iter
+    and refresh."""  # fmt: skip
+    (cl_in, cl_st, lims, f, sphi, g_slack, n_open, rows, lbz, ubz, j0, ufall, jm, rr, active,
+     info, counts, max_iter, refresh) = mpc  # fmt: skip
     nu = out.shape[0]
     u_path = np.dot(cl_in, x0)
     x_path = np.dot(cl_st, x0)
@@ -111,84 +115,121 @@ def mpc_law(
 
 
 @jit
+def mpc_views(i: int, mpc: Group) -> Group:  # pragma: no cover - compiled
+    """Sample i's rows of the ``mpc`` group."""
+    (cl_in, cl_st, lims, f, sphi, g_slack, n_open, rows, lbz, ubz, j0, ufall, jm, rr, active,
+     info, counts, max_iter, refresh) = mpc  # fmt: skip
+    return (
+        cl_in[i], cl_st[i], lims[i], f[i], sphi[i], g_slack[i], n_open, rows[i], lbz[i],
+        ubz[i], j0[i], ufall[i], jm[i], rr[i], active[i], info[i], counts[i], max_iter, refresh,
+    )  # fmt: skip
+
+
+@jit
+def robust_law(
+    k: int,
+    qm: FloatArray,
+    ucmd: FloatArray,
+    i: int,
+    ctrl: Group,
+    mpc_i: Group,
+    state: Group,
+) -> None:  # pragma: no cover - compiled
+    """``RobustBalance.compute`` at instant k on the measurement ``qm`` into ``ucmd``;
+    ``state``: the filter's estimate, the integrators, the last input and work arrays
+    (:func:`run_sample` allocates them, B of the filter with them)."""
+    flags, vecs, mats, kgain, act_idx, ts, _, _ = ctrl
+    kx, xi, u_prev, dx, err, mv, errv, b_m = state
+    fl, vc, kg = flags[i], vecs[i], kgain[i]
+    nx = qm.shape[0]
+    nl = ucmd.shape[0]
+    for j in range(nx):
+        dx[j] = qm[j] - vc[0, j]
+    if fl[0] != 0:  # the Kalman filter (reset on the first sample)
+        if k == 0:
+            for j in range(nx):
+                kx[j] = dx[j]
+        else:
+            pa = np.dot(mats[i, 0], kx)
+            pb = np.dot(b_m, u_prev)
+            for j in range(nx):
+                kx[j] = pa[j] + pb[j]
+        cx = np.dot(mats[i, 2], kx)
+        for j in range(nx):
+            err[j] = dx[j] - cx[j]
+        corr = np.dot(mats[i, 3], err[:nx].copy())
+        for j in range(nx):
+            kx[j] = kx[j] + corr[j]
+            dx[j] = kx[j]
+    for j in range(nx):
+        errv[j] = dx[j] - vc[2, j]
+    if fl[1] != 0:  # integrators
+        for r in range(nl):
+            errv[nx + r] = xi[r]
+    if fl[2] != 0 and fl[1] == 0:
+        mpc_law(errv, mpc_i, mv)
+        for r in range(nl):
+            ucmd[r] = vc[1, r] + mv[r]
+    else:
+        kv = np.dot(kg, errv)
+        for r in range(nl):
+            ucmd[r] = vc[1, r] - kv[r]
+    for r in range(nl):
+        raw = ucmd[r]
+        um = vc[3, r]
+        uu = min(max(raw, -um), um)
+        if fl[1] != 0 and abs(raw) < um:  # conditional integration
+            xi[r] = xi[r] + ts * dx[act_idx[r]]
+        elif fl[1] != 0:
+            xi[r] = xi[r] + 0.0
+        u_prev[r] = uu - vc[1, r]
+        if fl[3] != 0:
+            uu = uu + vc[4, r] * min(max(uu / vc[5, 0], -1.0), 1.0)
+        ucmd[r] = uu
+
+
+@jit
+def excitation_law(
+    k: int, qm: FloatArray, ucmd: FloatArray, i: int, ctrl: Group
+) -> None:  # pragma: no cover - compiled
+    """The PD towards the reference at instant k, clipped, into ``ucmd``; the measured
+    angles logged."""
+    _, vecs, _, _, act_idx, _, ref, qm_log = ctrl
+    n = qm.shape[0] // 2
+    kp, kd, lim = vecs[i, 0, 0], vecs[i, 0, 1], vecs[i, 0, 2]
+    for r in range(ucmd.shape[0]):
+        j = act_idx[r]
+        ucmd[r] = min(max(kp * (ref[i, k, r] - qm[j]) - kd * qm[n + j], -lim), lim)
+    for j in range(n):
+        qm_log[i, k, j] = qm[j]
+
+
+@jit
 def run_sample(
     i: int,
     law: int,
     x0: FloatArray,
-    n_samples: int,
-    k_sub: int,
-    dt: float,
-    h: float,
-    cp: FloatArray,
-    cq: FloatArray,
-    inertia: FloatArray,
-    hh: FloatArray,
-    vv: FloatArray,
-    damping: FloatArray,
-    s_inv_t: FloatArray,
-    tmat: FloatArray,
-    tlim: FloatArray,
-    cog: FloatArray,
-    fall_angle: float,
-    check_limits: bool,
-    act: Any,
-    lower: FloatArray,
-    upper: FloatArray,
-    sens: FloatArray,
-    gyro_link: int,
-    noise: FloatArray,
-    flags: IntArray,
-    vecs: FloatArray,
-    mats: FloatArray,
-    kgain: FloatArray,
-    act_idx: IntArray,
-    ts: float,
-    cl_in: FloatArray,
-    cl_st: FloatArray,
-    lims: FloatArray,
-    f: FloatArray,
-    sphi: FloatArray,
-    g_slack: FloatArray,
-    n_open: int,
-    rows: FloatArray,
-    lbz: FloatArray,
-    ubz: FloatArray,
-    j0: FloatArray,
-    ufall: FloatArray,
-    jm: FloatArray,
-    rr: FloatArray,
-    active: IntArray,
-    info: IntArray,
-    counts: IntArray,
-    max_iter: int,
-    refresh: int,
-    ref: FloatArray,
-    qm_log: FloatArray,
-    servo: FloatArray,
-    status: IntArray,
-    last: IntArray,
-    phi_end: FloatArray,
-    saturated: IntArray,
-    x_end: FloatArray,
-    peak: FloatArray,
-    sumsq: FloatArray,
-    record: bool,
-    x_log: FloatArray,
-    u_log: FloatArray,
-    uc_log: FloatArray,
+    plant: Group,
+    fall: Group,
+    sensing: Group,
+    ctrl: Group,
+    mpc: Group,
+    acts: Group,
+    outs: Group,
 ) -> None:  # pragma: no cover - compiled
-    """Sample i's closed loop under ``law``, the outputs as ``_batch_kernel.run_sample``'s.
-
-    ROBUST: ``flags`` (kalman, integral, mpc, compensate); ``vecs`` rows: q* − padded to
-    2n (0), u* (1), dx_fixed (2), u_max (3), τ_dz (4), ε (5, entry 0); ``mats``: A, B, C,
-    L of the filter (2n × 2n, B in the first l columns); ``kgain``: K (l × 2n, or × 3n
-    with the integrators); the MPC's arrays as :func:`mpc_law`'s (one sample's rows).
-    EXCITATION: ``ref`` (samples, l), ``vecs`` row 0: kp, kd, the torque limit;
-    ``qm_log`` (samples, n): the measured angles at each instant.
-    """  # fmt: skip
+    """Sample i's closed loop under ``law``: at each control instant the fall rule, the
+    sensors, the law, the actuators, then the plant's torque clamp, T·u and ``k_sub`` RK4
+    steps of ``h``; its results into ``outs`` (status, last instant, the fall's detail,
+    saturated instants, the final state, the state's log). Compiled for each law on its
+    own (``law`` a literal: the other laws' code is left out)."""
+    numba.literally(law)
+    n_samples = plant[0]
+    plant_i, fall_i, sense_i, acts_i = sample_views(i, plant, fall, sensing, acts)
+    status, last, phi_end, saturated, x_end, x_log = outs
+    record = acts[3]
     n = x0.shape[1] // 2
     nx = 2 * n
-    nl = tmat.shape[1]
+    nl = plant[11].shape[1]
     x = x0[i].copy()
     scratch = np.empty(2 * n * n + 22 * n)  # rk4_steps's scratch_size(n)
     qm = np.empty(nx)
@@ -196,19 +237,14 @@ def run_sample(
     u = np.zeros(nl)
     uc = np.empty(nl)
     tau = np.empty(n)
-    # the controller's state: the filter's estimate, the integrators, the last input
-    kx = np.zeros(nx)
-    xi = np.zeros(nl)
-    u_prev = np.zeros(nl)
-    dx = np.empty(nx)
-    err = np.empty(nx + nl)
-    mv = np.empty(nl)
-    fl = flags[i]
-    vc = vecs[i]
-    a_m, b_m, c_m, l_m = mats[i, 0], mats[i, 1, :, :nl].copy(), mats[i, 2], mats[i, 3]
-    kg = kgain[i]
-    n_err = kg.shape[1]
-    errv = np.empty(n_err)
+    # ROBUST's state: the filter's estimate, the integrators, the last input, work arrays
+    mats, kg = ctrl[2], ctrl[3][i]
+    state = (
+        np.zeros(nx), np.zeros(nl), np.zeros(nl), np.empty(nx), np.empty(nx + nl),
+        np.empty(nl), np.empty(kg.shape[1]), mats[i, 1, :, :nl].copy(),
+    )  # fmt: skip
+    mpc_i = mpc_views(i, mpc)
+    x_ref = ctrl[1][i, 0, :nx]
     st = BALANCED
     lst = n_samples
     sat = 0
@@ -216,86 +252,19 @@ def run_sample(
         if record:
             for j in range(nx):
                 x_log[i, k, j] = x[j]
-        st, detail = fall_rule(x, cog[i], fall_angle, check_limits, act, lower[i], upper[i])
+        st, detail = fall_rule(x, fall_i)
         if st != BALANCED:
             lst = k
             phi_end[i] = detail
             break
-        sense(k, x, act, sens[i], gyro_link, noise[i], qm)
-        if law == 2:  # EXCITATION: PD towards the reference, clipped; log the angles
-            kp, kd, lim = vc[0, 0], vc[0, 1], vc[0, 2]
-            for r in range(nl):
-                j = act_idx[r]
-                ucmd[r] = min(max(kp * (ref[i, k, r] - qm[j]) - kd * qm[n + j], -lim), lim)
-            for j in range(n):
-                qm_log[i, k, j] = qm[j]
-        else:  # ROBUST: RobustBalance.compute
-            for j in range(nx):
-                dx[j] = qm[j] - vc[0, j]
-            if fl[0] != 0:  # the Kalman filter (reset on the first sample)
-                if k == 0:
-                    for j in range(nx):
-                        kx[j] = dx[j]
-                else:
-                    pa = np.dot(a_m, kx)
-                    pb = np.dot(b_m, u_prev)
-                    for j in range(nx):
-                        kx[j] = pa[j] + pb[j]
-                cx = np.dot(c_m, kx)
-                for j in range(nx):
-                    err[j] = dx[j] - cx[j]
-                corr = np.dot(l_m, err[:nx].copy())
-                for j in range(nx):
-                    kx[j] = kx[j] + corr[j]
-                    dx[j] = kx[j]
-            for j in range(nx):
-                errv[j] = dx[j] - vc[2, j]
-            if fl[1] != 0:  # integrators
-                for r in range(nl):
-                    errv[nx + r] = xi[r]
-            if fl[2] != 0 and fl[1] == 0:
-                mpc_law(
-                    errv,
-                    cl_in[i],
-                    cl_st[i],
-                    lims[i],
-                    f[i],
-                    sphi[i],
-                    g_slack[i],
-                    n_open,
-                    rows[i],
-                    lbz[i],
-                    ubz[i],
-                    j0[i],
-                    ufall[i],
-                    jm[i],
-                    rr[i],
-                    active[i],
-                    info[i],
-                    counts[i],
-                    max_iter,
-                    refresh,
-                    mv,
-                )
-                for r in range(nl):
-                    ucmd[r] = vc[1, r] + mv[r]
-            else:
-                kv = np.dot(kg, errv)
-                for r in range(nl):
-                    ucmd[r] = vc[1, r] - kv[r]
-            for r in range(nl):
-                raw = ucmd[r]
-                um = vc[3, r]
-                uu = min(max(raw, -um), um)
-                if fl[1] != 0 and abs(raw) < um:  # conditional integration
-                    xi[r] = xi[r] + ts * dx[act_idx[r]]
-                elif fl[1] != 0:
-                    xi[r] = xi[r] + 0.0
-                u_prev[r] = uu - vc[1, r]
-                if fl[3] != 0:
-                    uu = uu + vc[4, r] * min(max(uu / vc[5, 0], -1.0), 1.0)
-                ucmd[r] = uu
-        st, over = actuate(k, ucmd, servo[i], u, peak[i], sumsq[i], record, u_log[i], uc_log[i])
+        sense(k, x, fall_i[3], sense_i, qm)
+        if law == LINEAR:
+            linear_law(qm, kg, x_ref, ucmd)
+        elif law == EXCITATION:
+            excitation_law(k, qm, ucmd, i, ctrl)
+        else:
+            robust_law(k, qm, ucmd, i, ctrl, mpc_i, state)
+        st, over = actuate(k, ucmd, u, acts_i)
         if st != BALANCED:
             lst = k
             break
@@ -303,11 +272,8 @@ def run_sample(
             sat += 1
         if k == n_samples:
             break
-        plant_step(
-            x, u, tlim[i], tmat, h, k_sub, cp[i], cq[i], inertia[i], hh[i], vv[i], damping[i],
-            s_inv_t, uc, tau, scratch,
-        )  # fmt: skip
-    finish(st, lst, u, sumsq[i], record, u_log[i], uc_log[i])
+        plant_step(x, u, plant_i, uc, tau, scratch)
+    finish(st, lst, u, acts_i)
     status[i] = st
     last[i] = lst
     saturated[i] = sat
@@ -315,15 +281,40 @@ def run_sample(
         x_end[i, j] = x[j]
 
 
-@jit_parallel
-def closed_loop(law: int, x0: FloatArray, *rest: Any) -> None:  # pragma: no cover - compiled
-    """Every sample's closed loop (:func:`run_sample`), the samples on Numba's threads."""
-    for i in numba.prange(x0.shape[0]):
-        run_sample(i, law, x0, *rest)
+# the groups' lengths: plant, fall, sensing, ctrl, mpc, acts, outs
+_SIZES = (12, 6, 3, 8, 19, 6, 6)
+_ENDS = tuple(sum(_SIZES[: k + 1]) for k in range(len(_SIZES)))
+P0, P1, P2, P3, P4, P5, P6 = _ENDS
 
 
-@jit
-def closed_loop_serial(law: int, x0: FloatArray, *rest: Any) -> None:  # pragma: no cover
-    """Every sample's closed loop (:func:`run_sample`), one after the other."""
-    for i in range(x0.shape[0]):
-        run_sample(i, law, x0, *rest)
+def _loops(law: int) -> tuple[Any, Any]:
+    """Every sample's closed loop under ``law`` (:func:`run_sample`): on Numba's threads,
+    and one sample after the other on this thread. Their arguments: ``x0`` and
+    :func:`run_sample`'s groups after it, one after the other (a parallel loop takes no
+    tuple of arrays); ``law`` a constant of each (compiled, and cached, for it alone)."""
+
+    def parallel(x0: FloatArray, *flat: Any) -> None:  # pragma: no cover - compiled
+        for i in numba.prange(x0.shape[0]):
+            run_sample(
+                i, law, x0, flat[:P0], flat[P0:P1], flat[P1:P2], flat[P2:P3], flat[P3:P4],
+                flat[P4:P5], flat[P5:P6],
+            )  # fmt: skip
+
+    def serial(x0: FloatArray, *flat: Any) -> None:  # pragma: no cover - compiled
+        for i in range(x0.shape[0]):
+            run_sample(
+                i, law, x0, flat[:P0], flat[P0:P1], flat[P1:P2], flat[P2:P3], flat[P3:P4],
+                flat[P4:P5], flat[P5:P6],
+            )  # fmt: skip
+
+    for fn, kind in ((parallel, "parallel"), (serial, "serial")):
+        fn.__name__ = fn.__qualname__ = f"closed_loop_{kind}_{law}"  # its own cache entry
+    return jit_parallel(parallel), jit(serial)
+
+
+# the groups' lengths: plant, fall, sensing, ctrl, mpc, acts, outs
+_SIZES = (12, 6, 3, 8, 19, 6, 6)
+P0, P1, P2, P3, P4, P5, P6 = (sum(_SIZES[: k + 1]) for k in range(len(_SIZES)))
+
+#: The closed loops of each law: (on threads, on this thread), as :func:`_loops`.
+LOOPS = {law: _loops(law) for law in (LINEAR, ROBUST, EXCITATION)}

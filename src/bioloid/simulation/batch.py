@@ -36,11 +36,13 @@ from numpy.typing import ArrayLike
 from bioloid.control.controllers import StateFeedback
 from bioloid.errors import InputError
 from bioloid.simulation import _batch_kernel as _k
-from bioloid.simulation._batch_arrays import _each, loop_arrays, run_kernel
+from bioloid.simulation._batch_arrays import LoopArrays, _each, law_arrays, loop_arrays, run_law
+from bioloid.simulation._robust_kernel import LINEAR
 from bioloid.simulation.loop import Outcome, SimResult
 from bioloid.simulation.plants import MujocoPlant, PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.task import FALL_ANGLE
+from bioloid.units import FloatArray
 
 
 @dataclass(frozen=True)
@@ -142,24 +144,30 @@ def simulate_batch(
     if neg_k.shape[1:] != (nl, 2 * n):
         raise InputError(f"controller gain must be {nl} × {2 * n}, got {neg_k.shape[1:]}")
     x_ref = np.stack([c.x_ref for c in ctrls]).astype(float)
-    args = (*lp.plant_args(), neg_k, x_ref, lp.servo, *lp.out_args())
     if lp.mujoco:
-        wall = _run_mujoco(plants, args)  # type: ignore[arg-type]
+        wall = _run_mujoco(plants, lp, neg_k, x_ref)  # type: ignore[arg-type]
     else:
-        wall = run_kernel(_k.closed_loop, _k.closed_loop_serial, args, threads)
+        arrays = law_arrays(len(plants), nl, 2 * n)
+        arrays["kgain"] = neg_k
+        arrays["vecs"][:, 0] = x_ref
+        wall = run_law(LINEAR, lp, arrays, threads)
     return lp.result(ctrls, wall, threads)
 
 
-def _run_mujoco(plants: Sequence[MujocoPlant], args: tuple[Any, ...]) -> float:
+def _run_mujoco(
+    plants: Sequence[MujocoPlant], lp: LoopArrays, neg_k: FloatArray, x_ref: FloatArray
+) -> float:
     """Each sample's loop with MuJoCo stepping the plant and the control instants compiled
-    (:func:`_batch_kernel.instant`): no per-step allocation, the model, data and arrays
-    looked up once, the state copied into a preallocated array; returns the wall time."""
+    (:func:`_batch_kernel.mujoco_instant`): no per-step allocation, the model, data and
+    arrays looked up once, the state copied into a preallocated array; returns the wall
+    time."""
     import mujoco
 
-    (x0, n_samples, k_sub, _dt, _h, *_, cog, fall_angle, check, act, lower, upper, sens,
-     gyro_link, noise, neg_k, x_ref, servo, status, last, phi_end, saturated, x_end, peak,
-     sumsq, record, x_log, u_log, uc_log) = args  # fmt: skip
-    instant, balanced, step = _k.mujoco_instant, _k.BALANCED, mujoco.mj_step
+    x0, plant_g, fall, sensing = lp.plant_args()
+    acts, outs = lp.out_args()
+    n_samples, k_sub = plant_g[0], plant_g[1]
+    status, last, phi_end, saturated, x_end, x_log = outs
+    instant, balanced, step, views = _k.mujoco_instant, _k.BALANCED, mujoco.mj_step, _k.sample_views
     n = x0.shape[1] // 2
     nl = neg_k.shape[1]
     t0 = time.perf_counter()
@@ -168,17 +176,13 @@ def _run_mujoco(plants: Sequence[MujocoPlant], args: tuple[Any, ...]) -> float:
         model, data = plant.model, plant.data
         qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
         x = np.empty(2 * n)
-        qm, ucmd, u = np.empty(2 * n), np.empty(nl), np.zeros(nl)
-        cog_i, lo_i, up_i, sens_i, noise_i = cog[i], lower[i], upper[i], sens[i], noise[i]
-        k_i, ref_i, servo_i, peak_i, sq_i = neg_k[i], x_ref[i], servo[i], peak[i], sumsq[i]
-        ul_i, ucl_i, xl_i = u_log[i], uc_log[i], x_log[i]
+        work = (np.empty(2 * n), np.empty(nl), np.zeros(nl))
+        u = work[2]
+        _, fall_i, sense_i, acts_i = views(i, plant_g, fall, sensing, acts)
+        sample, law, xl_i = (fall_i, sense_i, acts_i), (neg_k[i], x_ref[i]), x_log[i]
         st, lst, sat = balanced, n_samples, 0
         for k in range(n_samples + 1):
-            st, detail, over = instant(
-                k, qpos, qvel, ctrl, x, xl_i, cog_i, fall_angle, check, act, lo_i, up_i,
-                sens_i, gyro_link, noise_i, k_i, ref_i, servo_i, qm, ucmd, u, peak_i, sq_i,
-                record, ul_i, ucl_i,
-            )  # fmt: skip
+            st, detail, over = instant(k, qpos, qvel, ctrl, x, xl_i, sample, law, work)
             if st != balanced:
                 lst = k
                 phi_end[i] = detail
@@ -187,10 +191,7 @@ def _run_mujoco(plants: Sequence[MujocoPlant], args: tuple[Any, ...]) -> float:
             if k == n_samples:
                 break
             step(model, data, k_sub)
-        if st != balanced and lst > 0:  # as run_sample: the last instant has no action
-            sq_i += u * u
-            if record:
-                ul_i[lst], ucl_i[lst] = ul_i[lst - 1], ucl_i[lst - 1]
+        _k.finish(st, lst, u, acts_i)  # as run_sample: the last instant has no action
         status[i], last[i], saturated[i] = st, lst, sat
         x_end[i] = x
     return time.perf_counter() - t0

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from bioloid.control.robust import RobustBalance
 from bioloid.errors import InputError
 from bioloid.simulation import _robust_kernel as _rk
-from bioloid.simulation._batch_arrays import LoopArrays, loop_arrays, run_kernel
+from bioloid.simulation._batch_arrays import LoopArrays, law_arrays, loop_arrays, run_law
 from bioloid.simulation.batch import BatchResult
 from bioloid.simulation.plants import PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
@@ -51,12 +51,13 @@ def _robust_arrays(ctrls: Sequence[RobustBalance], n: int, nl: int) -> dict[str,
             raise InputError("every controller of a batch must have the same structure "
                              "(integral action, MPC)")  # fmt: skip
     nb = len(laws)
+    out = law_arrays(nb, nl, max(nx, nl))
     flags = np.array(
         [[w["kalman"], w["integral"], w["mpc"] is not None, w["compensate"]] for w in laws],
         dtype=np.int64,
     )
     width = max(nx, nl)
-    vecs = np.zeros((nb, 6, width))
+    vecs = out["vecs"]
     mats = np.zeros((nb, 4, nx, nx))
     for k, w in enumerate(laws):
         vecs[k] = _pad(
@@ -67,24 +68,12 @@ def _robust_arrays(ctrls: Sequence[RobustBalance], n: int, nl: int) -> dict[str,
         mats[k, 0], mats[k, 2], mats[k, 3] = w["A"], w["C"], w["L"]
         mats[k, 1, :, :nl] = w["B"]
     kgain = np.ascontiguousarray(np.stack([w["K"] for w in laws]), dtype=float)
-    out: dict[str, Any] = {
-        "flags": flags,
-        "vecs": vecs,
-        "mats": mats,
-        "kgain": kgain,
-        "act_idx": np.asarray(first["act"], dtype=np.int64),
-        "ts": float(first["ts"]),
-    }
-    mpcs = [w["mpc"].law_arrays() for w in laws] if first["mpc"] is not None else None
-    if mpcs is None:
-        one, two, three, four = np.zeros((nb, 1)), np.zeros((nb, 1, 1)), np.zeros((nb, 4, 1)), 1
-        out.update(
-            cl_in=two, cl_st=two, lims=three, f=two, sphi=two, g_slack=one, n_open=0,
-            rows=two, lbz=one, ubz=one, j0=two, ufall=np.zeros((nb, 2, nl)), jm=two, rr=two,
-            active=np.zeros((nb, 1), dtype=np.int64), info=np.zeros((nb, 4), dtype=np.int64),
-            max_iter=four, refresh=0,
-        )  # fmt: skip
-    else:
+    out.update(
+        flags=flags, vecs=vecs, mats=mats, kgain=kgain,
+        act_idx=np.asarray(first["act"], dtype=np.int64), ts=float(first["ts"]),
+    )  # fmt: skip
+    if first["mpc"] is not None:
+        mpcs = [w["mpc"].law_arrays() for w in laws]
         nz = mpcs[0]["H"].shape[0]
         out.update(
             cl_in=np.stack([m["cl_inputs"] for m in mpcs]),
@@ -116,27 +105,11 @@ def _robust_arrays(ctrls: Sequence[RobustBalance], n: int, nl: int) -> dict[str,
     return out
 
 
-_LAW_KEYS = (
-    "flags", "vecs", "mats", "kgain", "act_idx", "ts", "cl_in", "cl_st", "lims", "f",
-    "sphi", "g_slack", "n_open", "rows", "lbz", "ubz", "j0", "ufall", "jm", "rr", "active",
-    "info",
-)  # fmt: skip
-
-
 def _run(
     law: int, lp: LoopArrays, arrays: dict[str, Any], threads: int | None
 ) -> tuple[float, Any]:
     """Call the kernel; returns its wall time and the per-sample (solves, fallbacks)."""
-    nb = len(lp.plants)
-    counts = np.zeros((nb, 2), dtype=np.int64)
-    ref = arrays.get("ref", np.zeros((nb, 1, 1)))
-    qm_log = arrays.get("qm_log", np.zeros((nb, 1, 1)))
-    args = (
-        law, *lp.plant_args(), *(arrays[k] for k in _LAW_KEYS), counts, arrays["max_iter"],
-        arrays["refresh"], ref, qm_log, lp.servo, *lp.out_args(),
-    )  # fmt: skip
-    wall = run_kernel(_rk.closed_loop, _rk.closed_loop_serial, args, threads)
-    return wall, counts
+    return run_law(law, lp, arrays, threads), arrays["counts"]
 
 
 def _check_planar(plants: Sequence[Any]) -> None:
@@ -267,7 +240,7 @@ def simulate_batch_excitation(
             f"reference must be ({lp.n_samples + 1}, {lp.nl}): one row per control instant, "
             f"got {ref.shape}"
         )
-    arrays = _robust_arrays_none(nb, lp.nl)
+    arrays = law_arrays(nb, lp.nl, max(3, lp.nl))
     arrays["vecs"][:, 0, :3] = (kp, kd, torque_limit)
     arrays["act_idx"] = np.flatnonzero([j.actuated for j in plants[0].robot.joints]).astype(
         np.int64
@@ -277,21 +250,3 @@ def simulate_batch_excitation(
     wall, _ = _run(_rk.EXCITATION, lp, arrays, 1)
     res = lp.result([track] * nb, wall, 1)
     return ExcitationBatch(result=res, q=arrays["qm_log"], u=lp.outputs["uc_log"])
-
-
-def _robust_arrays_none(nb: int, nl: int) -> dict[str, Any]:
-    """Placeholder controller arrays for a law that uses none of them."""
-    two = np.zeros((nb, 1, 1))
-    return {
-        "flags": np.zeros((nb, 4), dtype=np.int64),
-        "vecs": np.zeros((nb, 6, max(3, nl))),
-        "mats": np.zeros((nb, 4, 1, 1)),
-        "kgain": two,
-        "act_idx": np.zeros(nl, dtype=np.int64),
-        "ts": 0.0,
-        "cl_in": two, "cl_st": two, "lims": np.zeros((nb, 4, 1)), "f": two, "sphi": two,
-        "g_slack": np.zeros((nb, 1)), "n_open": 0, "rows": two, "lbz": np.zeros((nb, 1)),
-        "ubz": np.zeros((nb, 1)), "j0": two, "ufall": np.zeros((nb, 2, nl)), "jm": two,
-        "rr": two, "active": np.zeros((nb, 1), dtype=np.int64),
-        "info": np.zeros((nb, 4), dtype=np.int64), "max_iter": 1, "refresh": 0,
-    }  # fmt: skip
