@@ -218,3 +218,22 @@ def test_montecarlo_batched_hook_gives_the_same_draws() -> None:
         assert dataclasses.replace(y, peak_torque=x.peak_torque) == x
         assert_allclose(y.peak_torque, x.peak_torque, rtol=1e-12, atol=1e-12)
     assert 0 < a.summary["dlqr"].successes < cfg.samples
+
+
+def test_basin_sweep_batched_is_each_point_run_alone() -> None:
+    """``basin_sweeps`` runs a batchable controller's leans as one batch per worker
+    (``run_batched`` with the sweep's own draws): each point's outcome is ``run_sample``'s."""
+    from bioloid.studies.basin import basin_sweeps
+    from bioloid.studies.draws import nominal_draw
+    from bioloid.studies.montecarlo import run_sample
+
+    leans = [-0.6, -0.1, 0.0, 0.15, 0.6]
+    got = basin_sweeps(("robust",), leans, duration=1.0, deadzone=0.02, workers=1)["robust"]
+    cfg = MonteCarloConfig(samples=1, duration=1.0, spread=0.0)
+    robot = load_chain_robot("gymnast")
+    want = [
+        run_sample("robust", cfg, k, None, robot, nominal_draw(robot, k, v, 0.02)).success
+        for k, v in enumerate(leans)
+    ]
+    assert got.success.tolist() == want
+    assert True in want and False in want

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bioloid.errors import InputError
 from bioloid.robots import load_chain_robot
+from bioloid.studies.batched import batchable
 from bioloid.studies.draws import MonteCarloConfig, nominal_draw
 from bioloid.studies.engine import Engine, check_engine, map_jobs
 from bioloid.studies.montecarlo import run_sample
@@ -71,6 +72,27 @@ def basin_radius(leans: ArrayLike, success: ArrayLike) -> float:
     return float(ok.max()) if ok.size else 0.0
 
 
+def _sweep_job(
+    controller: str,
+    config: MonteCarloConfig,
+    ks: tuple[int, ...],
+    leans: tuple[float, ...],
+    deadzone: float,
+    options: dict[str, Any] | None,
+) -> list[bool]:
+    """Points ``ks`` (at ``leans``) of a sweep: in one compiled batch for a controller the
+    compiled loop runs (:func:`~bioloid.studies.batched.run_batched`: the same rollouts),
+    else one by one (:func:`_basin_point`)."""
+    if batchable((controller,), config):
+        from bioloid.studies.batched import run_batched
+
+        robot = load_chain_robot(config.robot)
+        draws = [nominal_draw(robot, k, v, deadzone) for k, v in zip(ks, leans, strict=True)]
+        return [r.success for r in run_batched(controller, config, ks, options, robot, draws)]
+    pairs = zip(ks, leans, strict=True)
+    return [_basin_point(controller, config, k, v, deadzone, options) for k, v in pairs]
+
+
 def _basin_point(
     controller: str,
     config: MonteCarloConfig,
@@ -119,12 +141,19 @@ def basin_sweeps(
         gyro=gyro,
     )
     opts = options or {}
-    jobs = [
-        (c, cfg, k, float(lean), deadzone, opts.get(c))
-        for c in controllers
-        for k, lean in enumerate(lv)
-    ]
-    ok = np.array(map_jobs(_basin_point, jobs, min(workers, len(jobs)), engine, client), dtype=bool)
+    # a controller the compiled loop runs: its sweep in one batch per worker, else a job
+    # per point
+    fast = set(batchable(tuple(controllers), cfg))
+    parts = max(1, min(workers, lv.size))
+    jobs: list[tuple[Any, ...]] = []
+    for c in controllers:
+        ks = tuple(range(lv.size))
+        split = [ks[p::parts] for p in range(parts)] if c in fast else [(k,) for k in ks]
+        jobs += [(c, cfg, part, tuple(lv[list(part)]), deadzone, opts.get(c)) for part in split]
+    done = map_jobs(_sweep_job, jobs, min(workers, len(jobs)), engine, client)
+    ok = np.zeros(len(controllers) * lv.size, dtype=bool)
+    for job, got in zip(jobs, done, strict=True):
+        ok[list(controllers).index(job[0]) * lv.size + np.asarray(job[2], dtype=int)] = got
     out = {}
     for j, c in enumerate(controllers):
         s = ok[j * lv.size : (j + 1) * lv.size]

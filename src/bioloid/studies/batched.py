@@ -63,76 +63,45 @@ def run_batched(
     indices: tuple[int, ...],
     options: dict[str, Any] | None,
     robot: ChainRobot,
+    draws: list[SampleDraw] | None = None,
 ) -> list[SampleResult]:
-    """The samples ``indices`` of ``controller`` in one compiled batch, on this thread."""
+    """The samples ``indices`` of ``controller`` in one compiled batch, on this thread:
+    each with its draw (``draws``, default :func:`~bioloid.studies.draws.draw_sample`'s),
+    seed ``config.seed + index`` and, for ``identified``, its own hanging experiment."""
     if config.gyro_resolution is not None:  # as build_sample does
         robot = dataclasses.replace(robot, gyro_resolution=config.gyro_resolution)
-    draws = [draw_sample(config, i, robot.n) for i in indices]
+    if draws is None:
+        draws = [draw_sample(config, i, robot.n) for i in indices]
     reals = [perturbed_robot(robot, d) for d in draws]
-    if controller in STATEFUL:
-        return _run_stateful(controller, config, indices, options, robot, draws, reals)
-    ctrl = make_controller(controller, robot, ts=config.ts, **(options or {}))
-    if not isinstance(ctrl, StateFeedback):  # pragma: no cover - BATCHED is state feedback
-        raise InputError(f"controller {controller!r} is not linear state feedback")
     pairs = list(zip(reals, draws, strict=True))
-    res = simulate_batch(
-        [PlanarPlant(r, com="real", friction=True, h=config.plant_step) for r in reals],
-        ctrl,
-        duration=config.duration,
-        q0=np.stack([start_state(r, d) for r, d in pairs]),
-        sensors=SensorConfig(
-            encoder=config.encoders,
-            gyro=config.gyro,
-            encoder_resolution=config.encoder_resolution,
-        ),
-        actuators=[ServoActuator(r, deadzone=d.deadzone) for r, d in pairs],
-        seeds=[config.seed + i for i in indices],
-        threads=1,
-    )
-    return [
-        SampleResult.of(i, controller, o, d)
-        for i, d, o in zip(indices, draws, res.outcomes, strict=True)
-    ]
-
-
-def _sensors(config: MonteCarloConfig) -> SensorConfig:
-    return SensorConfig(
+    plants = [PlanarPlant(r, com="real", friction=True, h=config.plant_step) for r in reals]
+    acts = [ServoActuator(r, deadzone=d.deadzone) for r, d in pairs]
+    sensors = SensorConfig(
         encoder=config.encoders, gyro=config.gyro, encoder_resolution=config.encoder_resolution
     )
-
-
-def _run_stateful(
-    controller: str,
-    config: MonteCarloConfig,
-    indices: tuple[int, ...],
-    options: dict[str, Any] | None,
-    robot: ChainRobot,
-    draws: list[SampleDraw],
-    reals: list[ChainRobot],
-) -> list[SampleResult]:
-    """``robust`` or ``identified`` on the draws: each its own controller (``identified``:
-    designed on its draw's hanging experiment, run batched, and its identification), then
-    one batch of the closed loops."""
-    plants = [PlanarPlant(r, com="real", friction=True, h=config.plant_step) for r in reals]
-    acts = [ServoActuator(r, deadzone=d.deadzone) for r, d in zip(reals, draws, strict=True)]
-    sensors = _sensors(config)
-    opts = dict(options or {})
-    if controller_spec(controller).needs_identification:
-        found = hanging_batch(plants, acts, sensors, [config.seed + i + 7919 for i in indices],
-                              ts=config.ts)  # fmt: skip
-        ctrls = [make_controller(controller, robot, ts=config.ts, **{**f, **opts}) for f in found]
-    else:
-        ctrls = [make_controller(controller, robot, ts=config.ts, **opts) for _ in indices]
-    res = simulate_batch_robust(
-        plants,
-        ctrls,  # type: ignore[arg-type]
+    run = dict(
         duration=config.duration,
-        q0=np.stack([start_state(r, d) for r, d in zip(reals, draws, strict=True)]),
+        q0=np.stack([start_state(r, d) for r, d in pairs]),
         sensors=sensors,
         actuators=acts,
         seeds=[config.seed + i for i in indices],
         threads=1,
     )
+    opts = dict(options or {})
+    if controller not in STATEFUL:
+        ctrl = make_controller(controller, robot, ts=config.ts, **opts)
+        if not isinstance(ctrl, StateFeedback):  # pragma: no cover - BATCHED is state feedback
+            raise InputError(f"controller {controller!r} is not linear state feedback")
+        res = simulate_batch(plants, ctrl, **run)  # type: ignore[arg-type]
+    else:
+        found = [opts] * len(plants)
+        if controller_spec(controller).needs_identification:
+            seeds = [config.seed + i + 7919 for i in indices]
+            found = [
+                {**f, **opts} for f in hanging_batch(plants, acts, sensors, seeds, ts=config.ts)
+            ]
+        ctrls = [make_controller(controller, robot, ts=config.ts, **f) for f in found]
+        res = simulate_batch_robust(plants, ctrls, **run)  # type: ignore[arg-type]
     return [
         SampleResult.of(i, controller, o, d)
         for i, d, o in zip(indices, draws, res.outcomes, strict=True)
