@@ -4,6 +4,7 @@ excitation, against today's per-sample ``simulate`` and ``run_montecarlo``."""
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 import pytest
@@ -38,6 +39,18 @@ def _batch(setups: list[SampleSetup], duration: float):  # type: ignore[no-untyp
     )
 
 
+def _hanging(setups: list[SampleSetup]) -> list[dict[str, Any]]:
+    """The batched hanging experiment of each draw, and its estimate (the identified
+    controller's options), as the batched Monte Carlo runs it."""
+    return hanging_batch(
+        [s.plant for s in setups],  # type: ignore[misc]
+        [s.actuator for s in setups],
+        setups[0].sensors,
+        [s.seed + 7919 for s in setups],
+        ts=CONFIG.ts,
+    )
+
+
 @pytest.mark.parametrize("name", ["identified", "robust"])
 def test_each_draw_is_simulate_to_the_bit(name: str) -> None:
     # draw 2 has the MPC solve its QP on most samples (hundreds of solves in 3 s)
@@ -58,13 +71,7 @@ def test_each_draw_is_simulate_to_the_bit(name: str) -> None:
 
 def test_the_hanging_experiment_batched_logs_what_simulate_logs() -> None:
     setups = [build_sample("dlqr", CONFIG, i) for i in range(3)]
-    found = hanging_batch(
-        [s.plant for s in setups],  # type: ignore[misc]
-        [s.actuator for s in setups],
-        setups[0].sensors,
-        [s.seed + 7919 for s in setups],
-        ts=CONFIG.ts,
-    )
+    found = _hanging(setups)
     for s, f in zip(setups, found, strict=True):
         rec = run_hanging_experiment(
             s.plant, sensors=s.sensors, actuator=s.actuator, seed=s.seed + 7919
@@ -87,13 +94,7 @@ def test_montecarlo_batched_is_per_sample_on_50_draws() -> None:
     got = run_montecarlo(names, CONFIG, batched=True, workers=2)
     assert got.meta["batched"] == list(names)
     setups = [build_sample("robust", CONFIG, i) for i in range(CONFIG.samples)]
-    found = hanging_batch(
-        [s.plant for s in setups],  # type: ignore[misc]
-        [s.actuator for s in setups],
-        setups[0].sensors,
-        [s.seed + 7919 for s in setups],
-        ts=CONFIG.ts,
-    )
+    found = _hanging(setups)
     nominal = load_chain_robot(CONFIG.robot)
     want = {
         "robust": [s.simulate(CONFIG.duration).outcome for s in setups],

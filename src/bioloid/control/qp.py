@@ -22,6 +22,7 @@ take the same decisions to the bit.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -124,19 +125,11 @@ def _add(jm: FloatArray, rr: FloatArray, d: FloatArray, q: int) -> None:  # prag
 
 
 @jit
-def _drop(
-    jm: FloatArray,
-    rr: FloatArray,
-    active: NDArray[np.int64],
-    u: FloatArray,
-    k: int,
-    q: int,
-    bvec: FloatArray,
-    is_active: NDArray[np.bool_],
-    info: NDArray[np.int64],
-) -> int:  # pragma: no cover - compiled
+def _drop(k: int, q: int, ws: tuple[Any, ...]) -> int:  # pragma: no cover - compiled
     """Remove the k-th of the q active constraints (its bound, multiplier and flag with it;
-    ``info[1]`` counts it); rotations restore R's triangle. Returns q − 1."""
+    ``info[1]`` counts it); rotations restore R's triangle. Returns q − 1. ``ws``: the
+    workspace J, R, the active set, its multipliers u, its bounds, the flags, ``info``."""
+    jm, rr, active, u, bvec, is_active, info = ws
     is_active[active[k]] = False
     info[1] += 1
     for i in range(k, q - 1):
@@ -173,6 +166,37 @@ def _back_solve(
         for j in range(i + 1, q):
             acc -= rr[i, j] * out[j]
         out[i] = acc / rr[i, i]
+
+
+@jit
+def _tail_product(
+    jm: FloatArray, d: FloatArray, q: int, out: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """out ← J[:, q:]·d[q:], each entry summed over j = q, q + 1, … in turn; four rows at
+    a time (four independent sums: the same additions, in the same order, overlapped)."""
+    n = jm.shape[0]
+    i = 0
+    while i + 4 <= n:
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for j in range(q, n):
+            dj = d[j]
+            a0 += jm[i, j] * dj
+            a1 += jm[i + 1, j] * dj
+            a2 += jm[i + 2, j] * dj
+            a3 += jm[i + 3, j] * dj
+        out[i] = a0
+        out[i + 1] = a1
+        out[i + 2] = a2
+        out[i + 3] = a3
+        i += 4
+    for r in range(i, n):
+        acc = 0.0
+        for j in range(q, n):
+            acc += jm[r, j] * d[j]
+        out[r] = acc
 
 
 @jit
@@ -216,17 +240,13 @@ def _subproblem(
 
 @jit
 def _most_violated(
-    z: FloatArray,
-    az: FloatArray,
-    lba: FloatArray,
-    uba: FloatArray,
-    lbz: FloatArray,
-    ubz: FloatArray,
-    is_active: NDArray[np.bool_],
+    z: FloatArray, az: FloatArray, sides: tuple[FloatArray, ...], is_active: NDArray[np.bool_]
 ) -> tuple[int, float]:  # pragma: no cover - compiled
     """The inactive constraint with the most negative slack nᶜ·z − bᶜ (the first of equals,
     in :func:`solve_qp`'s numbering) that counts as violated, and its slack; (−1, 0) if none.
-    ``az`` = A·z; the four kinds of side are scanned in turn, in the numbering's order."""
+    ``az`` = A·z, ``sides`` = (lba, uba, lbz, ubz); the four kinds of side are scanned in
+    turn, in the numbering's order."""
+    lba, uba, lbz, ubz = sides
     m = az.shape[0]
     n = z.shape[0]
     p = -1
@@ -256,37 +276,6 @@ def _most_violated(
                 worst = s
                 p = c
     return p, worst
-
-
-@jit
-def _tail_product(
-    jm: FloatArray, d: FloatArray, q: int, out: FloatArray
-) -> None:  # pragma: no cover - compiled
-    """out ← J[:, q:]·d[q:], each entry summed over j = q, q + 1, … in turn; four rows at
-    a time (four independent sums: the same additions, in the same order, overlapped)."""
-    n = jm.shape[0]
-    i = 0
-    while i + 4 <= n:
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        a3 = 0.0
-        for j in range(q, n):
-            dj = d[j]
-            a0 += jm[i, j] * dj
-            a1 += jm[i + 1, j] * dj
-            a2 += jm[i + 2, j] * dj
-            a3 += jm[i + 3, j] * dj
-        out[i] = a0
-        out[i + 1] = a1
-        out[i + 2] = a2
-        out[i + 3] = a3
-        i += 4
-    for r in range(i, n):
-        acc = 0.0
-        for j in range(q, n):
-            acc += jm[r, j] * d[j]
-        out[r] = acc
 
 
 @jit
@@ -335,6 +324,8 @@ def solve_qp(
     jg = np.empty(n)
     bvec = np.empty(n)
     step = np.empty(n)
+    ws = (jm, rr, active, u, bvec, is_active, info)
+    sides = (lba, uba, lbz, ubz)
     q = info[2]
     info[3] += 1
     if q == 0 or info[3] > refresh:
@@ -372,10 +363,10 @@ def solve_qp(
         if k < 0:
             z[:] = jm @ y  # the minimum (only the last set's: u does not need it)
             break
-        q = _drop(jm, rr, active, u, k, q, bvec, is_active, info)
+        q = _drop(k, q, ws)
     for _ in range(max_iter):
         az = rows @ z
-        p, worst = _most_violated(z, az, lba, uba, lbz, ubz, is_active)
+        p, worst = _most_violated(z, az, sides, is_active)
         if p < 0:
             info[2] = q
             return 0  # OPTIMAL
@@ -415,7 +406,7 @@ def solve_qp(
                 info[0] += 1
                 break
             # drop the k-th active constraint (its multiplier reached 0), then go on with p
-            q = _drop(jm, rr, active, u, k, q, bvec, is_active, info)
+            q = _drop(k, q, ws)
             acc = 0.0
             if p < 2 * m:
                 r_p = p if p < m else p - m

@@ -69,7 +69,7 @@ class ChainCoefficients:
     @property
     def n(self) -> int:
         """Number of joints."""
-        return int(self.s_inv_t.shape[0])
+        return len(self.s_inv_t)
 
     @property
     def batch(self) -> int:

@@ -222,7 +222,7 @@ def run_sample(
     steps of ``h``; its results into ``outs`` (status, last instant, the fall's detail,
     saturated instants, the final state, the state's log). Compiled for each law on its
     own (``law`` a literal: the other laws' code is left out)."""
-    numba.literally(law)
+    numba.literally(law)  # type: ignore[attr-defined]
     n_samples = plant[0]
     plant_i, fall_i, sense_i, acts_i = sample_views(i, plant, fall, sensing, acts)
     status, last, phi_end, saturated, x_end, x_log = outs

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from bioloid.control.controllers import StateFeedback
+from bioloid.control.robust import RobustBalance
 from bioloid.errors import InputError
 from bioloid.simulation import _batch_kernel as _k
 from bioloid.simulation._batch_arrays import LoopArrays, _each, law_arrays, loop_arrays, run_law
@@ -81,7 +82,7 @@ def max_threads() -> int:
 
 def simulate_batch(
     plants: Sequence[PlanarPlant | MujocoPlant],
-    controllers: StateFeedback | Sequence[StateFeedback],
+    controllers: StateFeedback | Sequence[StateFeedback] | Sequence[RobustBalance],
     *,
     duration: float,
     q0: ArrayLike,
@@ -128,17 +129,24 @@ def simulate_batch(
     BatchResult
     """
     ctrls = _each(controllers, len(plants), "controllers") if plants else []
+    stateful = bool(ctrls) and type(ctrls[0]) is RobustBalance
     for c in ctrls:
-        if not isinstance(c, StateFeedback):
+        if (type(c) is not RobustBalance) if stateful else not isinstance(c, StateFeedback):
             raise InputError(
-                "the batched loop runs linear state feedback (StateFeedback: lqr, dlqr), got "
-                f"{type(c).__name__}"
+                "the batched loop runs linear state feedback (StateFeedback: lqr, dlqr) or "
+                f"RobustBalance (robust, identified), all of one kind, got {type(c).__name__}"
             )
+    if stateful and not all(isinstance(p, PlanarPlant) for p in plants):
+        raise InputError("the batched loop with a stateful controller runs PlanarPlants")
     lp = loop_arrays(
         plants, ctrls, duration=duration, q0=q0, qd0=qd0, sensors=sensors,
         actuators=actuators, seeds=seeds, fall_angle=fall_angle, check_limits=check_limits,
         record=record, threads=threads,
     )  # fmt: skip
+    if stateful:  # batch_robust imports this module
+        from bioloid.simulation.batch_robust import run_robust
+
+        return run_robust(lp, ctrls, threads)
     nl, n = lp.nl, lp.n
     neg_k = np.ascontiguousarray(np.stack([-c.K for c in ctrls]), dtype=float)
     if neg_k.shape[1:] != (nl, 2 * n):

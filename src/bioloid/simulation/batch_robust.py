@@ -25,7 +25,7 @@ from bioloid.control.robust import RobustBalance
 from bioloid.errors import InputError
 from bioloid.simulation import _robust_kernel as _rk
 from bioloid.simulation._batch_arrays import LoopArrays, law_arrays, loop_arrays, run_law
-from bioloid.simulation.batch import BatchResult
+from bioloid.simulation.batch import BatchResult, simulate_batch
 from bioloid.simulation.plants import PlanarPlant
 from bioloid.simulation.sensors import SensorConfig
 from bioloid.simulation.task import FALL_ANGLE
@@ -122,23 +122,11 @@ def _check_planar(plants: Sequence[Any]) -> None:
 
 
 def simulate_batch_robust(
-    plants: Sequence[PlanarPlant],
-    controllers: Sequence[RobustBalance],
-    *,
-    duration: float,
-    q0: ArrayLike,
-    qd0: ArrayLike | None = None,
-    sensors: SensorConfig | None = None,
-    actuators: Any = None,
-    seeds: int | Sequence[int] = 0,
-    fall_angle: float = FALL_ANGLE,
-    check_limits: bool = True,
-    record: bool = False,
-    threads: int | None = None,
+    plants: Sequence[PlanarPlant], controllers: Sequence[RobustBalance], **options: Any
 ) -> BatchResult:
-    """:func:`~bioloid.simulation.batch.simulate_batch` with one
-    :class:`~bioloid.control.robust.RobustBalance` per sample (each its own design, as the
-    ``identified`` controller of each Monte Carlo draw), on planar plants.
+    """:func:`~bioloid.simulation.batch.simulate_batch` (``options``: its keyword arguments)
+    with one :class:`~bioloid.control.robust.RobustBalance` per sample (each its own design,
+    as the ``identified`` controller of each Monte Carlo draw), on planar plants.
 
     ``meta["qp_solves"]``, ``meta["qp_fallbacks"]``: per sample, the MPC's QPs and its
     failed ones (``ConstrainedLQR.solves``, ``fallbacks``).
@@ -158,11 +146,11 @@ def simulate_batch_robust(
     _check_planar(plants)
     if len(ctrls) != len(plants):
         raise InputError(f"give one controller per plant ({len(plants)}), got {len(ctrls)}")
-    lp = loop_arrays(
-        plants, ctrls, duration=duration, q0=q0, qd0=qd0, sensors=sensors,
-        actuators=actuators, seeds=seeds, fall_angle=fall_angle, check_limits=check_limits,
-        record=record, threads=threads,
-    )  # fmt: skip
+    return simulate_batch(plants, ctrls, **options)
+
+
+def run_robust(lp: LoopArrays, ctrls: Sequence[RobustBalance], threads: int | None) -> BatchResult:
+    """The batch of :func:`simulate_batch_robust` on its arrays ``lp``."""
     arrays = _robust_arrays(ctrls, lp.n, lp.nl)
     wall, counts = _run(_rk.ROBUST, lp, arrays, threads)
     res = lp.result(ctrls, wall, threads)
