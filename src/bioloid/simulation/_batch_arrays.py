@@ -145,11 +145,12 @@ class LoopArrays:
         steps = int(np.minimum(last, n_samples).sum()) * self.k_sub
         outcomes = []
         results = []
+        cogs = _coms(self.cog_chains, o["x_end"][:, : self.n])
         for i in range(len(self.plants)):
             out = _outcome(
                 int(o["status"][i]), int(last[i]), float(o["phi_end"][i]), o["x_end"][i],
                 n_samples, dt, o["peak"][i], o["sumsq"][i], int(o["saturated"][i]),
-                controllers[i], self.cog_chains[i], self.robots[i], self.fall_angle,
+                controllers[i], cogs[i], self.robots[i], self.fall_angle,
             )  # fmt: skip
             outcomes.append(out)
             if self.record:
@@ -385,6 +386,24 @@ def loop_arrays(
     )  # fmt: skip
 
 
+def _coms(chains: Sequence[PlanarChain], q: FloatArray) -> FloatArray:
+    """Each chain's CoG (:meth:`PlanarChain.com`) at its row of ``q`` (N, n), as one
+    array expression: :meth:`~PlanarChain.com`'s operations, row by row the same
+    (``tests/simulation/test_batch.py`` compares every outcome's final CoG angle)."""
+    length, along, across, mass = (
+        np.stack([getattr(c.params, f) for c in chains])
+        for f in ("length", "com_along", "com_across", "mass")
+    )
+    th = np.cumsum(q, axis=-1)
+    cos, sin = np.cos(th), np.sin(th)
+    seg = length[:, None, :] * np.stack([cos, sin], axis=-1).swapaxes(-1, -2)
+    pts = np.cumsum(seg, axis=-1)
+    zero = np.zeros((*pts.shape[:-1], 1))
+    joints = np.concatenate([zero, pts], axis=-1).swapaxes(-1, -2)[..., :-1, :]
+    pos = joints + np.stack([along * cos - across * sin, along * sin + across * cos], axis=-1)
+    return np.asarray(np.einsum("...ik,...i->...k", pos, mass) / mass.sum(axis=-1)[:, None])
+
+
 def _outcome(
     status: int,
     last: int,
@@ -396,11 +415,12 @@ def _outcome(
     sumsq: FloatArray,
     saturated: int,
     controller: Any,
-    cog_chain: PlanarChain,
+    cog_end: FloatArray,
     robot: Any,
     fall_angle: float,
 ) -> Outcome:
-    """One sample's :class:`Outcome`, worded as ``simulate`` words it."""
+    """One sample's :class:`Outcome`, worded as ``simulate`` words it (``cog_end``: the
+    fall rule's chain's CoG at the end, :func:`_coms`)."""
     n = robot.n
     t = last * dt
     q_end = x_end[:n]
@@ -425,7 +445,8 @@ def _outcome(
         reason = f"balanced for {n_samples * dt:g} s"
     finite = bool(np.all(np.isfinite(q_end)))
     err = float(np.linalg.norm(q_end - controller.q_ref)) if finite else math.inf
-    cog_end = cog_chain.com(q_end) if finite else np.array([np.nan, np.nan])
+    if not finite:
+        cog_end = np.array([np.nan, np.nan])
     return Outcome(
         balanced=status == _k.BALANCED,
         fell_at=None if status == _k.BALANCED else t,

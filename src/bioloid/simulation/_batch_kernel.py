@@ -189,11 +189,13 @@ def actuate(
 
 @jit
 def linear_law(
-    qm: FloatArray, neg_k: FloatArray, x_ref: FloatArray, ucmd: FloatArray
+    qm: FloatArray, neg_k: FloatArray, x_ref: FloatArray, ucmd: FloatArray, diff: FloatArray
 ) -> None:  # pragma: no cover - compiled
     """u = (−K)·(x̂ − x_ref) into ``ucmd``, as StateFeedback's ``-K @ (x̂ − x_ref)``
-    (``np.dot``: the BLAS call NumPy's ``@`` makes)."""
-    ucmd[:] = np.dot(neg_k, qm - x_ref)
+    (``np.dot``: the BLAS call NumPy's ``@`` makes), x̂ − x_ref in ``diff``."""
+    for j in range(qm.shape[0]):
+        diff[j] = qm[j] - x_ref[j]
+    np.dot(neg_k, diff, ucmd)
 
 
 @jit
@@ -206,19 +208,19 @@ def mujoco_instant(
     x_log: FloatArray,
     views: tuple[Group, Group, Group],
     law: tuple[FloatArray, FloatArray],
-    work: tuple[FloatArray, FloatArray, FloatArray],
+    work: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
 ) -> tuple[int, float, bool]:  # pragma: no cover - compiled
     """One control instant k of one sample on MuJoCo's state, in ``simulate``'s order:
     ``x`` ← (``qpos``, ``qvel``) (MuJoCo's own arrays, the first n entries; logged if
     ``record``), :func:`fall_rule`, :func:`sense`, :func:`linear_law`, :func:`actuate`.
     ``views``: the sample's fall, sensing and acts groups; ``law``: −K and x_ref; ``work``:
-    the measurement, the request and the torques.
+    the measurement, the request, the torques and x̂ − x_ref.
 
     Returns (status, detail, saturated): ``BALANCED`` and the delivered torques in ``ctrl``,
     or how the run ended, with its detail.
     """
     fall, sensing, acts = views
-    qm, ucmd, u = work
+    qm, ucmd, u, diff = work
     n = x.shape[0] // 2
     for j in range(n):
         x[j] = qpos[j]
@@ -230,7 +232,7 @@ def mujoco_instant(
     if st != BALANCED:
         return st, detail, False
     sense(k, x, fall[3], sensing, qm)
-    linear_law(qm, law[0], law[1], ucmd)
+    linear_law(qm, law[0], law[1], ucmd, diff)
     st, over = actuate(k, ucmd, u, acts)
     if st == BALANCED:
         for r in range(u.shape[0]):

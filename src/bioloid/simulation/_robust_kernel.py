@@ -259,7 +259,7 @@ def run_sample(
             break
         sense(k, x, fall_i[3], sense_i, qm)
         if law == LINEAR:
-            linear_law(qm, kg, x_ref, ucmd)
+            linear_law(qm, kg, x_ref, ucmd, state[3])  # state[3]: a work array of 2n
         elif law == EXCITATION:
             excitation_law(k, qm, ucmd, i, ctrl)
         else:

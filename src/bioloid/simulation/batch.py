@@ -184,7 +184,7 @@ def _run_mujoco(
         model, data = plant.model, plant.data
         qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
         x = np.empty(2 * n)
-        work = (np.empty(2 * n), np.empty(nl), np.zeros(nl))
+        work = (np.empty(2 * n), np.empty(nl), np.zeros(nl), np.empty(2 * n))
         u = work[2]
         _, fall_i, sense_i, acts_i = views(i, plant_g, fall, sensing, acts)
         sample, law, xl_i = (fall_i, sense_i, acts_i), (neg_k[i], x_ref[i]), x_log[i]
