@@ -254,11 +254,12 @@ def identify_chain(
     a_s = a / scale
 
     def impulses(dz: FloatArray) -> FloatArray:
-        tau = np.zeros((tt.size, n))
-        tau[:, active] = delivered_torque(uu, dz)
-        cum = np.zeros((tt.size + 1, n))
-        cum[1:] = np.cumsum(tau * ts, axis=0)
-        return np.asarray((cum[ends] - cum[starts]).T.reshape(-1))
+        # the actuated joints' impulses (a passive joint's is zero)
+        cum = np.zeros((tt.size + 1, n_act))
+        cum[1:] = np.cumsum(delivered_torque(uu, dz) * ts, axis=0)
+        out = np.zeros((n, starts.size))
+        out[active] = (cum[ends] - cum[starts]).T
+        return out.reshape(-1)
 
     def solve(dz: FloatArray) -> tuple[FloatArray, float]:
         b = impulses(dz)
