@@ -30,6 +30,8 @@ from typing import Any
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import overload
 from numpy.typing import NDArray
 
 from bioloid.control.qp import OPTIMAL, solve_qp
@@ -127,13 +129,7 @@ def mpc_views(i: int, mpc: Group) -> Group:  # pragma: no cover - compiled
 
 @jit
 def robust_law(
-    k: int,
-    qm: FloatArray,
-    ucmd: FloatArray,
-    i: int,
-    ctrl: Group,
-    mpc_i: Group,
-    state: Group,
+    k: int, qm: FloatArray, ucmd: FloatArray, i: int, ctrl: Group, mpc_i: Group, state: Group
 ) -> None:  # pragma: no cover - compiled
     """``RobustBalance.compute`` at instant k on the measurement ``qm`` into ``ucmd``;
     ``state``: the filter's estimate, the integrators, the last input and work arrays
@@ -205,6 +201,46 @@ def excitation_law(
 
 
 @jit
+def linear_step(
+    k: int, qm: FloatArray, ucmd: FloatArray, i: int, ctrl: Group, mpc_i: Group, state: Group
+) -> None:  # pragma: no cover - compiled
+    """:func:`~bioloid.simulation._batch_kernel.linear_law` of sample i: −K in the gain's
+    row, x_ref in the vectors' first, ``state[3]`` a work array of 2n."""
+    linear_law(qm, ctrl[3][i], ctrl[1][i, 0, : qm.shape[0]], ucmd, state[3])
+
+
+@jit
+def excitation_step(
+    k: int, qm: FloatArray, ucmd: FloatArray, i: int, ctrl: Group, mpc_i: Group, state: Group
+) -> None:  # pragma: no cover - compiled
+    """:func:`excitation_law` with :func:`control_law`'s arguments."""
+    excitation_law(k, qm, ucmd, i, ctrl)
+
+
+_STEPS = {LINEAR: linear_step, ROBUST: robust_law, EXCITATION: excitation_step}
+
+
+def control_law(law: int, *args: Any) -> None:
+    """The request of ``law`` (``LINEAR``, ``ROBUST``, ``EXCITATION``) into ``ucmd``;
+    ``args``: k, qm, ucmd, i, ctrl, mpc_i, state (:func:`robust_law`'s). In compiled code
+    ``law`` must be a constant: only its own law is compiled (the overload below)."""
+    _STEPS[law](*args)
+
+
+@overload(control_law, prefer_literal=True)
+def _control_law(law: Any, *args: Any) -> Any:
+    value = law.literal_value if isinstance(law, types.IntegerLiteral) else None
+    if value not in _STEPS:
+        return None  # no such law, or not a constant: a typing error
+    step = _STEPS[value]
+
+    def impl(law: Any, *args: Any) -> Any:  # pragma: no cover - compiled
+        step(*args)
+
+    return impl
+
+
+@jit
 def run_sample(
     i: int,
     law: int,
@@ -221,8 +257,7 @@ def run_sample(
     sensors, the law, the actuators, then the plant's torque clamp, T·u and ``k_sub`` RK4
     steps of ``h``; its results into ``outs`` (status, last instant, the fall's detail,
     saturated instants, the final state, the state's log). Compiled for each law on its
-    own (``law`` a literal: the other laws' code is left out)."""
-    numba.literally(law)  # type: ignore[attr-defined]
+    own (``law`` a literal: :func:`control_law` compiles that law alone)."""
     n_samples = plant[0]
     plant_i, fall_i, sense_i, acts_i = sample_views(i, plant, fall, sensing, acts)
     status, last, phi_end, saturated, x_end, x_log = outs
@@ -244,7 +279,6 @@ def run_sample(
         np.empty(nl), np.empty(kg.shape[1]), mats[i, 1, :, :nl].copy(),
     )  # fmt: skip
     mpc_i = mpc_views(i, mpc)
-    x_ref = ctrl[1][i, 0, :nx]
     st = BALANCED
     lst = n_samples
     sat = 0
@@ -258,12 +292,7 @@ def run_sample(
             phi_end[i] = detail
             break
         sense(k, x, fall_i[3], sense_i, qm)
-        if law == LINEAR:
-            linear_law(qm, kg, x_ref, ucmd, state[3])  # state[3]: a work array of 2n
-        elif law == EXCITATION:
-            excitation_law(k, qm, ucmd, i, ctrl)
-        else:
-            robust_law(k, qm, ucmd, i, ctrl, mpc_i, state)
+        control_law(law, k, qm, ucmd, i, ctrl, mpc_i, state)
         st, over = actuate(k, ucmd, u, acts_i)
         if st != BALANCED:
             lst = k
