@@ -104,7 +104,8 @@ def simulate_batch(
         friction and torque limit; all with the same step ``h``). They are read, not stepped.
     controllers
         A :class:`~bioloid.control.controllers.StateFeedback` for all samples or one per
-        sample (the same ``ts``).
+        sample (the same ``ts``); or one :class:`~bioloid.control.robust.RobustBalance` per
+        sample, on planar plants (:func:`~bioloid.simulation.batch_robust.simulate_batch_robust`).
     duration
         Simulated time (s).
     q0, qd0
@@ -144,9 +145,9 @@ def simulate_batch(
         record=record, threads=threads,
     )  # fmt: skip
     if stateful:  # batch_robust imports this module
-        from bioloid.simulation.batch_robust import run_robust
+        from bioloid.simulation.batch_robust import _run_robust
 
-        return run_robust(lp, ctrls, threads)
+        return _run_robust(lp, ctrls, threads)
     nl, n = lp.nl, lp.n
     neg_k = np.ascontiguousarray(np.stack([-c.K for c in ctrls]), dtype=float)
     if neg_k.shape[1:] != (nl, 2 * n):

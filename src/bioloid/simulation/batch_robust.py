@@ -149,7 +149,7 @@ def simulate_batch_robust(
     return simulate_batch(plants, ctrls, **options)
 
 
-def run_robust(lp: LoopArrays, ctrls: Sequence[RobustBalance], threads: int | None) -> BatchResult:
+def _run_robust(lp: LoopArrays, ctrls: Sequence[RobustBalance], threads: int | None) -> BatchResult:
     """The batch of :func:`simulate_batch_robust` on its arrays ``lp``."""
     arrays = _robust_arrays(ctrls, lp.n, lp.nl)
     wall, counts = _run(_rk.ROBUST, lp, arrays, threads)
