@@ -39,6 +39,10 @@ def _each(value: Any, n: int, name: str) -> list[Any]:
     return [value] * n
 
 
+def _cog_view(plant: Any) -> ChainView:
+    return "real" if plant.com == "real" else "controller"
+
+
 def _servo_rows(actuator: Any, nl: int, robot_limit: FloatArray) -> FloatArray:
     """The kernel's (9, l) actuator description of one sample."""
     rows = np.zeros((9, nl))
@@ -72,8 +76,8 @@ def _servo_rows(actuator: Any, nl: int, robot_limit: FloatArray) -> FloatArray:
 class LoopArrays:
     """What a batch's compiled loop reads and writes, besides the controller's arrays: the
     plants' coefficients, starts, fall rule, sensors, servos and noise, and the outputs
-    (built by :func:`loop_arrays`; the kernels' argument order is :meth:`plant_args`, the
-    controller's arrays, :meth:`out_args`)."""
+    (built by :func:`loop_arrays`; the kernels' argument order is the law, :meth:`plant_args`,
+    the controller's groups, :meth:`out_args`)."""
 
     plants: Sequence[Any]
     robots: list[Any]
@@ -109,21 +113,25 @@ class LoopArrays:
         return self.k_sub * self.h
 
     def plant_args(self) -> tuple[Any, ...]:
-        """The kernels' leading arguments: start, steps, plant, fall rule, sensors, noise."""
+        """The kernels' leading arguments: the starts, and the plant, fall and sensing
+        groups (:mod:`bioloid.simulation._batch_kernel`)."""
         c = self.coef
         return (
-            self.x0, self.n_samples, self.k_sub, self.dt, self.h,
-            c.P, c.Q, c.inertia, c.h, c.v, c.friction, c.s_inv_t,
-            self.tmat, self.tlim, self.cog, float(self.fall_angle), bool(self.check_limits),
-            self.act, self.lower, self.upper, self.sens, int(self.gyro_link), self.noise,
+            self.x0,
+            (self.n_samples, self.k_sub, self.h, c.P, c.Q, c.inertia, c.h, c.v, c.friction,
+             c.s_inv_t, self.tmat, self.tlim),
+            (self.cog, float(self.fall_angle), bool(self.check_limits), self.act, self.lower,
+             self.upper),
+            (self.sens, int(self.gyro_link), self.noise),
         )  # fmt: skip
 
     def out_args(self) -> tuple[Any, ...]:
-        """The kernels' trailing arguments: what each sample ends with, and the logs."""
+        """The kernels' trailing arguments: the acts group (the servos, the torques' peaks,
+        Σu² and logs) and what each sample ends with, with the state's log."""
         o = self.outputs
         return (
-            o["status"], o["last"], o["phi_end"], o["saturated"], o["x_end"], o["peak"],
-            o["sumsq"], bool(self.record), o["x_log"], o["u_log"], o["uc_log"],
+            (self.servo, o["peak"], o["sumsq"], bool(self.record), o["u_log"], o["uc_log"]),
+            (o["status"], o["last"], o["phi_end"], o["saturated"], o["x_end"], o["x_log"]),
         )  # fmt: skip
 
     def result(self, controllers: Sequence[Any], wall: float, threads: int | None) -> BatchResult:
@@ -137,11 +145,12 @@ class LoopArrays:
         steps = int(np.minimum(last, n_samples).sum()) * self.k_sub
         outcomes = []
         results = []
+        cogs = _coms(self.cog_chains, o["x_end"][:, : self.n])
         for i in range(len(self.plants)):
             out = _outcome(
                 int(o["status"][i]), int(last[i]), float(o["phi_end"][i]), o["x_end"][i],
                 n_samples, dt, o["peak"][i], o["sumsq"][i], int(o["saturated"][i]),
-                controllers[i], self.cog_chains[i], self.robots[i], self.fall_angle,
+                controllers[i], cogs[i], self.robots[i], self.fall_angle,
             )  # fmt: skip
             outcomes.append(out)
             if self.record:
@@ -170,6 +179,45 @@ class LoopArrays:
                 "plant_h": self.h,
             },
         )
+
+
+#: The controller's arrays of :mod:`bioloid.simulation._robust_kernel`'s ``ctrl`` and
+#: ``mpc`` groups, in their order (``counts`` is the kernel's output).
+CTRL_KEYS = ("flags", "vecs", "mats", "kgain", "act_idx", "ts", "ref", "qm_log")
+MPC_KEYS = (
+    "cl_in", "cl_st", "lims", "f", "sphi", "g_slack", "n_open", "rows", "lbz", "ubz", "j0",
+    "ufall", "jm", "rr", "active", "info", "counts", "max_iter", "refresh",
+)  # fmt: skip
+
+
+def law_arrays(nb: int, nl: int, width: int) -> dict[str, Any]:
+    """The controller's arrays of a batch of ``nb`` samples, ``nl`` inputs, the vectors
+    ``width`` long, zero (and one-entry placeholders for the MPC's: the law fills in those
+    it uses)."""
+    two = np.zeros((nb, 1, 1))
+    one = np.zeros((nb, 1))
+    return {
+        "flags": np.zeros((nb, 4), dtype=np.int64), "vecs": np.zeros((nb, 6, width)),
+        "mats": np.zeros((nb, 4, 1, 1)), "kgain": two, "act_idx": np.zeros(nl, dtype=np.int64),
+        "ts": 0.0, "ref": np.zeros((nb, 1, 1)), "qm_log": np.zeros((nb, 1, 1)),
+        "cl_in": two, "cl_st": two, "lims": np.zeros((nb, 4, 1)), "f": two, "sphi": two,
+        "g_slack": one, "n_open": 0, "rows": two, "lbz": one, "ubz": one, "j0": two,
+        "ufall": np.zeros((nb, 2, nl)), "jm": two, "rr": two,
+        "active": np.zeros((nb, 1), dtype=np.int64), "info": np.zeros((nb, 4), dtype=np.int64),
+        "counts": np.zeros((nb, 2), dtype=np.int64), "max_iter": 1, "refresh": 0,
+    }  # fmt: skip
+
+
+def run_law(law: int, lp: LoopArrays, arrays: dict[str, Any], threads: int | None) -> float:
+    """Run the batch's loop (:mod:`bioloid.simulation._robust_kernel`) under ``law`` with
+    the controller's ``arrays`` (:func:`law_arrays`'s keys); returns its wall time."""
+    from bioloid.simulation import _robust_kernel as _rk
+
+    x0, *groups = lp.plant_args()
+    groups += [tuple(arrays[k] for k in CTRL_KEYS), tuple(arrays[k] for k in MPC_KEYS)]
+    groups += lp.out_args()
+    args = (x0, *(a for g in groups for a in g))
+    return run_kernel(*_rk.LOOPS[law], args, threads)
 
 
 def run_kernel(parallel: Any, serial: Any, args: tuple[Any, ...], threads: int | None) -> float:
@@ -257,10 +305,11 @@ def loop_arrays(
         coef = ChainCoefficients.from_chains([p.chain for p in planar])
         tmat = np.ascontiguousarray(planar[0]._T, dtype=float)
         tlim = np.stack([np.broadcast_to(p.torque_limit, (nl,)) for p in planar]).astype(float)
-    cog_chains = []
-    for p, r in zip(plants, robots, strict=True):
-        view: ChainView = "real" if p.com == "real" else "controller"
-        cog_chains.append(PlanarChain(r.view(view, friction=False)))
+    # the fall rule's chain: a planar plant's own (its friction plays no part in the CoG)
+    cog_chains = [
+        p.chain if isinstance(p, PlanarPlant) else PlanarChain(r.view(_cog_view(p), friction=False))
+        for p, r in zip(plants, robots, strict=True)
+    ]
     cog = np.stack(
         [
             np.stack([c.params.length, c.params.com_along, c.params.com_across, c.params.mass])
@@ -337,6 +386,24 @@ def loop_arrays(
     )  # fmt: skip
 
 
+def _coms(chains: Sequence[PlanarChain], q: FloatArray) -> FloatArray:
+    """Each chain's CoG (:meth:`PlanarChain.com`) at its row of ``q`` (N, n), as one
+    array expression: :meth:`~PlanarChain.com`'s operations, row by row the same
+    (``tests/simulation/test_batch.py`` compares every outcome's final CoG angle)."""
+    length, along, across, mass = (
+        np.stack([getattr(c.params, f) for c in chains])
+        for f in ("length", "com_along", "com_across", "mass")
+    )
+    th = np.cumsum(q, axis=-1)
+    cos, sin = np.cos(th), np.sin(th)
+    seg = length[:, None, :] * np.stack([cos, sin], axis=-1).swapaxes(-1, -2)
+    pts = np.cumsum(seg, axis=-1)
+    zero = np.zeros((*pts.shape[:-1], 1))
+    joints = np.concatenate([zero, pts], axis=-1).swapaxes(-1, -2)[..., :-1, :]
+    pos = joints + np.stack([along * cos - across * sin, along * sin + across * cos], axis=-1)
+    return np.asarray(np.einsum("...ik,...i->...k", pos, mass) / mass.sum(axis=-1)[:, None])
+
+
 def _outcome(
     status: int,
     last: int,
@@ -348,11 +415,12 @@ def _outcome(
     sumsq: FloatArray,
     saturated: int,
     controller: Any,
-    cog_chain: PlanarChain,
+    cog_end: FloatArray,
     robot: Any,
     fall_angle: float,
 ) -> Outcome:
-    """One sample's :class:`Outcome`, worded as ``simulate`` words it."""
+    """One sample's :class:`Outcome`, worded as ``simulate`` words it (``cog_end``: the
+    fall rule's chain's CoG at the end, :func:`_coms`)."""
     n = robot.n
     t = last * dt
     q_end = x_end[:n]
@@ -377,7 +445,8 @@ def _outcome(
         reason = f"balanced for {n_samples * dt:g} s"
     finite = bool(np.all(np.isfinite(q_end)))
     err = float(np.linalg.norm(q_end - controller.q_ref)) if finite else math.inf
-    cog_end = cog_chain.com(q_end) if finite else np.array([np.nan, np.nan])
+    if not finite:
+        cog_end = np.array([np.nan, np.nan])
     return Outcome(
         balanced=status == _k.BALANCED,
         fell_at=None if status == _k.BALANCED else t,
