@@ -28,12 +28,13 @@ demo: $(STAMP)
 
 # Two passes: the tests that compute run on 2 processes (pytest-xdist, a test file per
 # process); those marked `serial` (the pty/socket bus, real-time loops, the benchmarks) then
-# run alone, so that no other test competes with their clocks.
+# run alone, so that no other test competes with their clocks. Each pass lists its 15
+# slowest tests, so that a CI log says where the suite's time goes.
 PYTEST := MUJOCO_GL=egl $(BIN)/python -m pytest -q
 test: $(STAMP) browser
 	mkdir -p .benchmarks
-	$(PYTEST) tests -m "not serial" -n 2 --dist loadfile
-	$(PYTEST) tests benchmarks -m serial --benchmark-json=.benchmarks/latest.json
+	$(PYTEST) tests -m "not serial" -n 2 --dist loadfile --durations=15
+	$(PYTEST) tests benchmarks -m serial --benchmark-json=.benchmarks/latest.json --durations=15
 
 # the fast set for development: no slow, no browser tests, no benchmarks
 test-fast: $(STAMP)
