@@ -26,7 +26,8 @@ def _solve(j0, g, a, lba, uba, lbz, ubz, warm=None):  # type: ignore[no-untyped-
 
 
 def _qpoases(m: dict, g, lba, uba):  # type: ignore[no-untyped-def]
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
+
     qp = ca.conic(
         "ref",
         "qpoases",

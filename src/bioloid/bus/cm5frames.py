@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from bioloid import units
 from bioloid.bus.cm5 import SYNC
 from bioloid.errors import ChecksumError, InputError, ProtocolError
+from bioloid.protocol.packet import checksum  # Protocol 1.0's, over the bytes after the sync
 
 TORQUE, SLOPES, POLL, LIMP, PACKED = 0x01, 0x02, 0x04, 0x08, 0x10
 SERVO_MISSING, BOARD_MISSING, BAD_REQUEST = 0x01, 0x02, 0x04
@@ -83,11 +84,6 @@ def unpack_words(data: bytes | bytearray, n_words: int) -> list[int]:
     if v >> (WORD_BITS * n_words):
         raise ProtocolError(f"spare bits set after {n_words} packed 10-bit words: {data.hex(' ')}")
     return [(v >> (WORD_BITS * k)) & PACKED_MISSING for k in range(n_words)]
-
-
-def checksum(body: bytes | bytearray) -> int:
-    """Protocol 1.0's: ``~(sum of the bytes after the sync) & FF``."""
-    return ~sum(body) & 0xFF
 
 
 def _frame(body: bytes | bytearray) -> bytes:

@@ -32,7 +32,7 @@ class Instruction(enum.IntEnum):
     SYNC_WRITE = 0x83
 
 
-def checksum(body: bytes) -> int:
+def checksum(body: bytes | bytearray) -> int:
     """The Protocol 1.0 checksum of ``ID LEN INST/ERR P1..Pn`` (the bytes after the header).
 
     Examples
