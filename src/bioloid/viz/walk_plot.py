@@ -53,7 +53,8 @@ def walk_figure(record: WalkRecord, title: str = "") -> Figure:
     top.set_aspect("equal")
     top.set_xlabel("x (m)")
     top.set_ylabel("y (m)")
-    top.legend(loc="best", fontsize=7)
+    # below the axes: the walk fills its narrow strip of floor, a legend inside would hide it
+    top.legend(loc="upper center", bbox_to_anchor=(0.5, -0.45), ncol=5, fontsize=7)
     top.set_title(title or "walk, from above")
     zx = fig.add_subplot(grid[0, 1])
     for i, (axis, color) in enumerate((("x", "tab:red"), ("y", "tab:purple"))):
